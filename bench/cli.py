@@ -1,0 +1,102 @@
+"""Command-line entry point: ``bench``.
+
+Thin on purpose: each command parses its arguments and calls one library function.  Command
+groups live next to the code they drive (``bench/<area>/commands.py``) and are imported only when
+invoked, so ``bench --help`` and ``bench fmu run`` start fast (no numpy/scipy/control at start-up
+beyond what the command needs).
+
+Conventions (DESIGN.md): ``--json`` prints JSON on stdout and nothing else there; tables, progress
+and warnings go to stderr.  Exit codes: 0 ok/pass, 1 spec failed, 2 error.  Any
+:class:`bench.errors.BenchError` becomes one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import click
+
+#: command name -> ("module", "attribute", "one-line help"); imported lazily on use
+COMMANDS: dict[str, tuple[str, str, str]] = {
+    "fmu": ("bench.blocks.fmu_commands", "fmu", "Inspect, run and build FMUs."),
+    "sim": ("bench.cosim.commands", "sim", "Simulate a system YAML (no specs) and write a CSV."),
+    "plant": ("bench.plants.commands", "plant", "Quadrotor plant tools (linearize)."),
+    "design": ("bench.control.commands", "design", "Design a controller; reproduce the paper's tables."),
+    "schema": ("bench.schema_commands", "schema", "Write the JSON Schema of a bench file kind."),
+    "run": ("bench.cases.commands", "run", "Run one test case against its specs."),
+    "regress": ("bench.cases.commands", "regress", "Run every test case (nightly regression)."),
+    "sweep": ("bench.cases.sweep_commands", "sweep", "Monte Carlo sweep of a test case."),
+    "log": ("bench.recording.commands", "log", "Inspect, plot, export and recover MCAP logs."),
+    "report": ("bench.review.commands", "report", "Write a self-contained HTML report of a log."),
+    "hil": ("bench.hil.commands", "hil", "Hardware-in-the-loop session against real devices."),
+    "emulate": ("bench.hil.emulate_commands", "emulate", "Emulated rig (ESC over CAN, IMU over serial)."),
+    "identify": ("bench.sysid.commands", "identify", "Identify vehicle parameters from test-stand data."),
+    "excite": ("bench.sysid.commands", "excite", "Write excitation signals (Table 2)."),
+    "diagnose": ("bench.diagnose.commands", "diagnose", "Find the physics a model leaves out."),
+}
+
+
+class LazyGroup(click.Group):
+    """A click group whose subcommands are imported on first use."""
+
+    def list_commands(self, ctx):
+        return sorted(COMMANDS)
+
+    def get_command(self, ctx, name):
+        spec = COMMANDS.get(name)
+        if spec is None:
+            return None
+        module, attr, help_text = spec
+        try:
+            return getattr(importlib.import_module(module), attr)
+        except (ImportError, AttributeError) as exc:
+            if ctx.resilient_parsing or "--help" in sys.argv and len(sys.argv) <= 2:
+                return click.Command(name, help=help_text + " (not available)")
+            raise click.ClickException(f"command {name!r} is not available: {exc}") from exc
+
+    def format_commands(self, ctx, formatter):
+        # list commands from the table without importing them (fast --help)
+        rows = [(name, spec[2]) for name, spec in sorted(COMMANDS.items())]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="bench")
+def cli():
+    """bench: co-simulation and HIL test bench for quadrotor flight controllers."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; turn bench errors into one line and exit code 2."""
+    from bench.errors import BenchError
+
+    try:
+        cli.main(args=argv, prog_name="bench", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        return exc.exit_code
+    except click.exceptions.Abort:
+        click.echo("bench: aborted", err=True)
+        return 130
+    except click.ClickException as exc:
+        click.echo(f"bench: error: {exc.format_message()}", err=True)
+        return 2
+    except BenchError as exc:
+        click.echo(f"bench: error: {exc}", err=True)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        click.echo("bench: interrupted", err=True)
+        return 130
+    except BrokenPipeError:
+        return 0
+    return 0
+
+
+def exit_with(code: int) -> None:
+    """Used by commands to end with a specific exit code (1 = spec failure)."""
+    raise click.exceptions.Exit(code)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
