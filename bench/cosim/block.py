@@ -48,6 +48,9 @@ class Port:
     name: str
     unit: str = "1"
     description: str = ""
+    #: value an *input* takes when left unconnected (``None``: it must be connected).  For optional
+    #: inputs such as disturbance forces (0) or motor efficiency (1).
+    default: float | None = None
 
 
 def ports(*specs: str | tuple[str, str] | Port) -> tuple[Port, ...]:
@@ -97,8 +100,9 @@ class Block:
     #: True when an output at ``t`` depends on the input at ``t`` (D != 0).  The master orders
     #: feedthrough blocks after their sources, and a cycle of feedthrough blocks is an algebraic loop.
     feedthrough: bool = False
-    #: MCAP topic group for this block's outputs (``None``: ``/<name>``)
-    topic: str | None = None
+    #: MCAP topic grouping of the outputs: topic suffix -> output port names, recorded on
+    #: ``/<name>/<suffix>``; outputs in no group go on ``/<name>`` (DESIGN.md: one topic per port group)
+    output_groups: dict[str, tuple[str, ...]] = {}
 
     def __init__(self, name: str, *, period_ticks: int = 1):
         self.name = name

@@ -102,7 +102,13 @@ class Master:
         # one buffer for all outputs; each block's y is a view into it
         sizes = [len(b.outputs) for b in blocks]
         offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
-        self.Y = np.zeros(int(offsets[-1]))
+        n_out = int(offsets[-1])
+        # unconnected inputs with a default read from constant slots after the outputs
+        driven = {(c.dst_block, c.dst_port) for c in system.connections}
+        defaults = [(b.name, p.name, p.default) for b in blocks for p in b.inputs
+                    if (b.name, p.name) not in driven]
+        self._buffer = np.zeros(n_out + len(defaults))
+        self.Y = self._buffer[:n_out]
         self.names: list[str] = []
         self.units: list[str] = []
         self.offset: dict[str, int] = {}
@@ -117,9 +123,14 @@ class Master:
         for b in blocks:
             for i, p in enumerate(b.outputs):
                 src_index[(b.name, p.name)] = self.offset[b.name] + i
+        for j, (bname, pname, value) in enumerate(defaults):
+            self._buffer[n_out + j] = value
+            src_index[("", f"{bname}.{pname}")] = n_out + j
         self.gather: dict[str, np.ndarray] = {}
         for b in blocks:
             idx = np.zeros(len(b.inputs), dtype=np.intp)
+            for i, p in enumerate(b.inputs):
+                idx[i] = src_index.get(("", f"{b.name}.{p.name}"), -1)
             for c in system.connections:
                 if c.dst_block == b.name:
                     idx[b.input_index(c.dst_port)] = src_index[(c.src_block, c.src_port)]
@@ -138,7 +149,7 @@ class Master:
         return self.names.index(address)
 
     def run(self, stop_time: float, *, start_time: float = 0.0, history: bool = True,
-            observers: list[Observer] | tuple = ()) -> RunResult:
+            observers: list[Observer] | tuple = (), pacer=None) -> RunResult:
         """Simulate from ``start_time`` to ``stop_time`` [s].
 
         Parameters
@@ -149,6 +160,9 @@ class Master:
             Keep every output at every tick in memory (``RunResult.signals``).
         observers : sequence of Observer
             Called every tick (e.g. the MCAP recorder).
+        pacer : callable(k, t), optional
+            Called at the start of every tick, before the output pass: a real-time loop (HIL) waits
+            for the tick's deadline here.  ``None`` runs as fast as possible.
 
         Raises
         ------
@@ -161,7 +175,7 @@ class Master:
         if abs(n_ticks - N) > 1e-6 * max(1.0, abs(n_ticks)):
             raise SimulationError(f"stop time {stop_time:g} s is not a whole number of {h:g} s steps")
         k0 = round(start_time / h)
-        Y = self.Y
+        Y, buf = self.Y, self._buffer
         hist = np.empty((N + 1, Y.size)) if history else None
         sched, L = self.schedule, self.hyperperiod
         take, isfinite = np.take, np.isfinite
@@ -173,7 +187,7 @@ class Master:
                 b.initialize(start_time)
             for b in self.order:
                 if len(b.inputs):
-                    take(Y, self.gather[b.name], out=b.u)
+                    take(buf, self.gather[b.name], out=b.u)
                 b.output(start_time)
             for ob in observers:
                 ob.start(self)
@@ -181,10 +195,12 @@ class Master:
             while True:
                 kk = k0 + k
                 t = kk * h
+                if pacer is not None:
+                    pacer(kk, t)
                 due = sched[kk % L]
                 for b, idx, u, output, _, _, _ in due:
                     if idx.size:
-                        take(Y, idx, out=u)
+                        take(buf, idx, out=u)
                     output(t)
                 if not isfinite(Y.sum()):
                     self._raise_nonfinite(t)
@@ -204,7 +220,7 @@ class Master:
                         t = (k0 + k) * h
                         for b2, idx, u, output, *_ in sched[(k0 + k) % L]:
                             if idx.size:
-                                take(Y, idx, out=u)
+                                take(buf, idx, out=u)
                             output(t)
                         if hist is not None:
                             hist[k] = Y

@@ -151,7 +151,7 @@ class System:
             if b.period_ticks < 1:
                 problems.append(f"{loc}block {name!r}: period_ticks must be >= 1, got {b.period_ticks}")
             for p in b.inputs:
-                if (name, p.name) not in driven:
+                if (name, p.name) not in driven and p.default is None:
                     problems.append(f"{loc}input {name}.{p.name} [{p.unit}] is not connected")
         order = None
         try:

@@ -1,0 +1,130 @@
+"""Load named signals from a record: a CSV file or a bench MCAP log.
+
+One reader for every command that takes ``--data FILE`` (identify, diagnose, log compare):
+
+* CSV: one header row; the time column is ``time`` in seconds (``t`` accepted); a signal is a
+  column name.
+* MCAP: a signal is ``TOPIC:FIELD`` (e.g. ``/plant/attitude:phi``); decoding is delegated to
+  :func:`bench.recording.reader.read_fields`.
+
+Every problem (missing file, no time column, unknown column with the nearest one, non-numeric
+cell with its line, NaN) is one :class:`~bench.errors.DataError` line.
+"""
+
+from __future__ import annotations
+
+import csv
+import difflib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from bench.errors import DataError
+
+
+@dataclass
+class Signals:
+    """Columns of a record.
+
+    Attributes
+    ----------
+    source : str
+        File name (for messages).
+    time : ndarray, shape (n,) or None
+        Common time base [s] for CSV records (MCAP signals carry their own).
+    columns : dict of str -> (time, values)
+        Each signal's time [s] and values, both shape (n,).
+    """
+
+    source: str
+    columns: dict[str, tuple[np.ndarray, np.ndarray]]
+
+    def __getitem__(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        try:
+            return self.columns[name]
+        except KeyError:
+            raise DataError(f"{self.source}: no signal {name!r}{_nearest(name, self.columns)}; "
+                            f"available: {', '.join(self.columns)}") from None
+
+    def values(self, name: str) -> np.ndarray:
+        return self[name][1]
+
+    def time_of(self, name: str) -> np.ndarray:
+        return self[name][0]
+
+
+def _nearest(word: str, choices) -> str:
+    m = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.5)
+    return f" (did you mean {m[0]!r}?)" if m else ""
+
+
+def read_csv(path: str | Path, *, require_time: bool = True) -> Signals:
+    """Read a bench CSV (header row, ``time``/``t`` column in s, numeric cells).
+
+    Parameters
+    ----------
+    require_time : bool
+        Raise when there is no ``time``/``t`` column (for records where time matters).
+    """
+    p = Path(path)
+    if not p.exists():
+        raise DataError(f"{p}: file not found")
+    try:
+        with p.open(newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except UnicodeDecodeError:
+        raise DataError(f"{p}: expected a CSV text file, got binary data") from None
+    if not rows or not any(cell.strip() for cell in rows[0]):
+        raise DataError(f"{p}: empty file, expected a header row")
+    header = [h.strip() for h in rows[0]]
+    if len(set(header)) != len(header):
+        dup = next(h for h in header if header.count(h) > 1)
+        raise DataError(f"{p}:1: duplicate column {dup!r}")
+    body = [r for r in rows[1:] if any(c.strip() for c in r)]
+    data = np.empty((len(body), len(header)))
+    for i, row in enumerate(body):
+        if len(row) != len(header):
+            raise DataError(f"{p}:{i + 2}: expected {len(header)} cells, got {len(row)}")
+        for j, cell in enumerate(row):
+            try:
+                data[i, j] = float(cell)
+            except ValueError:
+                raise DataError(f"{p}:{i + 2}: column {header[j]!r}: expected a number, "
+                                f"got {cell!r}") from None
+    tcol = "time" if "time" in header else ("t" if "t" in header else None)
+    if tcol is None and require_time:
+        raise DataError(f"{p}:1: expected a 'time' column (seconds; 't' also accepted), "
+                        f"got columns {', '.join(header)}")
+    t = data[:, header.index(tcol)] if tcol else np.arange(len(body), dtype=float)
+    if tcol and len(t) > 1 and np.any(np.diff(t) <= 0):
+        i = int(np.flatnonzero(np.diff(t) <= 0)[0])
+        raise DataError(f"{p}:{i + 3}: time must increase strictly, got {t[i + 1]!r} after {t[i]!r}")
+    cols = {h: (t, data[:, j]) for j, h in enumerate(header) if h != tcol}
+    return Signals(str(p), cols)
+
+
+def load_signals(path: str | Path, names: list[str] | None = None) -> Signals:
+    """Load ``names`` (all columns when ``None``) from a CSV or an MCAP file.
+
+    Raises
+    ------
+    DataError
+        Missing file, unknown signal (with the nearest name), NaN values.
+    """
+    p = Path(path)
+    if p.suffix.lower() == ".mcap":
+        if not names:
+            raise DataError(f"{p}: name the signals to read from an MCAP as TOPIC:FIELD")
+        from bench.recording.reader import read_fields
+
+        sig = Signals(str(p), read_fields(p, names))
+    else:
+        sig = read_csv(p)
+    if names:
+        sig = Signals(sig.source, {n: sig[n] for n in names})
+    for n, (_, v) in sig.columns.items():
+        if v.size and not np.all(np.isfinite(v)):
+            i = int(np.flatnonzero(~np.isfinite(v))[0])
+            raise DataError(f"{p}: signal {n!r} has a non-finite value at sample {i}")
+    return sig
