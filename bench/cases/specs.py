@@ -1,0 +1,132 @@
+"""The spec table (``testcases/specs.yaml``) and checking metrics against it.
+
+A spec is a bound on one metric of :class:`bench.cases.metrics.StepMetrics`.  A range
+``{min, max}`` passes when the value is <= ``max``; a value below ``min`` passes with a note
+(DESIGN.md: Table 5's settling "0.7~1 s" is an upper bound the design must meet, the lower bound
+only says how fast the paper aimed).  A missing value (the response never settled) fails.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from bench.errors import ConfigError
+
+DEFAULT_SPECS = Path(__file__).resolve().parents[2] / "testcases" / "specs.yaml"
+
+#: metrics a spec may bound (keys of StepMetrics)
+METRICS = ("settling_time_s", "rise_time_s", "overshoot_pct", "undershoot_pct", "control_effort",
+           "effort_variation", "saturation_fraction", "saturation_longest_s")
+
+
+class Bound(BaseModel):
+    """``max`` (required unless ``min`` alone) and optional ``min`` for a metric."""
+
+    model_config = ConfigDict(extra="forbid")
+    min: float | None = None
+    max: float | None = None
+
+    @model_validator(mode="after")
+    def _one(self):
+        if self.min is None and self.max is None:
+            raise ValueError("give max, min or both")
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ValueError(f"min {self.min} is above max {self.max}")
+        return self
+
+
+class SpecRow(BaseModel):
+    """One row of the spec table (limits per metric, the command limit, where it comes from)."""
+
+    model_config = ConfigDict(extra="forbid")
+    source: str = "ours"
+    settling_time_s: Bound | None = None
+    rise_time_s: Bound | None = None
+    overshoot_pct: Bound | None = None
+    undershoot_pct: Bound | None = None
+    control_effort: Bound | None = None
+    effort_variation: Bound | None = None
+    saturation_fraction: Bound | None = None
+    saturation_longest_s: Bound | None = None
+    command_limit: float | None = Field(None, gt=0)
+
+    def bounds(self) -> dict[str, Bound]:
+        return {m: getattr(self, m) for m in METRICS if getattr(self, m) is not None}
+
+
+class Tolerance(BaseModel):
+    """Drift tolerance: a change is drift when |Δ| > max(abs, rel·|baseline|)."""
+
+    model_config = ConfigDict(extra="forbid")
+    abs: float = Field(0.0, ge=0)
+    rel: float = Field(0.0, ge=0)
+
+    def allows(self, baseline: float, value: float) -> bool:
+        return abs(value - baseline) <= max(self.abs, self.rel * abs(baseline)) + 1e-12
+
+
+class SpecTable(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    version: int = 1
+    rows: dict[str, SpecRow]
+    drift: dict[str, Tolerance] = Field(default_factory=dict)
+
+
+def load_spec_table(path: str | Path | None = None) -> SpecTable:
+    """Read and validate the spec table (default ``testcases/specs.yaml``)."""
+    from bench.yamlio import load_yaml, validate
+
+    p = Path(path) if path else DEFAULT_SPECS
+    return validate(SpecTable, load_yaml(p), source=str(p))
+
+
+@dataclass
+class SpecResult:
+    """The verdict of one spec."""
+
+    name: str
+    metric: str
+    value: float | None
+    min: float | None
+    max: float | None
+    verdict: str  # "pass" | "fail"
+    note: str = ""
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+    @property
+    def limit_text(self) -> str:
+        if self.min is not None and self.max is not None:
+            return f"{self.min:g}~{self.max:g}"
+        if self.max is not None:
+            return f"<= {self.max:g}"
+        return f">= {self.min:g}"
+
+
+def check(row: SpecRow, metrics: dict[str, float | None], *, row_name: str = "") -> list[SpecResult]:
+    """Check every bound of ``row`` against ``metrics`` (a StepMetrics dict)."""
+    out = []
+    for metric, b in row.bounds().items():
+        if metric not in metrics:
+            raise ConfigError(f"spec row {row_name!r}: metric {metric!r} was not measured")
+        v = metrics[metric]
+        name = f"{row_name}.{metric}" if row_name else metric
+        if v is None or (isinstance(v, float) and not math.isfinite(v)):
+            note = "never settled inside the band" if metric == "settling_time_s" else "not measured"
+            out.append(SpecResult(name, metric, None, b.min, b.max, "fail", note))
+            continue
+        ok, note = True, ""
+        if b.max is not None and v > b.max:
+            ok = False
+        if b.min is not None and v < b.min:
+            if b.max is None:
+                ok = False
+            else:
+                note = f"below the lower bound {b.min:g} (faster than the paper aimed; not a failure)"
+        out.append(SpecResult(name, metric, float(v), b.min, b.max, "pass" if ok else "fail", note))
+    return out
