@@ -1,0 +1,292 @@
+"""The nightly regression: every case, in parallel, against its expectation and a baseline.
+
+Cases run in local worker processes (``workers``) or on an existing Dask distributed cluster
+(``scheduler``: its address).  Each case is independent (its own master, plant and seed), so the
+suite parallelises perfectly; the cost that remains is process start-up and FMU loading.
+
+Outputs: JUnit XML (one ``testcase`` per case *and* per spec, the Jenkins JUnit layout), an HTML
+summary, and a baseline JSON ``{case: {metric: value}}``.  A metric that moved by more than its
+tolerance (``testcases/specs.yaml`` ``drift``) from the baseline is *drift*, reported even when the
+spec still passes.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from bench.cases.result import CaseResult
+from bench.errors import ConfigError
+
+
+def find_cases(target: str | Path) -> list[Path]:
+    """Case files under ``target`` (a folder, recursively skipping ``systems/``) or the file itself."""
+    p = Path(target)
+    if p.is_file():
+        return [p]
+    if not p.is_dir():
+        raise ConfigError(f"{p}: no such case file or folder")
+    cases = []
+    for f in sorted(p.rglob("*.yaml")):
+        if f.name == "specs.yaml" or "systems" in f.relative_to(p).parts:
+            continue
+        cases.append(f)
+    if not cases:
+        raise ConfigError(f"{p}: no case files (*.yaml) found")
+    return cases
+
+
+def run_case_dict(path: str, record: bool = True) -> dict:
+    """Worker entry point: run one case and return its result as a plain dict (picklable).
+
+    Any error becomes a result with verdict ``"error"`` so one broken case never stops the suite.
+    """
+    from bench.cases.runner import run_case
+    from bench.errors import BenchError
+
+    t0 = time.perf_counter()
+    try:
+        return run_case(path, record=record).as_dict()
+    except BenchError as exc:
+        msg = str(exc)
+    except Exception as exc:  # a crash in one case is reported, the suite goes on
+        msg = f"{type(exc).__name__}: {exc}"
+    return CaseResult(case=Path(path).stem, file=str(path), verdict="error", error=msg,
+                      wall_s=time.perf_counter() - t0).as_dict()
+
+
+def run_suite(paths: list[Path], *, workers: int = 1, scheduler: str | None = None,
+              record: bool = True, progress=None) -> list[CaseResult]:
+    """Run ``paths``; results in the order of ``paths``.
+
+    Parameters
+    ----------
+    workers : int
+        Local worker processes (1 = in this process, serially).
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://127.0.0.1:8786``); overrides ``workers``.
+    progress : callable(done, total, result), optional
+        Called as each case finishes.
+    """
+    items = [str(p) for p in paths]
+    out: dict[str, dict] = {}
+
+    def done(path, res):
+        out[path] = res
+        if progress:
+            progress(len(out), len(items), CaseResult.from_dict(res))
+
+    if scheduler:
+        try:
+            from distributed import Client, as_completed
+        except ImportError as exc:  # pragma: no cover - dask is a dependency
+            raise ConfigError(f"--scheduler needs dask.distributed: {exc}") from exc
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
+        try:
+            futs = {client.submit(run_case_dict, p, record, pure=False): p for p in items}
+            for fut in as_completed(futs):
+                done(futs[fut], fut.result())
+        finally:
+            client.close()
+    elif workers > 1:
+        from concurrent.futures import ProcessPoolExecutor, as_completed as done_iter
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("spawn")  # fork + threads (BLAS, FMUs) is unsafe
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futs = {pool.submit(run_case_dict, p, record): p for p in items}
+            for fut in done_iter(futs):
+                done(futs[fut], fut.result())
+    else:
+        for p in items:
+            done(p, run_case_dict(p, record))
+    return [CaseResult.from_dict(out[p]) for p in items]
+
+
+# -- baseline and drift ------------------------------------------------------------------------
+def baseline_of(results: list[CaseResult]) -> dict[str, dict[str, float]]:
+    """``{case: {metric: value}}`` of every finite metric of every case that ran."""
+    base = {}
+    for r in results:
+        if r.verdict == "error":
+            continue
+        base[r.case] = {k: v for k, v in r.metrics.items()
+                        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)}
+    return base
+
+
+@dataclass
+class Drift:
+    case: str
+    metric: str
+    baseline: float
+    value: float | None
+    tolerance: str
+
+    def text(self) -> str:
+        v = "missing" if self.value is None else f"{self.value:.6g}"
+        return f"{self.case}: {self.metric} moved from {self.baseline:.6g} to {v} (tolerance {self.tolerance})"
+
+
+def compare_baseline(results: list[CaseResult], baseline: dict, tolerances: dict) -> list[Drift]:
+    """Every metric that moved beyond its tolerance (metrics without a tolerance must match to 1e-9)."""
+    from bench.cases.specs import Tolerance
+
+    drifts = []
+    for r in results:
+        if r.case not in baseline or r.verdict == "error":
+            continue
+        for metric, b in baseline[r.case].items():
+            tol = tolerances.get(metric) or Tolerance(abs=1e-9)
+            v = r.metrics.get(metric)
+            if v is None or not isinstance(v, (int, float)) or not math.isfinite(v):
+                drifts.append(Drift(r.case, metric, b, None, _tol_text(tol)))
+            elif not tol.allows(b, v):
+                drifts.append(Drift(r.case, metric, b, float(v), _tol_text(tol)))
+    return drifts
+
+
+def _tol_text(tol) -> str:
+    parts = []
+    if tol.abs:
+        parts.append(f"±{tol.abs:g}")
+    if tol.rel:
+        parts.append(f"±{100 * tol.rel:g} %")
+    return " or ".join(parts) or "exact"
+
+
+def load_baseline(path: str | Path) -> dict:
+    p = Path(path)
+    try:
+        data = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: baseline file not found") from None
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"{p}:{exc.lineno}: not valid JSON: {exc.msg}") from None
+    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+        raise ConfigError(f"{p}: expected a JSON object {{case: {{metric: value}}}}")
+    return data
+
+
+# -- reports -----------------------------------------------------------------------------------
+def junit_xml(results: list[CaseResult], *, drifts: list[Drift] = ()) -> str:
+    """JUnit XML in the Jenkins layout: one testsuite, a testcase per case and one per spec."""
+    cases = []
+    failures = errors = 0
+    drift_by_case: dict[str, list[Drift]] = {}
+    for d in drifts:
+        drift_by_case.setdefault(d.case, []).append(d)
+    for r in results:
+        cls = f"bench.{r.case}"
+        tc = ET.Element("testcase", classname=cls, name="expectation", time=f"{r.wall_s:.3f}")
+        if r.verdict == "error":
+            ET.SubElement(tc, "error", message=(r.error or "error")[:500], type="error").text = r.error
+            errors += 1
+        elif not r.ok:
+            msg = (f"expected {r.expect}, specs {r.verdict}" +
+                   (f" ({r.reason})" if r.reason else ""))
+            ET.SubElement(tc, "failure", message=msg, type="expectation").text = msg
+            failures += 1
+        if r.case in drift_by_case:
+            ET.SubElement(tc, "system-out").text = "\n".join(d.text() for d in drift_by_case[r.case])
+        cases.append(tc)
+        for s in r.specs:
+            st = ET.Element("testcase", classname=cls, name=s["name"], time="0")
+            if s["verdict"] != "pass":
+                v = "n/a" if s["value"] is None else f"{s['value']:.4g}"
+                msg = f"{s['metric']} = {v}, limit {_limit(s)}" + (" (expected to fail)" if r.expect == "fail" else "")
+                if r.expect == "fail":
+                    ET.SubElement(st, "skipped", message=msg)
+                else:
+                    ET.SubElement(st, "failure", message=msg, type="spec").text = msg
+                    failures += 1
+            cases.append(st)
+    total_time = sum(r.wall_s for r in results)
+    suite = ET.Element("testsuite", name="bench.regression", tests=str(len(cases)),
+                       failures=str(failures), errors=str(errors),
+                       skipped=str(sum(1 for c in cases if c.find("skipped") is not None)),
+                       time=f"{total_time:.3f}",
+                       timestamp=time.strftime("%Y-%m-%dT%H:%M:%S"), hostname="localhost")
+    suite.extend(cases)
+    root = ET.Element("testsuites", name="bench", tests=suite.get("tests"), failures=str(failures),
+                      errors=str(errors), time=f"{total_time:.3f}")
+    root.append(suite)
+    ET.indent(root)
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _limit(s: dict) -> str:
+    if s.get("min") is not None and s.get("max") is not None:
+        return f"{s['min']:g}~{s['max']:g}"
+    if s.get("max") is not None:
+        return f"<= {s['max']:g}"
+    return f">= {s['min']:g}"
+
+
+def html_summary(results: list[CaseResult], *, drifts: list[Drift] = (), title: str = "bench regression") -> str:
+    """A self-contained HTML page: one row per case, its specs, drift, and links to logs."""
+    esc = html.escape
+    rows = []
+    for r in results:
+        colour = "#d4edda" if r.ok else ("#f8d7da" if r.verdict != "error" else "#fff3cd")
+        specs = "<br>".join(
+            f"{esc(s['metric'])}: {'n/a' if s['value'] is None else format(s['value'], '.4g')} "
+            f"({esc(_limit(s))}) <b>{esc(s['verdict'])}</b>" for s in r.specs)
+        rows.append(
+            f"<tr style='background:{colour}'><td>{esc(r.case)}</td><td>{esc(r.expect)}</td>"
+            f"<td>{esc(r.verdict)}</td><td>{'yes' if r.ok else 'NO'}</td><td>{specs or esc(r.error or '')}</td>"
+            f"<td>{esc(r.reason or '')}</td><td>{r.wall_s:.1f}</td>"
+            f"<td>{esc(r.record or '')}</td></tr>")
+    drift_html = "".join(f"<li>{esc(d.text())}</li>" for d in drifts) or "<li>none</li>"
+    n_ok = sum(r.ok for r in results)
+    return f"""<!doctype html><html><head><meta charset="utf-8"><title>{esc(title)}</title>
+<style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:collapse}}
+td,th{{border:1px solid #999;padding:4px 8px;vertical-align:top;font-size:13px}}</style></head><body>
+<h1>{esc(title)}</h1><p>{n_ok} of {len(results)} cases met their expectation.</p>
+<table><tr><th>case</th><th>expect</th><th>specs</th><th>ok</th><th>measured (limit) verdict</th>
+<th>reason</th><th>wall [s]</th><th>log</th></tr>{''.join(rows)}</table>
+<h2>Drift from baseline</h2><ul>{drift_html}</ul></body></html>
+"""
+
+
+# -- the paper's comparisons (Fig. 44-46) ------------------------------------------------------
+@dataclass
+class Comparison:
+    claim: str
+    measured: dict = field(default_factory=dict)
+    agrees: bool | None = None
+    note: str = ""
+
+
+def paper_comparisons(results: list[CaseResult]) -> list[Comparison]:
+    """The paper's claims checked on the runs, reported as measured (never tuned)."""
+    by = {r.case: r for r in results if r.verdict != "error"}
+    out = []
+    roll = {c: by[f"roll_{c}"].metrics for c in ("pid", "leadlag", "lqr", "lqg") if f"roll_{c}" in by}
+    if "lqg" in roll and len(roll) > 1:
+        for metric, claim in (("overshoot_pct", "LQG has the smallest roll overshoot (Fig. 44)"),
+                              ("effort_variation", "LQG has the smoothest roll effort (Fig. 44)")):
+            vals = {c: m.get(metric) for c, m in roll.items() if m.get(metric) is not None}
+            best = min(vals, key=vals.get) if vals else None
+            out.append(Comparison(claim, vals, best == "lqg" if best else None,
+                                  f"smallest: {best}" if best else "not measured"))
+    alt = {c: by[f"altitude_{c}"].metrics for c in ("leadlag", "lqg") if f"altitude_{c}" in by}
+    if len(alt) == 2:
+        for metric, claim in (("effort_variation", "LQG altitude effort is smoother than lead-lag (Fig. 46)"),
+                              ("control_effort", "LQG altitude stays further from saturation (Fig. 46)")):
+            a, b = alt["lqg"].get(metric), alt["leadlag"].get(metric)
+            agrees = None if a is None or b is None else a < b
+            out.append(Comparison(claim, {"lqg": a, "leadlag": b}, agrees))
+        a, b = alt["lqg"].get("settling_time_s"), alt["leadlag"].get("settling_time_s")
+        if a is not None and b is not None:
+            out.append(Comparison("similar altitude settling time (Fig. 46)", {"lqg": a, "leadlag": b},
+                                  abs(a - b) <= 0.5 * max(a, b), "within 50 % of each other"))
+    return out

@@ -1,0 +1,184 @@
+"""The test-case file: what to fly, against which controller, with which specs.
+
+``bench schema case`` writes the JSON Schema of :class:`Case` so editors can complete and check case
+files.  Paths inside a case are relative to the case file's folder's parent project root when they
+start with a project folder (``fmus/``, ``controllers/``, ``testcases/``, ``logs/``), otherwise
+relative to the case file.  Units: SI (angles in rad; ``amplitude_deg`` is accepted for humans).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from bench.cases.specs import SpecRow
+
+Axis = Literal["roll", "pitch", "yaw", "altitude", "position"]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class PlantSpec(_Strict):
+    """Exactly one of ``fmu``, ``python`` or ``card``."""
+
+    fmu: str | None = Field(None, description="path to an FMU (built from fmus/<name>/ if missing or stale)")
+    python: Literal["quadrotor", "linear_axis"] | None = Field(None, description="a Python plant")
+    card: str | None = Field(None, description="a model card (bench diagnose writes them)")
+    params: str | None = Field(None, description="vehicle parameter file (default: the paper's)")
+    overrides: dict[str, float | dict[str, float]] = Field(default_factory=dict,
+                                                           description="vehicle parameters to change")
+    rig: Literal["free", "roll", "pitch", "yaw", "altitude"] | None = Field(
+        None, description="single-axis test rig (paper Fig. 31); default: the case's axis rig")
+    motor: bool = Field(True, description="linear_axis only: include the motor lag (eq. 28-31)")
+
+    @model_validator(mode="after")
+    def _exactly_one(self):
+        given = [k for k in ("fmu", "python", "card") if getattr(self, k)]
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of fmu, python, card; got {', '.join(given) or 'none'}")
+        return self
+
+
+class Noise(_Strict):
+    """Additive white noise: exactly one of ``variance`` (the paper's R) or ``sigma``."""
+
+    variance: float | None = Field(None, ge=0)
+    sigma: float | None = Field(None, ge=0)
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.variance is None) == (self.sigma is None):
+            raise ValueError("give exactly one of variance or sigma")
+        return self
+
+    @property
+    def std(self) -> float:
+        return self.sigma if self.sigma is not None else math.sqrt(self.variance)
+
+
+class Sensors(_Strict):
+    """Measurement model: noise per measured signal, sample rate, seed."""
+
+    rate_hz: float = Field(100.0, gt=0, description="sensor sample rate (the paper logged at 100 Hz)")
+    seed: int = Field(0, ge=0)
+    noise: dict[Literal["angle", "rate", "height", "acc", "x", "y"], Noise] = Field(default_factory=dict)
+
+
+class Stimulus(_Strict):
+    """The reference the controller tracks."""
+
+    kind: Literal["step", "doublet", "chirp", "square"] = "step"
+    amplitude: float | None = Field(None, description="rad (attitude) or m (altitude, position)")
+    amplitude_deg: float | None = Field(None, description="attitude amplitude in degrees")
+    time_s: float = Field(1.0, ge=0, description="start time")
+    width_s: float = Field(2.0, gt=0, description="doublet: duration of each half")
+    f0_hz: float = Field(0.1, ge=0)
+    f1_hz: float = Field(2.0, ge=0)
+    duration_s: float = Field(10.0, gt=0, description="chirp duration")
+    side_m: float = Field(1.0, gt=0, description="square: side length")
+    leg_s: float = Field(8.0, gt=0, description="square: time per side")
+
+    @model_validator(mode="after")
+    def _amp(self):
+        if (self.amplitude is None) == (self.amplitude_deg is None):
+            if self.kind != "square":
+                raise ValueError("give exactly one of amplitude (SI) or amplitude_deg")
+        return self
+
+    @property
+    def amplitude_si(self) -> float:
+        if self.amplitude_deg is not None:
+            return math.radians(self.amplitude_deg)
+        return self.amplitude if self.amplitude is not None else self.side_m
+
+
+class Fault(_Strict):
+    """A motor efficiency change at ``time_s`` (e.g. motor 2 drops to 0.7 at t = 5 s)."""
+
+    time_s: float = Field(ge=0)
+    motor: int = Field(ge=1, le=4)
+    efficiency: float = Field(ge=0, le=1)
+
+
+class Disturbance(_Strict):
+    """External force [N] / torque [N·m] (eq. 3-4 f_w, τ_w) applied over [time_s, time_s + duration_s)."""
+
+    time_s: float = Field(ge=0)
+    duration_s: float = Field(gt=0)
+    force_n: list[float] = Field(default_factory=lambda: [0.0, 0.0, 0.0], min_length=3, max_length=3)
+    torque_nm: list[float] = Field(default_factory=lambda: [0.0, 0.0, 0.0], min_length=3, max_length=3)
+
+
+class Variant(_Strict):
+    """Another plant/delay to fly the same controller against (paper Fig. 38 comparisons)."""
+
+    name: str
+    plant: PlantSpec | None = None
+    delay_s: float | None = Field(None, ge=0)
+
+
+class Case(_Strict):
+    """A declarative test case (``bench run CASE.yaml``)."""
+
+    name: str
+    description: str = ""
+    axis: Axis
+    plant: PlantSpec
+    controller: str = Field(description="controllers/*.yaml file")
+    inner: dict[Literal["roll", "pitch", "altitude"], str] = Field(
+        default_factory=dict, description="position cases: inner-loop controller files per axis")
+    estimator: bool = Field(True, description="use the controller file's estimator when it has one")
+    estimator_input: Literal["delayed", "undelayed"] = Field(
+        "delayed", description="which command the estimator sees (delayed = what the plant receives)")
+    delay_s: float | Literal["paper"] = Field("paper", description="command-path delay; paper = vehicle file")
+    sensors: Sensors = Field(default_factory=Sensors)
+    stimulus: Stimulus
+    disturbances: list[Disturbance] = Field(default_factory=list)
+    faults: list[Fault] = Field(default_factory=list)
+    duration_s: float = Field(gt=0, le=3600)
+    step_s: float = Field(0.001, gt=0, le=0.1)
+    specs: str | SpecRow = Field(description="a row of testcases/specs.yaml, or inline limits")
+    expect: Literal["pass", "fail"] = "pass"
+    reason: str | None = Field(None, description="required with expect: fail")
+    record: str | bool = Field(True, description="MCAP path; true = logs/<name>.mcap; false = none")
+    variants: list[Variant] = Field(default_factory=list)
+    hil: dict | None = Field(None, description="HIL session settings (bench hil)")
+
+    @model_validator(mode="after")
+    def _checks(self):
+        if self.expect == "fail" and not (self.reason and self.reason.strip()):
+            raise ValueError("expect: fail needs a reason: saying why the design fails its spec")
+        if self.stimulus.time_s >= self.duration_s:
+            raise ValueError(f"stimulus.time_s {self.stimulus.time_s} is not before duration_s {self.duration_s}")
+        if self.axis == "position" and not self.inner:
+            raise ValueError("a position case needs inner: {roll: ..., pitch: ...} controller files")
+        if self.stimulus.kind == "square" and self.axis != "position":
+            raise ValueError("stimulus kind square is a position trajectory (axis: position)")
+        return self
+
+
+def load_case(path: str | Path) -> Case:
+    """Read and validate a case file (every problem at once, with file:line)."""
+    from bench.yamlio import load_yaml, validate
+
+    p = Path(path)
+    return validate(Case, load_yaml(p), source=str(p))
+
+
+def resolve(path: str, case_file: str | Path) -> Path:
+    """Resolve a path written in a case file (see module docstring)."""
+    p = Path(path)
+    if p.is_absolute():
+        return p
+    case_dir = Path(case_file).resolve().parent
+    for base in (case_dir, *case_dir.parents):
+        if (base / "pyproject.toml").exists() or (base / ".ci").is_dir():
+            if (base / p).exists() or p.parts[0] in ("fmus", "controllers", "testcases", "logs"):
+                return base / p
+            break
+    return case_dir / p
