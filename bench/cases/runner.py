@@ -1,0 +1,215 @@
+"""Run one test case: build, simulate, measure every step event, check the specs, record.
+
+``run_case`` is what ``bench run`` calls; the regression calls it in worker processes.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import bench
+from bench.cases.build import build_case
+from bench.cases.metrics import DEFINITION_VERSION, step_metrics
+from bench.cases.result import CaseResult
+from bench.cases.schema import Case, load_case, resolve
+from bench.cases.specs import SpecRow, check, load_spec_table
+from bench.cosim.master import Master, Observer
+from bench.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def spec_row(case: Case, case_file) -> tuple[str, SpecRow]:
+    """The spec row a case refers to (a name in ``testcases/specs.yaml``) or its inline row."""
+    if isinstance(case.specs, SpecRow):
+        return "inline", case.specs
+    table_file = Path(case_file).resolve().parent / "specs.yaml"
+    table = load_spec_table(table_file if table_file.exists() else None)
+    if case.specs not in table.rows:
+        from bench.cosim.system import nearest
+
+        raise ConfigError(f"{case_file}: specs: no row {case.specs!r} in the spec table"
+                          f"{nearest(case.specs, table.rows)}; rows: {', '.join(table.rows)}")
+    return case.specs, table.rows[case.specs]
+
+
+class Progress(Observer):
+    """A rich progress bar on stderr, updated every 1 % of the run."""
+
+    def __init__(self, label: str, stop_time: float):
+        self.label, self.stop_time = label, stop_time
+
+    def start(self, master):
+        from rich.progress import BarColumn, Progress as RichProgress, TextColumn, TimeRemainingColumn
+        from rich.console import Console
+
+        self.every = max(1, round(self.stop_time / master.h / 100))
+        self.bar = RichProgress(TextColumn("{task.description}"), BarColumn(),
+                                TextColumn("{task.completed:.1f}/{task.total:.1f} s sim"),
+                                TimeRemainingColumn(), console=Console(stderr=True), transient=True)
+        self.bar.start()
+        self.task = self.bar.add_task(self.label, total=self.stop_time)
+
+    def tick(self, k, t, Y):
+        if k % self.every == 0:
+            self.bar.update(self.task, completed=t)
+
+    def finish(self, result):
+        self.bar.stop()
+
+
+def _git_revision() -> str | None:
+    try:
+        out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+                             capture_output=True, text=True, timeout=5)
+        return out.stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def record_path(case: Case, case_file) -> Path | None:
+    if case.record is False:
+        return None
+    if case.record is True:
+        return ROOT / "logs" / f"{case.name}.mcap"
+    return resolve(case.record, case_file)
+
+
+def run_case(case_file: str | Path, *, record: bool = True, progress: bool = False,
+             write_json: bool = True, plant_override=None, observers=(), pacer=None) -> CaseResult:
+    """Run the case in ``case_file`` and return its :class:`CaseResult`.
+
+    Parameters
+    ----------
+    record : bool
+        Write the MCAP log (``record:`` of the case; default ``logs/<name>.mcap``).
+    progress : bool
+        Show a progress bar on stderr.
+    write_json : bool
+        Write ``logs/<name>.json``.
+    plant_override : Block, optional
+        Fly this block instead of the case's plant (HIL bridge).
+    pacer : callable, optional
+        Real-time pacing (HIL), see :meth:`bench.cosim.master.Master.run`.
+    """
+    case = load_case(case_file)
+    row_name, row = spec_row(case, case_file)
+    built = build_case(case, case_file, plant_override=plant_override)
+    master = Master(built.system)
+    obs = list(observers)
+    rec = None
+    rec_path = record_path(case, case_file) if record else None
+    if rec_path is not None:
+        rec = _recorder(rec_path, case, case_file, built, master)
+        if rec is not None:
+            obs.append(rec)
+    if progress:
+        obs.append(Progress(case.name, case.duration_s))
+    t_wall = time.perf_counter()
+    try:
+        res = master.run(case.duration_s, observers=obs, pacer=pacer)
+        result = evaluate(case, case_file, built, res, row_name, row)
+        result.wall_s = time.perf_counter() - t_wall
+        if case.variants:
+            result.variants = _run_variants(case, case_file, res, built)
+        if rec is not None:
+            _record_events(rec, result)
+            rec.metrics(result.as_dict())
+            result.record = str(rec_path)
+    finally:
+        if rec is not None:
+            rec.close()
+    if write_json:
+        result.write(ROOT / "logs" / f"{case.name}.json")
+    return result
+
+
+def _recorder(path: Path, case: Case, case_file, built, master):
+    try:
+        from bench.recording.recorder import Recorder
+    except ImportError:  # recording lands separately; a run without it still checks its specs
+        print(f"bench: warning: recording unavailable, {path} not written", file=sys.stderr)
+        return None
+    from bench.control.loader import load_controller  # noqa: F401 - attachments only
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    attachments = {Path(case_file).name: Path(case_file)}
+    ctrl = resolve(case.controller, case_file)
+    if ctrl.exists():
+        attachments[ctrl.name] = ctrl
+    metadata = {
+        "case": case.name, "case_file": str(case_file), "bench_version": bench.__version__,
+        "git_revision": _git_revision() or "unknown", "seed": str(case.sensors.seed),
+        "parameters": built.vehicle.model_dump_json(), "step_s": repr(case.step_s),
+        "metric_definition_version": DEFINITION_VERSION,
+    }
+    fmu = getattr(built.system.blocks.get("plant"), "guid", None)
+    if fmu:
+        metadata["fmu_guid"] = str(fmu)
+    md = getattr(built.system.blocks.get("plant"), "model_description_xml", None)
+    if md:
+        attachments["modelDescription.xml"] = md
+    return Recorder(path, metadata=metadata, attachments=attachments)
+
+
+def _record_events(rec, result: CaseResult) -> None:
+    for ev in result.events:
+        rec.event(ev["t0"], "step", signal=ev["signal"], r0=ev["r0"], r1=ev["r1"])
+
+
+def evaluate(case: Case, case_file, built, res, row_name: str, row: SpecRow) -> CaseResult:
+    """Metrics of every step event, spec verdicts of the first one, expectation."""
+    events = []
+    for ev in built.events:
+        y_addr, u_addr, u_ref = built.measured["ref" if ev.signal == "ref" else ev.signal]
+        y, u = res[y_addr], res[u_addr]
+        m = step_metrics(res.time, y, t0=ev.t0, r0=ev.r0, r1=ev.r1, t_end=ev.t_end, u=u, u_ref=u_ref,
+                         u_limit=row.command_limit,
+                         abs_tol=0.0)
+        d = m.as_dict()
+        d["signal"] = y_addr
+        events.append(d)
+    specs = []
+    metrics = {}
+    if events:
+        metrics = {k: v for k, v in events[0].items() if k not in ("signal",)}
+        specs = [s.as_dict() for s in check(row, metrics, row_name=row_name)]
+    verdict = "pass" if all(s["verdict"] == "pass" for s in specs) else "fail"
+    if res.stopped_by:
+        verdict = "fail"
+    ok = verdict == case.expect
+    return CaseResult(case=case.name, file=str(case_file), verdict=verdict, expect=case.expect,
+                      reason=case.reason, ok=ok, specs=specs, events=events, metrics=metrics,
+                      spec_row=row_name, sim_time_s=res.stop_time,
+                      definition_version=DEFINITION_VERSION, bench_version=bench.__version__,
+                      stopped_by=res.stopped_by)
+
+
+def _run_variants(case: Case, case_file, main_res, built) -> dict:
+    """Fly each variant and report its metrics and how far its response is from the main run."""
+    out = {}
+    y_addr = next(iter(built.measured.values()))[0]
+    y_main = main_res[y_addr]
+    for var in case.variants:
+        vb = build_case(case, case_file, plant_spec=var.plant or case.plant, delay_override=var.delay_s)
+        vr = Master(vb.system).run(case.duration_s)
+        y = vr[y_addr]
+        diverged = not np.all(np.isfinite(y))
+        denom = float(np.linalg.norm(y_main - y_main.mean()))
+        nrmse = math.inf if diverged else float(np.linalg.norm(y - y_main)) / denom if denom else math.nan
+        ev_metrics = []
+        row = case.specs if isinstance(case.specs, SpecRow) else None
+        for ev in vb.events:
+            ya, ua, u_ref = vb.measured["ref" if ev.signal == "ref" else ev.signal]
+            m = step_metrics(vr.time, vr[ya], t0=ev.t0, r0=ev.r0, r1=ev.r1, t_end=ev.t_end,
+                             u=vr[ua], u_ref=u_ref, u_limit=row.command_limit if row else None)
+            ev_metrics.append(m.as_dict())
+        out[var.name] = {"nrmse_vs_main": nrmse, "peak_abs_response": float(np.max(np.abs(y))),
+                         "events": ev_metrics}
+    return out

@@ -1,0 +1,98 @@
+"""References, faults and disturbances of a case as source blocks, plus the step events to measure.
+
+Piecewise-constant signals (steps, doublets, the 1 m square, fault and disturbance schedules) use one
+small block, :class:`Schedule`; the chirp uses the registry's ``chirp`` source (paper Table 2).
+"""
+
+from __future__ import annotations
+
+import bisect
+from dataclasses import dataclass
+
+from bench.cosim.block import Block, Port
+
+
+class Schedule(Block):
+    """A piecewise-constant source: ``value`` from ``initial``, changing at the listed times.
+
+    Parameters
+    ----------
+    name : str
+    changes : list of (time_s, value)
+        Sorted by time; the value holds from that time on.
+    initial : float
+        Value before the first change.
+    unit : str
+        Unit of the output port ``y``.
+    """
+
+    def __init__(self, name: str, *, changes: list[tuple[float, float]], initial: float = 0.0,
+                 unit: str = "*"):
+        self.outputs = (Port("y", unit),)
+        super().__init__(name)
+        self.times = [float(t) for t, _ in changes]
+        if self.times != sorted(self.times):
+            raise ValueError("schedule change times must be sorted")
+        self.values = [float(initial)] + [float(v) for _, v in changes]
+
+    def initialize(self, t0: float) -> None:
+        self.output(t0)
+
+    def output(self, t: float) -> None:
+        # a change at time_s applies from the tick at time_s on (tolerance: half a microsecond)
+        self.y[0] = self.values[bisect.bisect_right(self.times, t + 5e-7)]
+
+    def step(self, t: float, h: float) -> None:
+        self.y[0] = self.values[bisect.bisect_right(self.times, t + h + 5e-7)]
+
+
+@dataclass
+class StepEvent:
+    """A reference step to measure: at ``t0`` from ``r0`` to ``r1`` until ``t_end`` on ``signal``."""
+
+    signal: str  # "roll", "x", ...
+    t0: float
+    r0: float
+    r1: float
+    t_end: float
+
+
+def reference_changes(stim, duration_s: float) -> tuple[dict[str, list[tuple[float, float]]], list[StepEvent]]:
+    """Schedules per reference signal and the step events they create.
+
+    Returns
+    -------
+    changes : dict
+        ``{"ref": [...]}`` for one axis, ``{"x": [...], "y": [...]}`` for the square trajectory.
+    events : list of StepEvent
+    """
+    a, t1 = stim.amplitude_si, stim.time_s
+    if stim.kind == "step":
+        return {"ref": [(t1, a)]}, [StepEvent("ref", t1, 0.0, a, duration_s)]
+    if stim.kind == "doublet":
+        t2, t3 = t1 + stim.width_s, t1 + 2 * stim.width_s
+        ch = [(t1, a), (t2, -a)] + ([(t3, 0.0)] if t3 < duration_s else [])
+        ev = [StepEvent("ref", t1, 0.0, a, min(t2, duration_s))]
+        if t2 < duration_s:
+            ev.append(StepEvent("ref", t2, a, -a, min(t3, duration_s)))
+        return {"ref": ch}, ev
+    if stim.kind == "square":
+        # 1 m square (Sec. 3.4.2): north, east, south, west, one leg each
+        s, L = stim.side_m, stim.leg_s
+        corners = [(s, 0.0), (s, s), (0.0, s), (0.0, 0.0)]
+        cx, cy, ev = [], [], []
+        px, py = 0.0, 0.0
+        for i, (x, y) in enumerate(corners):
+            t = t1 + i * L
+            if t >= duration_s:
+                break
+            end = min(t + L, duration_s)
+            if x != px:
+                cx.append((t, x))
+                ev.append(StepEvent("x", t, px, x, end))
+            if y != py:
+                cy.append((t, y))
+                ev.append(StepEvent("y", t, py, y, end))
+            px, py = x, y
+        return {"x": cx, "y": cy}, ev
+    return {}, []  # chirp: no step events (frequency-domain checks only)
