@@ -1,0 +1,192 @@
+"""DroneCAN (UAVCAN v0) ESC protocol, encoded and decoded with the ``dronecan`` package.
+
+Out: ``uavcan.equipment.esc.RawCommand`` (data type 1030, ``int14[<=20] cmd``) and the bench's own
+``uavcan.protocol.NodeStatus`` (341) at 1 Hz.  In: ``uavcan.equipment.esc.Status`` (1034, three
+frames with a transfer CRC) and other nodes' NodeStatus.
+
+The ``dronecan`` package does the bit packing, the tail byte (start/end of transfer, toggle,
+5-bit transfer id), the 29-bit id (priority | type id | service flag | source node) and the
+multi-frame CRC.  What this module adds is the state a node must keep: one transfer id counter
+per data type (mod 32), reassembly of multi-frame transfers per (CAN id, transfer id), and error
+counting instead of exceptions.  ``dronecan``'s own ``TransferManager`` is not used: its
+``remove_inactive_transfers`` deletes from the dict it iterates.  Its python-can driver is not used
+either (receive timeout multiplied by 1000, pydronecan issue #77; frames stamped on return).
+
+Command scaling (DESIGN.md, eq. 7-8): a RawCommand value is ``round(8191 * M*_cmd)`` with
+``M*_cmd = sqrt(M_cmd)``; quadrotors send only values >= 0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+RAW_COMMAND_ID = 1030
+STATUS_ID = 1034
+NODE_STATUS_ID = 341
+RAW_COMMAND_MAX = 8191
+#: at most this many partial transfers are kept (garbage must not grow memory)
+_MAX_PARTIAL = 64
+
+
+def _dronecan():
+    import dronecan  # ~0.3 s to import its DSDL: only when a protocol object is built
+
+    return dronecan
+
+
+@dataclass(frozen=True)
+class EscStatus:
+    """One ``uavcan.equipment.esc.Status`` (1034) message."""
+
+    node_id: int
+    esc_index: int
+    error_count: int
+    voltage_v: float
+    current_a: float
+    temperature_k: float
+    rpm: int
+    power_rating_pct: int
+    t_ns: int = 0
+
+
+@dataclass(frozen=True)
+class NodeStatusMsg:
+    """One ``uavcan.protocol.NodeStatus`` (341) message."""
+
+    node_id: int
+    uptime_s: int
+    health: int
+    mode: int
+    t_ns: int = 0
+
+
+@dataclass(frozen=True)
+class RawCommandMsg:
+    """One ``uavcan.equipment.esc.RawCommand`` (1030) message (decoded by the emulated ESC)."""
+
+    node_id: int
+    cmd: tuple[int, ...]
+    t_ns: int = 0
+
+
+def command_value(m_star: float) -> int:
+    """RawCommand value for the ESC command ``M*_cmd`` in [0, 1]: ``round(8191 * M*)``, clamped."""
+    if not m_star > 0.0:  # also catches NaN: never spin on a non-finite command
+        return 0
+    return min(RAW_COMMAND_MAX, int(round(RAW_COMMAND_MAX * m_star)))
+
+
+class DroneCanCodec:
+    """A DroneCAN node's encoder/decoder state (no I/O).
+
+    Parameters
+    ----------
+    node_id : int
+        This node's id, 1..127 (the bench defaults to 100, ours).
+    priority : int
+        Transfer priority 0 (highest) .. 31 for RawCommand; 16 is the notes' worked example.
+    """
+
+    def __init__(self, *, node_id: int = 100, priority: int = 16, status_priority: int = 20):
+        if not 1 <= node_id <= 127:
+            raise ValueError(f"DroneCAN node id: expected 1..127, got {node_id}")
+        if not 0 <= priority <= 31:
+            raise ValueError(f"DroneCAN priority: expected 0..31, got {priority}")
+        self.node_id = node_id
+        self.priority = priority
+        self.status_priority = status_priority
+        self._tid: dict[int, int] = {}
+        self._partial: dict[tuple[int, int], list] = {}
+        self.errors = 0
+        self._dc = _dronecan()
+
+    # -- encoding ----------------------------------------------------------------------------
+    def _frames(self, payload, priority: int, transfer_id: int | None = None) -> list[tuple[int, bytes]]:
+        dc = self._dc
+        dtid = dc.get_dronecan_data_type(payload).default_dtid
+        if transfer_id is None:
+            transfer_id = self._tid.get(dtid, 0)
+            self._tid[dtid] = (transfer_id + 1) & 0x1F
+        tr = dc.transport.Transfer(transfer_id=transfer_id, source_node_id=self.node_id,
+                                   payload=payload, transfer_priority=priority)
+        return [(f.message_id, bytes(f.bytes)) for f in tr.to_frames()]
+
+    def raw_command(self, cmd: Sequence[int], *, transfer_id: int | None = None) -> list[tuple[int, bytes]]:
+        """Frames ``(can_id, data)`` of one RawCommand; each value must be in [-8192, 8191]."""
+        values = [int(c) for c in cmd]
+        for v in values:
+            if not -8192 <= v <= RAW_COMMAND_MAX:
+                raise ValueError(f"RawCommand value: expected -8192..8191, got {v}")
+        msg = self._dc.uavcan.equipment.esc.RawCommand(cmd=values)
+        return self._frames(msg, self.priority, transfer_id)
+
+    def node_status(self, uptime_s: int, *, health: int = 0, mode: int = 0) -> list[tuple[int, bytes]]:
+        """Frames of this node's NodeStatus (health 0 OK, mode 0 OPERATIONAL)."""
+        msg = self._dc.uavcan.protocol.NodeStatus(uptime_sec=int(uptime_s), health=health, mode=mode,
+                                                 sub_mode=0, vendor_specific_status_code=0)
+        return self._frames(msg, self.status_priority)
+
+    def esc_status(self, *, esc_index: int, rpm: int, voltage_v: float = 16.0, current_a: float = 0.0,
+                   temperature_k: float = 300.0, error_count: int = 0,
+                   power_rating_pct: int = 0) -> list[tuple[int, bytes]]:
+        """Frames of an ESC Status (used by the emulated ESC)."""
+        msg = self._dc.uavcan.equipment.esc.Status(
+            error_count=int(error_count), voltage=float(voltage_v), current=float(current_a),
+            temperature=float(temperature_k), rpm=int(rpm), power_rating_pct=int(power_rating_pct),
+            esc_index=int(esc_index))
+        return self._frames(msg, self.status_priority)
+
+    # -- decoding ----------------------------------------------------------------------------
+    def feed(self, can_id: int, data: bytes, t_ns: int = 0):
+        """Consume one received frame; return the decoded message when a transfer completes.
+
+        Returns
+        -------
+        EscStatus, NodeStatusMsg, RawCommandMsg or None
+            ``None`` while a transfer is incomplete, for other data types, and for malformed
+            input (counted in ``errors``: bad tail flags, toggle, CRC, undecodable payload).
+        """
+        dc = self._dc
+        if not data or can_id > 0x1FFFFFFF:
+            self.errors += 1
+            return None
+        tail = data[-1]
+        key = (can_id, tail & 0x1F)
+        sot, eot = bool(tail & 0x80), bool(tail & 0x40)
+        if sot:
+            if len(self._partial) >= _MAX_PARTIAL and key not in self._partial:
+                self._partial.pop(next(iter(self._partial)))
+                self.errors += 1
+            self._partial[key] = []
+        elif key not in self._partial:
+            self.errors += 1  # continuation without a start: lost frame or garbage
+            return None
+        frames = self._partial[key]
+        frames.append(dc.transport.Frame(can_id, data, ts_monotonic=t_ns * 1e-9))
+        if len(frames) > 40:  # longer than any message the bench knows: garbage
+            del self._partial[key]
+            self.errors += 1
+            return None
+        if not eot:
+            return None
+        del self._partial[key]
+        if can_id & 0x80:  # service transfers are not part of the ESC protocol
+            return None
+        dtid = (can_id >> 8) & 0xFFFF
+        if dtid not in (STATUS_ID, NODE_STATUS_ID, RAW_COMMAND_ID) or can_id & 0x7F == 0:
+            return None
+        tr = dc.transport.Transfer()
+        try:
+            tr.from_frames(frames)
+            p = tr.payload
+            if dtid == STATUS_ID:
+                return EscStatus(tr.source_node_id, int(p.esc_index), int(p.error_count),
+                                 float(p.voltage), float(p.current), float(p.temperature), int(p.rpm),
+                                 int(p.power_rating_pct), t_ns)
+            if dtid == NODE_STATUS_ID:
+                return NodeStatusMsg(tr.source_node_id, int(p.uptime_sec), int(p.health), int(p.mode), t_ns)
+            return RawCommandMsg(tr.source_node_id, tuple(int(c) for c in p.cmd), t_ns)
+        except Exception:  # noqa: BLE001 - dronecan raises TransferError, IndexError, ValueError...
+            self.errors += 1
+            return None
