@@ -1,0 +1,268 @@
+"""A chunked MCAP writer that takes whole chunks of pre-encoded messages.
+
+The ``mcap`` library's :class:`mcap.writer.Writer` builds a ``Message`` object and packs it with
+several ``struct`` calls for every message (about 6 µs each here), which alone would spend the
+recorder's whole budget (issue 6: ≤ 6 µs per message all-in).  This writer keeps the library for
+every record it writes (header, schemas, channels, chunks, indexes, statistics, footer come from
+:mod:`mcap.records`) and packs only the *message records inside a chunk* itself, in one pass per
+chunk (:func:`pack_messages`), with the message indexes built by numpy.
+
+Crash safety (DESIGN.md, "Recording"): schemas and channels are written in the data section
+*outside* chunks as soon as they are registered, and every chunk is flushed to the OS when it is
+written, so a process killed with SIGKILL leaves a file whose complete chunks can all be read back
+(:func:`bench.recording.reader.recover`).  Nothing is ever rewritten in place.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+
+MAGIC = b"\x89MCAP0\r\n"
+#: opcode, record length, channel id, sequence, log time, publish time (MCAP spec, "Message")
+_MSG_HEAD = struct.Struct("<BQHIQQ")
+MSG_HEAD_SIZE = _MSG_HEAD.size  # 31 bytes
+COMPRESSIONS = ("zstd", "lz4", "none")
+
+
+def pack_messages(channel_ids, sequences, log_times, payloads) -> tuple[bytes, np.ndarray]:
+    """Pack message records for one chunk.
+
+    Parameters
+    ----------
+    channel_ids, sequences, log_times : sequence of int, length n
+        Per message; ``log_times`` in ns.
+    payloads : list of bytes, length n
+
+    Returns
+    -------
+    records : bytes
+        The concatenated MCAP message records.
+    offsets : ndarray of int64, shape (n,)
+        Offset of each record inside ``records`` (for the message indexes).
+    """
+    pack = _MSG_HEAD.pack
+    op = int(Opcode.MESSAGE)
+    heads = [pack(op, 22 + len(p), c, s, t, t)
+             for c, s, t, p in zip(channel_ids, sequences, log_times, payloads)]
+    sizes = np.fromiter(map(len, payloads), dtype=np.int64, count=len(payloads)) + MSG_HEAD_SIZE
+    offsets = np.zeros(len(payloads), dtype=np.int64)
+    if len(payloads) > 1:
+        np.cumsum(sizes[:-1], out=offsets[1:])
+    parts = [None] * (2 * len(payloads))
+    parts[0::2] = heads
+    parts[1::2] = payloads
+    return b"".join(parts), offsets
+
+
+def _message_index(channel_id: int, log_times: np.ndarray, offsets: np.ndarray) -> bytes:
+    """One MessageIndex record (opcode 0x07), packed with numpy instead of a loop."""
+    pairs = np.empty((len(log_times), 2), dtype="<u8")
+    pairs[:, 0] = log_times
+    pairs[:, 1] = offsets
+    body = pairs.tobytes()
+    return struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + len(body), channel_id, len(body)) + body
+
+
+class ChunkWriter:
+    """Append-only MCAP writer whose unit of message writing is a chunk.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file (overwritten).
+    compression : {"zstd", "lz4", "none"}
+        Chunk compression.  zstd level 1 costs about as much as lz4 here and compresses the JSON
+        payloads about 3x; both are read by Foxglove, PlotJuggler and the ``@mcap`` readers.
+    """
+
+    def __init__(self, path: str | Path, *, compression: str = "zstd"):
+        if compression not in COMPRESSIONS:
+            raise ValueError(f"compression: expected one of {', '.join(COMPRESSIONS)}, got {compression!r}")
+        self.path = Path(path)
+        self.compression = "" if compression == "none" else compression
+        if compression == "zstd":
+            import zstandard
+
+            self._compress = zstandard.ZstdCompressor(level=1).compress
+        elif compression == "lz4":
+            import lz4.frame
+
+            self._compress = lz4.frame.compress
+        else:
+            self._compress = None
+        self._fh = open(self.path, "wb")
+        self._rb = RecordBuilder()
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._attachment_indexes: list[AttachmentIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self.counts: dict[int, int] = defaultdict(int)
+        self.message_count = 0
+        self.start_time: int | None = None
+        self.end_time = 0
+        self.closed = False
+
+    # -- records outside chunks ----------------------------------------------------------------
+    def _emit(self, record) -> int:
+        """Write one library record now; return its offset."""
+        offset = self._fh.tell()
+        record.write(self._rb)
+        self._fh.write(self._rb.end())
+        return offset
+
+    def start(self, *, profile: str = "", library: str = "") -> None:
+        self._fh.write(MAGIC)
+        self._emit(Header(profile=profile, library=library))
+        self._fh.flush()
+
+    def add_schema(self, name: str, encoding: str, data: bytes, *, schema_id: int | None = None) -> int:
+        sid = schema_id if schema_id is not None else len(self.schemas) + 1
+        schema = Schema(id=sid, name=name, encoding=encoding, data=data)
+        self.schemas[sid] = schema
+        self._emit(schema)
+        return sid
+
+    def add_channel(self, topic: str, message_encoding: str, schema_id: int,
+                    metadata: dict[str, str] | None = None, *, channel_id: int | None = None) -> int:
+        cid = channel_id if channel_id is not None else len(self.channels) + 1
+        channel = Channel(id=cid, topic=topic, message_encoding=message_encoding,
+                          schema_id=schema_id, metadata=dict(metadata or {}))
+        self.channels[cid] = channel
+        self._emit(channel)
+        self._fh.flush()
+        return cid
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        rec = Metadata(name=name, metadata=dict(data))
+        offset = self._emit(rec)
+        self._metadata_indexes.append(MetadataIndex(offset=offset, length=self._fh.tell() - offset,
+                                                    name=name))
+        self._fh.flush()
+
+    def add_attachment(self, name: str, media_type: str, data: bytes, *, log_time: int = 0,
+                       create_time: int = 0) -> None:
+        rec = Attachment(create_time=create_time, log_time=log_time, name=name,
+                         media_type=media_type, data=bytes(data))
+        offset = self._emit(rec)
+        self._attachment_indexes.append(AttachmentIndex(
+            offset=offset, length=self._fh.tell() - offset, create_time=create_time,
+            log_time=log_time, data_size=len(rec.data), name=name, media_type=media_type))
+        self._fh.flush()
+
+    # -- chunks --------------------------------------------------------------------------------
+    def write_chunk(self, channel_ids: np.ndarray, log_times: np.ndarray, records: bytes,
+                    offsets: np.ndarray) -> None:
+        """Write one chunk of packed message records (:func:`pack_messages`) and its indexes.
+
+        ``channel_ids``, ``log_times`` and ``offsets`` describe each message (int arrays, length n).
+        """
+        n = len(channel_ids)
+        if n == 0:
+            return
+        channel_ids = np.asarray(channel_ids)
+        log_times = np.asarray(log_times, dtype=np.int64)
+        t0, t1 = int(log_times.min()), int(log_times.max())
+        data = self._compress(records) if self._compress else records
+        chunk = Chunk(compression=self.compression, data=data, message_start_time=t0,
+                      message_end_time=t1, uncompressed_crc=zlib.crc32(records),
+                      uncompressed_size=len(records))
+        chunk_offset = self._emit(chunk)
+        chunk_length = self._fh.tell() - chunk_offset
+        index_start = self._fh.tell()
+        index_offsets = {}
+        parts = []
+        pos = index_start
+        for cid in np.unique(channel_ids).tolist():
+            sel = channel_ids == cid
+            rec = _message_index(cid, log_times[sel], offsets[sel])
+            index_offsets[cid] = pos
+            pos += len(rec)
+            parts.append(rec)
+            self.counts[cid] += int(sel.sum())
+        self._fh.write(b"".join(parts))
+        self._chunk_indexes.append(ChunkIndex(
+            message_start_time=t0, message_end_time=t1, chunk_start_offset=chunk_offset,
+            chunk_length=chunk_length, message_index_offsets=index_offsets,
+            message_index_length=pos - index_start, compression=self.compression,
+            compressed_size=len(data), uncompressed_size=len(records)))
+        self.message_count += n
+        self.start_time = t0 if self.start_time is None else min(self.start_time, t0)
+        self.end_time = max(self.end_time, t1)
+        # hand the chunk to the OS now: a SIGKILL after this line cannot lose it
+        self._fh.flush()
+
+    @property
+    def chunk_count(self) -> int:
+        return len(self._chunk_indexes)
+
+    # -- end -----------------------------------------------------------------------------------
+    def finish(self) -> None:
+        """Write the summary section and footer and close the file (MCAP spec, "Summary")."""
+        if self.closed:
+            return
+        self._emit(DataEnd(data_section_crc=0))
+        summary_start = self._fh.tell()
+        rb = RecordBuilder()
+        offsets: list[SummaryOffset] = []
+
+        def group(opcode, records):
+            start = rb.count
+            for r in records:
+                r.write(rb)
+            if rb.count > start:
+                offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
+                                             group_length=rb.count - start))
+
+        group(Opcode.SCHEMA, self.schemas.values())
+        group(Opcode.CHANNEL, self.channels.values())
+        stats = Statistics(
+            message_count=self.message_count, schema_count=len(self.schemas),
+            channel_count=len(self.channels), attachment_count=len(self._attachment_indexes),
+            metadata_count=len(self._metadata_indexes), chunk_count=len(self._chunk_indexes),
+            message_start_time=self.start_time or 0, message_end_time=self.end_time,
+            channel_message_counts=dict(self.counts))
+        group(Opcode.STATISTICS, [stats])
+        group(Opcode.CHUNK_INDEX, self._chunk_indexes)
+        group(Opcode.ATTACHMENT_INDEX, self._attachment_indexes)
+        group(Opcode.METADATA_INDEX, self._metadata_indexes)
+        summary_offset_start = summary_start + rb.count
+        for o in offsets:
+            o.write(rb)
+        summary = rb.end()
+        crc = zlib.crc32(summary)
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc)
+        self._fh.write(summary)
+        self._emit(Footer(summary_start=summary_start, summary_offset_start=summary_offset_start,
+                          summary_crc=crc))
+        self._fh.write(MAGIC)
+        self._fh.close()
+        self.closed = True
+
+    def abandon(self) -> None:
+        """Close the file without a summary (it stays readable as a truncated log)."""
+        if not self.closed:
+            self._fh.close()
+            self.closed = True

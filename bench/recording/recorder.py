@@ -1,0 +1,391 @@
+"""The MCAP recorder: an :class:`~bench.cosim.master.Observer` that logs every block output.
+
+Cost model (issue 6: ≤ 6 µs per message all-in).  The stepping loop only copies the master's
+signal buffer ``Y`` into a preallocated row of a chunk buffer (one numpy assignment per tick,
+whatever the number of topics).  When the buffer holds one chunk (``chunk_s`` of simulated time or
+about ``chunk_bytes`` of messages, whichever comes first), the chunk is encoded in one batch:
+
+* per topic, the ticks it updates on are selected with one vectorised mask, each field column is
+  turned into JSON number tokens by one ``orjson.dumps`` call, and the messages are filled into a
+  preformatted ``bytes`` template (``b'{"tick":%b,"t_ns":%b,"phi":%b}'``): no dict is built per
+  message, and numbers are written in shortest round-trip form (so the payloads of the same run are
+  byte-identical, and a CSV export round-trips exactly);
+* the message records are packed and written as one MCAP chunk by
+  :class:`bench.recording.mcapfile.ChunkWriter`, compressed with zstd (level 1) and flushed to the
+  OS, so a killed run loses at most the chunk in memory.
+
+Message ``log_time`` is the simulation time ``t = k*h`` in ns (``wall_clock=True``, for HIL: the
+wall clock when the tick's outputs were seen; ``t_ns`` in the message stays the tick time).
+"""
+
+from __future__ import annotations
+
+import operator
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import orjson
+
+from bench.cosim.master import Observer
+from bench.errors import ConfigError, DataError
+from bench.recording import schemas as S
+from bench.recording.mcapfile import MSG_HEAD_SIZE, ChunkWriter, pack_messages
+
+PROFILE = ""  # JSON messages with jsonschema schemas need no MCAP profile
+_NUM = orjson.OPT_SERIALIZE_NUMPY
+
+_MEDIA_TYPES = {".yaml": "application/yaml", ".yml": "application/yaml", ".json": "application/json",
+                ".xml": "application/xml", ".csv": "text/csv", ".txt": "text/plain",
+                ".md": "text/markdown", ".png": "image/png", ".html": "text/html"}
+
+
+class _SignalChannel:
+    """One signal topic: which columns of ``Y``, how often, and its message template."""
+
+    __slots__ = ("topic", "cid", "cols", "every", "template", "fields", "seq", "order")
+
+    def __init__(self, topic, cid, cols, every, fields, order):
+        self.topic, self.cid, self.every, self.fields, self.order = topic, cid, every, fields, order
+        self.cols = np.asarray(cols, dtype=np.intp)
+        parts = [b'{"tick":%b,"t_ns":%b']
+        for f in fields:
+            parts.append(b"," + orjson.dumps(f).replace(b"%", b"%%") + b":%b")
+        self.template = b"".join(parts) + b"}"
+        self.seq = 0
+
+
+def _tokens(values: np.ndarray) -> list[bytes]:
+    """JSON tokens of a 1-D array (one orjson call for the whole column)."""
+    if values.size == 0:
+        return []
+    return orjson.dumps(np.ascontiguousarray(values), option=_NUM)[1:-1].split(b",")
+
+
+def _git_revision() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
+                             capture_output=True, text=True, timeout=5)
+        return out.stdout.strip() if out.returncode == 0 else ""
+    except (OSError, subprocess.SubprocessError):
+        return ""
+
+
+def _metadata_strings(data: dict) -> dict[str, str]:
+    """MCAP metadata is str -> str: strings stay as they are, anything else is JSON."""
+    return {str(k): v if isinstance(v, str) else S.dumps(v).decode() for k, v in data.items()}
+
+
+class Recorder(Observer):
+    """Record a run (and anything else: events, metrics, raw frames) to one MCAP file.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output ``.mcap`` file (overwritten; its folder is created).
+    metadata : dict, optional
+        Written as the ``bench`` metadata record (case, seed, FMU GUID, parameters ...; non-string
+        values JSON-encoded), with ``bench_version`` and ``git_revision`` added.
+    attachments : dict of str -> bytes | str | Path, optional
+        Attachment name -> content.  A :class:`~pathlib.Path` (or a one-line ``str`` naming an
+        existing file) is read from disk; other ``str`` values are the text itself.
+    decimation : dict of str -> int, optional
+        Signal topic -> keep every n-th update (1 = all, the default).
+    chunk_s : float
+        Chunk length in simulated time [s] (crash safety: a SIGKILL loses at most this much).
+    chunk_bytes : int
+        Approximate upper bound of a chunk's uncompressed size [bytes].
+    compression : {"zstd", "lz4", "none"}
+    wall_clock : bool
+        Use the wall clock (ns since the epoch) as log time (HIL); ``t_ns`` stays the tick time.
+
+    Examples
+    --------
+    >>> with Recorder("logs/run.mcap", metadata={"case": "roll_lqg", "seed": 1}) as rec:  # doctest: +SKIP
+    ...     result = master.run(10.0, observers=[rec])
+    ...     rec.event(1.0, "step", signal="/plant/attitude:phi", r0=0.0, r1=0.1)
+    ...     rec.metrics({"case": "roll_lqg", "verdict": "pass", "specs": []})
+    """
+
+    def __init__(self, path: str | Path, *, metadata: dict | None = None,
+                 attachments: dict[str, bytes | str | Path] | None = None,
+                 decimation: dict[str, int] | None = None, chunk_s: float = 1.0,
+                 chunk_bytes: int = 4 * 1024 * 1024, compression: str = "zstd",
+                 wall_clock: bool = False):
+        if chunk_s <= 0:
+            raise ConfigError(f"recorder chunk_s: expected > 0 s, got {chunk_s!r}")
+        if chunk_bytes < 1024:
+            raise ConfigError(f"recorder chunk_bytes: expected >= 1024, got {chunk_bytes!r}")
+        for topic, n in (decimation or {}).items():
+            if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+                raise ConfigError(f"recorder decimation[{topic!r}]: expected an integer >= 1, got {n!r}")
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.decimation = dict(decimation or {})
+        self.chunk_s = float(chunk_s)
+        self.chunk_bytes = int(chunk_bytes)
+        self.wall_clock = bool(wall_clock)
+        try:
+            self._w = ChunkWriter(self.path, compression=compression)
+        except ValueError as exc:
+            raise ConfigError(f"recorder: {exc}") from None
+        except OSError as exc:
+            raise DataError(f"{self.path}: cannot write: {exc.strerror}") from None
+        from importlib.metadata import version
+
+        self._w.start(profile=PROFILE, library=f"bench/{version('bench')} mcap-python/{version('mcap')}")
+        meta = {"bench_version": version("bench"), "git_revision": _git_revision()}
+        meta.update(metadata or {})
+        self._w.add_metadata("bench", _metadata_strings(meta))
+        for name, content in (attachments or {}).items():
+            self._attach(name, content)
+        self._raw: dict[str, tuple[int, int]] = {}  # topic -> (channel id, sort order)
+        self._seq: dict[int, int] = {}
+        self._signals: list[_SignalChannel] = []
+        self._pending: list[tuple[int, int, int, bytes]] = []  # (log_time, order, cid, payload)
+        self._pending_bytes = 0
+        self._master = None
+        self._h = None
+        self._step_ns = None
+        self._n = 0
+        self._cap = 0
+        self._last_t_ns = 0
+        self._wall0 = time.time_ns()
+        self._events_cid = self._fixed_channel(S.EVENTS_TOPIC, "bench.event", S.EVENT_SCHEMA)
+        self._metrics_cid = self._fixed_channel(S.METRICS_TOPIC, "bench.metrics", S.METRICS_SCHEMA)
+
+    # -- setup ---------------------------------------------------------------------------------
+    def _attach(self, name: str, content) -> None:
+        if isinstance(content, str) and "\n" not in content and len(content) < 4096 \
+                and Path(content).is_file():
+            content = Path(content)
+        if isinstance(content, Path):
+            try:
+                data = content.read_bytes()
+            except OSError as exc:
+                raise DataError(f"attachment {name!r}: cannot read {content}: {exc.strerror}") from None
+        elif isinstance(content, str):
+            data = content.encode()
+        else:
+            data = bytes(content)
+        media = _MEDIA_TYPES.get(Path(name).suffix.lower(), "application/octet-stream")
+        self._w.add_attachment(name, media, data, log_time=0, create_time=0)
+
+    def _fixed_channel(self, topic: str, schema_name: str, schema: dict,
+                       metadata: dict | None = None) -> int:
+        sid = self._w.add_schema(schema_name, S.SCHEMA_ENCODING, S.dumps_schema(schema))
+        cid = self._w.add_channel(topic, S.MESSAGE_ENCODING, sid, metadata)
+        self._seq[cid] = 0
+        return cid
+
+    def start(self, master) -> None:
+        """Register one channel per block port group of ``master.order`` and size the chunk buffer."""
+        if self._master is not None:
+            raise ConfigError(f"{self.path}: a Recorder records one run; make a new one for the next")
+        self._master = master
+        self._h = h = float(master.h)
+        step_ns = round(h * 1e9)
+        self._step_ns = step_ns if abs(step_ns - h * 1e9) < 1e-6 else None
+        known = []
+        est_tick_bytes = 0.0
+        for b in master.order:
+            units = {p.name: p.unit for p in b.outputs}
+            for topic, ports in S.signal_topics(b):
+                known.append(topic)
+                every = b.period_ticks * self.decimation.get(topic, 1)
+                schema = S.signal_schema(topic, [(p, units[p]) for p in ports])
+                meta = {"block": b.name, "kind": type(b).__name__, "period_ticks": str(every),
+                        "rate_hz": repr(1.0 / (every * h)),
+                        "units": S.dumps({p: units[p] for p in ports}).decode()}
+                sid = self._w.add_schema(f"bench{topic.replace('/', '.')}", S.SCHEMA_ENCODING,
+                                         S.dumps_schema(schema))
+                cid = self._w.add_channel(topic, S.MESSAGE_ENCODING, sid, meta)
+                cols = [master.offset[b.name] + b.output_index(p) for p in ports]
+                ch = _SignalChannel(topic, cid, cols, every, list(ports), order=len(self._signals))
+                self._signals.append(ch)
+                # ~22 characters per number, tick and t_ns, template and record header
+                est_tick_bytes += (len(ch.template) + 22 * (len(ports) + 2) + MSG_HEAD_SIZE) / every
+        unknown = sorted(set(self.decimation) - set(known))
+        if unknown:
+            from bench.cosim.system import nearest
+
+            raise ConfigError(f"recorder decimation: unknown topic {unknown[0]!r}"
+                              f"{nearest(unknown[0], known)}; topics: {', '.join(known)}")
+        meta = {"step_s": repr(h), "blocks": S.dumps([b.describe() for b in master.order]).decode()}
+        self._w.add_metadata("system", meta)
+        by_time = max(1, round(self.chunk_s / h))
+        by_bytes = max(1, int(self.chunk_bytes / max(est_tick_bytes, 1.0)))
+        self._cap = min(by_time, by_bytes)
+        self._rows = np.empty((self._cap, master.Y.size))
+        self._ticks = np.empty(self._cap, dtype=np.int64)
+        self._walls = np.empty(self._cap, dtype=np.int64) if self.wall_clock else None
+        self._n = 0
+
+    # -- the stepping path ---------------------------------------------------------------------
+    def tick(self, k: int, t: float, Y: np.ndarray) -> None:
+        i = self._n
+        self._rows[i] = Y
+        self._ticks[i] = k
+        if self._walls is not None:
+            self._walls[i] = time.time_ns()
+        self._n = i = i + 1
+        if i == self._cap:
+            self._flush()
+
+    # -- batch encoding ------------------------------------------------------------------------
+    def _tick_ns(self, ticks: np.ndarray) -> np.ndarray:
+        if self._step_ns is not None:
+            return ticks * self._step_ns
+        return np.rint(ticks * (self._h * 1e9)).astype(np.int64)
+
+    def _flush(self) -> None:
+        """Encode the buffered ticks and pending messages as one chunk and write it."""
+        n, self._n = self._n, 0
+        cids: list[np.ndarray] = []
+        seqs: list[np.ndarray] = []
+        times: list[np.ndarray] = []
+        orders: list[np.ndarray] = []
+        payloads: list[bytes] = []
+        if n:
+            ticks = self._ticks[:n]
+            rows = self._rows[:n]
+            walls = self._walls[:n] if self._walls is not None else None
+            self._last_t_ns = int(self._tick_ns(ticks[-1:])[0])
+            for ch in self._signals:
+                sel = np.flatnonzero(ticks % ch.every == 0) if ch.every > 1 else None
+                tk = ticks if sel is None else ticks[sel]
+                m = tk.size
+                if m == 0:
+                    continue
+                tns = self._tick_ns(tk)
+                vals = rows[:, ch.cols] if sel is None else rows[np.ix_(sel, ch.cols)]
+                columns = [_tokens(tk), _tokens(tns)] + [_tokens(c) for c in vals.T]
+                tpl = ch.template
+                payloads += [tpl % r for r in zip(*columns)]
+                cids.append(np.full(m, ch.cid, dtype=np.int64))
+                seqs.append(np.arange(ch.seq, ch.seq + m, dtype=np.int64))
+                ch.seq += m
+                times.append(tns if walls is None else (walls if sel is None else walls[sel]))
+                orders.append(np.full(m, ch.order, dtype=np.int64))
+        if self._pending:
+            lt, od, cd, pl = zip(*self._pending)
+            self._pending, self._pending_bytes = [], 0
+            pend_cids = np.asarray(cd, dtype=np.int64)
+            pend_seq = np.empty(len(cd), dtype=np.int64)
+            for j, cid in enumerate(cd):
+                pend_seq[j] = self._seq[cid]
+                self._seq[cid] += 1
+            cids.append(pend_cids)
+            seqs.append(pend_seq)
+            times.append(np.asarray(lt, dtype=np.int64))
+            orders.append(np.asarray(od, dtype=np.int64))
+            payloads += pl
+        if not payloads:
+            return
+        cid_a, seq_a = np.concatenate(cids), np.concatenate(seqs)
+        time_a, order_a = np.concatenate(times), np.concatenate(orders)
+        # log-time order inside the chunk, ties in topic order: readers that go by file order
+        # (and the CSV export) see messages as they happened
+        perm = np.lexsort((order_a, time_a))
+        if len(payloads) > 1:
+            payloads = list(operator.itemgetter(*perm.tolist())(payloads))
+        cid_a, seq_a, time_a = cid_a[perm], seq_a[perm], time_a[perm]
+        records, offsets = pack_messages(cid_a.tolist(), seq_a.tolist(), time_a.tolist(), payloads)
+        self._w.write_chunk(cid_a, time_a, records, offsets)
+
+    # -- everything else -----------------------------------------------------------------------
+    def _t_ns(self, t_s: float) -> int:
+        return round(t_s * 1e9)
+
+    def _log_time(self, t_ns: int) -> int:
+        return self._wall0 + t_ns if self.wall_clock else t_ns
+
+    def _queue(self, t_ns: int, order: int, cid: int, payload: bytes) -> None:
+        self._check_open()
+        self._pending.append((self._log_time(t_ns), order, cid, payload))
+        self._pending_bytes += len(payload) + MSG_HEAD_SIZE
+        if self._pending_bytes >= self.chunk_bytes:
+            self._flush()
+
+    def _check_open(self) -> None:
+        if self._w.closed:
+            raise DataError(f"{self.path}: the recorder is closed")
+
+    def event(self, t_s: float, kind: str, **fields) -> None:
+        """Record an event at simulation time ``t_s`` [s] on ``/bench/events``.
+
+        ``kind`` is e.g. ``"step"``, ``"saturation_on"``, ``"saturation_off"``, ``"fault"``,
+        ``"failsafe"``; ``fields`` are free (numbers, strings, lists, dicts).
+        """
+        t_ns = self._t_ns(t_s)
+        msg = {"tick": round(t_s / self._h)} if self._h else {}
+        msg.update(t_ns=t_ns, kind=str(kind))
+        msg.update(fields)
+        self._queue(t_ns, 1 << 30, self._events_cid, S.dumps(msg))
+
+    def metrics(self, data: dict, *, t_s: float | None = None) -> None:
+        """Record the run's results (spec verdicts, metrics) on ``/bench/metrics`` and flush.
+
+        ``t_s`` defaults to the last recorded tick time.
+        """
+        t_ns = self._t_ns(t_s) if t_s is not None else self._last_t_ns
+        self._queue(t_ns, (1 << 30) + 1, self._metrics_cid, S.dumps({"t_ns": t_ns, **data}))
+        self._flush()  # the verdict is worth having on disk at once
+
+    def write(self, topic: str, t_ns: int, data: dict, *, tick: int | None = None) -> None:
+        """Record a raw message (HIL CAN frame, serial bytes ...) on ``topic`` at ``t_ns`` [ns].
+
+        The channel is created on first use, with a schema inferred from ``data``; ``bytes``
+        values are stored as base64 strings.
+        """
+        entry = self._raw.get(topic)
+        if entry is None:
+            if not topic.startswith("/"):
+                raise ConfigError(f"recorder topic {topic!r}: expected a name starting with '/'")
+            cid = self._fixed_channel(topic, f"bench{topic.replace('/', '.')}",
+                                      S.inferred_schema(topic, {"tick": 0, "t_ns": 0, **data}))
+            entry = self._raw[topic] = (cid, (1 << 29) + len(self._raw))
+        msg = {"tick": int(tick)} if tick is not None else {}
+        msg["t_ns"] = int(t_ns)
+        msg.update(data)
+        self._queue(int(t_ns), entry[1], entry[0], S.dumps(msg))
+
+    def finish(self, result) -> None:
+        """End of the run: write the buffered chunk and the run's timing (``run`` metadata)."""
+        if self._w.closed:
+            return
+        if result is None:
+            self._flush()
+            self.event(self._last_t_ns / 1e9, "run_aborted", reason="the run raised an error")
+        self._flush()
+        if result is not None:
+            self._w.add_metadata("run", _metadata_strings({
+                "stop_time_s": result.stop_time, "ticks": result.ticks, "wall_s": result.wall_s,
+                "realtime_factor": result.realtime_factor if result.wall_s > 0 else None,
+                "stopped_by": result.stopped_by, "stop_reason": result.stop_reason}))
+
+    def close(self) -> None:
+        """Write what is buffered and the summary; the file is then a complete MCAP."""
+        if self._w.closed:
+            return
+        try:
+            self._flush()
+        finally:
+            self._w.finish()
+
+    def __enter__(self) -> "Recorder":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def chunk_count(self) -> int:
+        """Chunks written so far."""
+        return self._w.chunk_count
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far (excluding the buffered chunk)."""
+        return self._w.message_count
