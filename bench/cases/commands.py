@@ -47,7 +47,8 @@ def print_result(result, console=None) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print the result JSON on stdout.")
 @click.option("--no-record", is_flag=True, help="Do not write the MCAP log.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="Also write the result JSON here.")
-def run(case_file, as_json, no_record, output):
+@click.option("--check", "check_only", is_flag=True, help="Validate and build the case, do not run it.")
+def run(case_file, as_json, no_record, output, check_only):
     """Run CASE_FILE against its specs (exit 0 pass, 1 spec failure, 2 error)."""
     from bench.cases.runner import run_case
     from bench.cli import exit_with
@@ -55,6 +56,12 @@ def run(case_file, as_json, no_record, output):
 
     if not Path(case_file).exists():
         raise ConfigError(f"{case_file}: case file not found")
+    if check_only:
+        from bench.cases.runner import check_case
+
+        master = check_case(case_file)
+        click.echo(f"{case_file}: ok ({len(master.order)} blocks, {len(master.names)} signals)", err=True)
+        return
     result = run_case(case_file, record=not no_record, progress=sys.stderr.isatty() and not as_json)
     if output:
         result.write(output)

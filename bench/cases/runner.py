@@ -81,6 +81,13 @@ def record_path(case: Case, case_file) -> Path | None:
     return resolve(case.record, case_file)
 
 
+def check_case(case_file: str | Path) -> Master:
+    """Load, validate and build a case without running it (``bench run --check``)."""
+    case = load_case(case_file)
+    spec_row(case, case_file)
+    return Master(build_case(case, case_file).system)
+
+
 def run_case(case_file: str | Path, *, record: bool = True, progress: bool = False,
              write_json: bool = True, plant_override=None, observers=(), pacer=None) -> CaseResult:
     """Run the case in ``case_file`` and return its :class:`CaseResult`.
