@@ -60,55 +60,68 @@ def run_case_dict(path: str, record: bool = True) -> dict:
                       wall_s=time.perf_counter() - t0).as_dict()
 
 
-def run_suite(paths: list[Path], *, workers: int = 1, scheduler: str | None = None,
-              record: bool = True, progress=None) -> list[CaseResult]:
-    """Run ``paths``; results in the order of ``paths``.
+def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None = None,
+                 progress=None) -> list:
+    """``[func(*item) for item in items]`` on local processes or a Dask cluster, in input order.
 
     Parameters
     ----------
+    func : callable
+        A module-level function (picklable) returning a picklable value.
+    items : list of tuple
+        Argument tuples.
     workers : int
         Local worker processes (1 = in this process, serially).
     scheduler : str, optional
         Address of a running Dask scheduler (``tcp://127.0.0.1:8786``); overrides ``workers``.
-    progress : callable(done, total, result), optional
-        Called as each case finishes.
+    progress : callable(done, total, index, value), optional
+        Called as each item finishes.
     """
-    items = [str(p) for p in paths]
-    out: dict[str, dict] = {}
+    out: dict[int, object] = {}
 
-    def done(path, res):
-        out[path] = res
+    def done(i, value):
+        out[i] = value
         if progress:
-            progress(len(out), len(items), CaseResult.from_dict(res))
+            progress(len(out), len(items), i, value)
 
     if scheduler:
-        try:
-            from distributed import Client, as_completed
-        except ImportError as exc:  # pragma: no cover - dask is a dependency
-            raise ConfigError(f"--scheduler needs dask.distributed: {exc}") from exc
+        from distributed import Client, as_completed
+
         try:
             client = Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as exc:
             raise ConfigError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
         try:
-            futs = {client.submit(run_case_dict, p, record, pure=False): p for p in items}
+            futs = {client.submit(func, *args, pure=False): i for i, args in enumerate(items)}
             for fut in as_completed(futs):
                 done(futs[fut], fut.result())
         finally:
             client.close()
-    elif workers > 1:
-        from concurrent.futures import ProcessPoolExecutor, as_completed as done_iter
+    elif workers > 1 and len(items) > 1:
         import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed as done_iter
 
         ctx = multiprocessing.get_context("spawn")  # fork + threads (BLAS, FMUs) is unsafe
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futs = {pool.submit(run_case_dict, p, record): p for p in items}
+            futs = {pool.submit(func, *args): i for i, args in enumerate(items)}
             for fut in done_iter(futs):
                 done(futs[fut], fut.result())
     else:
-        for p in items:
-            done(p, run_case_dict(p, record))
-    return [CaseResult.from_dict(out[p]) for p in items]
+        for i, args in enumerate(items):
+            done(i, func(*args))
+    return [out[i] for i in range(len(items))]
+
+
+def run_suite(paths: list[Path], *, workers: int = 1, scheduler: str | None = None,
+              record: bool = True, progress=None) -> list[CaseResult]:
+    """Run every case in ``paths`` (see :func:`parallel_map`); results in the order of ``paths``.
+
+    ``progress(done, total, result)`` is called as each case finishes.
+    """
+    cb = (lambda d, n, i, v: progress(d, n, CaseResult.from_dict(v))) if progress else None
+    res = parallel_map(run_case_dict, [(str(p), record) for p in paths], workers=workers,
+                       scheduler=scheduler, progress=cb)
+    return [CaseResult.from_dict(r) for r in res]
 
 
 # -- baseline and drift ------------------------------------------------------------------------

@@ -89,7 +89,8 @@ def check_case(case_file: str | Path) -> Master:
 
 
 def run_case(case_file: str | Path, *, record: bool = True, progress: bool = False,
-             write_json: bool = True, plant_override=None, observers=(), pacer=None) -> CaseResult:
+             write_json: bool = True, plant_override=None, observers=(), pacer=None,
+             case: Case | None = None) -> CaseResult:
     """Run the case in ``case_file`` and return its :class:`CaseResult`.
 
     Parameters
@@ -104,8 +105,11 @@ def run_case(case_file: str | Path, *, record: bool = True, progress: bool = Fal
         Fly this block instead of the case's plant (HIL bridge).
     pacer : callable, optional
         Real-time pacing (HIL), see :meth:`bench.cosim.master.Master.run`.
+    case : Case, optional
+        An already loaded (possibly modified, e.g. by a sweep) case; paths stay relative to
+        ``case_file``.
     """
-    case = load_case(case_file)
+    case = case if case is not None else load_case(case_file)
     row_name, row = spec_row(case, case_file)
     built = build_case(case, case_file, plant_override=plant_override)
     master = Master(built.system)

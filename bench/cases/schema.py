@@ -114,6 +114,27 @@ class Disturbance(_Strict):
     torque_nm: list[float] = Field(default_factory=lambda: [0.0, 0.0, 0.0], min_length=3, max_length=3)
 
 
+class Dispersion(_Strict):
+    """How a Monte Carlo sweep draws one parameter (exactly one form).
+
+    ``uniform_rel: 0.2`` = nominal × U(0.8, 1.2); ``uniform: [lo, hi]`` absolute bounds;
+    ``normal_rel: 0.05`` = nominal × N(1, 0.05²).  Delays are drawn on the master's tick grid.
+    """
+
+    uniform_rel: float | None = Field(None, ge=0, lt=1)
+    uniform: tuple[float, float] | None = None
+    normal_rel: float | None = Field(None, ge=0)
+
+    @model_validator(mode="after")
+    def _one(self):
+        given = [k for k in ("uniform_rel", "uniform", "normal_rel") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of uniform_rel, uniform, normal_rel; got {given or 'none'}")
+        if self.uniform is not None and self.uniform[0] > self.uniform[1]:
+            raise ValueError(f"uniform bounds reversed: {self.uniform}")
+        return self
+
+
 class Variant(_Strict):
     """Another plant/delay to fly the same controller against (paper Fig. 38 comparisons)."""
 
@@ -147,6 +168,9 @@ class Case(_Strict):
     reason: str | None = Field(None, description="required with expect: fail")
     record: str | bool = Field(True, description="MCAP path; true = logs/<name>.mcap; false = none")
     variants: list[Variant] = Field(default_factory=list)
+    dispersions: dict[str, Dispersion] = Field(
+        default_factory=dict, description="Monte Carlo dispersions (bench sweep): vehicle parameter "
+                                          "names or delay_s")
     hil: dict | None = Field(None, description="HIL session settings (bench hil)")
 
     @model_validator(mode="after")
