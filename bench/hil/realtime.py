@@ -1,0 +1,188 @@
+"""Real-time pacing of the master: absolute deadlines on a monotonic ns clock.
+
+:class:`RealtimePacer` is the ``pacer(k, t)`` hook of :meth:`bench.cosim.master.Master.run`: at the
+start of every tick it waits for the tick's absolute deadline ``t0 + k*period`` (never "sleep one
+period", which accumulates the loop's own run time as drift), sleeping until ``spin_s`` before the
+deadline and then spinning on :func:`time.monotonic_ns` for the last stretch, because a sleep
+wakes up tens of microseconds late.
+
+Accounting follows NI VeriStand / Simulink Real-Time:
+
+* *lateness* of period k = actual start - deadline (>= 0);
+* *execution time* of period k = end of its work (the start of the next wait) - its start;
+* an *overrun* is a period that starts late because the previous period's work ran past this
+  deadline (lateness caused by the loop, not by a wake-up jitter of a few microseconds: the
+  previous period ended after the deadline).  The first ``grace`` periods (start-up: imports,
+  caches, first frames) are not counted.  The loop does not skip periods: after an overrun the
+  following deadlines stay on the original grid, so the loop catches up.
+
+Jitter statistics (p50/p99/max of lateness) go to the MCAP log and the session summary.
+
+The garbage collector is disabled while the loop runs (a gen-2 collection takes milliseconds)
+and collected once before it starts.  Real-time scheduling (SCHED_FIFO) and CPU affinity are
+requested when permitted; when not (no CAP_SYS_NICE, a container), :attr:`notes` says so and the
+loop runs at normal priority.
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class TimingStats:
+    """Per-session timing summary (all times in microseconds)."""
+
+    rate_hz: float
+    periods: int
+    overruns: int
+    grace: int
+    lateness_p50_us: float
+    lateness_p99_us: float
+    lateness_max_us: float
+    exec_p50_us: float
+    exec_p99_us: float
+    exec_max_us: float
+    notes: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+    def line(self) -> str:
+        return (f"{self.rate_hz:g} Hz, {self.periods} periods: jitter p50 {self.lateness_p50_us:.0f} us, "
+                f"p99 {self.lateness_p99_us:.0f} us, max {self.lateness_max_us:.0f} us; "
+                f"execution p99 {self.exec_p99_us:.0f} us; overruns {self.overruns} "
+                f"(first {self.grace} periods not counted)")
+
+
+def try_realtime(priority: int = 50, cpu: int | None = None) -> list[str]:
+    """Request SCHED_FIFO ``priority`` and pin to ``cpu``; return notes on what was not permitted."""
+    notes = []
+    if hasattr(os, "sched_setscheduler"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except (PermissionError, OSError) as exc:
+            notes.append(f"real-time priority SCHED_FIFO {priority} not permitted ({exc.strerror or exc}); "
+                         "running at normal priority (grant CAP_SYS_NICE or an rtprio limit for better jitter)")
+    else:
+        notes.append("real-time scheduling not available on this OS")
+    if cpu is not None:
+        try:
+            os.sched_setaffinity(0, {cpu})
+        except (PermissionError, OSError, AttributeError) as exc:
+            notes.append(f"CPU affinity to core {cpu} not set ({exc})")
+    return notes
+
+
+class RealtimePacer:
+    """Wait for absolute deadlines; record lateness and execution time per period.
+
+    Parameters
+    ----------
+    period_s : float
+        Loop period [s] (one master tick of a HIL session).
+    spin_s : float
+        Spin (busy-wait) this long before each deadline [s]; default 200 us (ours).
+    grace : int
+        Periods at the start not counted as overruns.
+    max_periods : int
+        Preallocated length of the timing arrays (no allocation in the loop).
+    every : int
+        Pace only every ``every``-th master tick (HIL loop rate below the master rate).
+    """
+
+    def __init__(self, period_s: float, *, spin_s: float = 200e-6, grace: int = 10,
+                 max_periods: int = 1_000_000, every: int = 1, realtime: bool = True,
+                 cpu: int | None = None, clock=time.monotonic_ns):
+        if not period_s > 0:
+            raise ValueError(f"real-time period: expected > 0 s, got {period_s!r}")
+        self.period_ns = int(round(period_s * 1e9))
+        self.spin_ns = int(spin_s * 1e9)
+        self.grace = int(grace)
+        self.every = int(every)
+        self.realtime = realtime
+        self.cpu = cpu
+        self.clock = clock
+        self.lateness = np.zeros(max_periods, dtype=np.int64)
+        self.exec_ns = np.zeros(max_periods, dtype=np.int64)
+        self.overrun = np.zeros(max_periods, dtype=bool)
+        self.n = 0
+        self.t0_ns: int | None = None
+        self._k0 = 0
+        self._last_start = 0
+        self.notes: list[str] = []
+        self._gc_was_enabled = False
+        #: hooks called with the idle time left before a deadline (drain logs, poll links)
+        self.idle_hooks: list = []
+
+    def start(self, t0_ns: int | None = None) -> None:
+        """Arm the clock: deadline of period j is ``t0_ns + j*period``; disable the GC."""
+        if self.realtime:
+            self.notes = try_realtime(cpu=self.cpu)
+        gc.collect()
+        self._gc_was_enabled = gc.isenabled()
+        gc.disable()
+        self.t0_ns = self.clock() + self.period_ns if t0_ns is None else t0_ns
+
+    def stop(self) -> None:
+        """Re-enable the garbage collector (idempotent)."""
+        if self._gc_was_enabled:
+            gc.enable()
+            self._gc_was_enabled = False
+
+    def __call__(self, k: int, t: float) -> None:
+        if k % self.every:
+            return
+        if self.t0_ns is None:
+            self.start()
+            self._k0 = k // self.every
+        clock = self.clock
+        j = k // self.every - self._k0
+        now = clock()
+        i = self.n
+        if i > 0 and i <= self.exec_ns.size:
+            self.exec_ns[i - 1] = now - self._last_start
+        deadline = self.t0_ns + j * self.period_ns
+        if now < deadline:
+            for hook in self.idle_hooks:
+                hook(deadline - now)
+            now = clock()
+            if deadline - now > self.spin_ns:
+                time.sleep((deadline - now - self.spin_ns) * 1e-9)
+            while clock() < deadline:
+                pass
+            now = clock()
+            late = now - deadline
+            overrun = False
+        else:
+            late = now - deadline
+            # the previous period's work ended after this deadline: an overrun, not a wake-up jitter
+            overrun = late > 0 and i >= self.grace
+        if i < self.lateness.size:
+            self.lateness[i] = late
+            self.overrun[i] = overrun
+        self.n = i + 1
+        self._last_start = now
+
+    # -- results -----------------------------------------------------------------------------
+    def stats(self, rate_hz: float | None = None) -> TimingStats:
+        n = min(self.n, self.lateness.size)
+        late = self.lateness[:n] / 1e3
+        # the last period's execution time is not closed by a following tick
+        ex = self.exec_ns[:max(n - 1, 0)] / 1e3
+
+        def pct(a, q):
+            return float(np.percentile(a, q)) if a.size else 0.0
+
+        return TimingStats(
+            rate_hz=rate_hz if rate_hz is not None else 1e9 / self.period_ns, periods=n,
+            overruns=int(self.overrun[:n].sum()), grace=self.grace,
+            lateness_p50_us=pct(late, 50), lateness_p99_us=pct(late, 99),
+            lateness_max_us=float(late.max()) if n else 0.0,
+            exec_p50_us=pct(ex, 50), exec_p99_us=pct(ex, 99),
+            exec_max_us=float(ex.max()) if ex.size else 0.0, notes=list(self.notes))
