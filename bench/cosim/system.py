@@ -173,7 +173,9 @@ class System:
         deps: dict[str, set[str]] = {n: set() for n in self.blocks}
         for c in self.connections:
             dst = self.blocks.get(c.dst_block)
-            if dst is not None and c.src_block in self.blocks and dst.feedthrough:
+            # inputs a block reads only in step() (e.g. an estimator's command) do not order it
+            if dst is not None and c.src_block in self.blocks and dst.feedthrough \
+                    and c.dst_port not in getattr(dst, "step_only_inputs", ()):
                 deps[c.dst_block].add(c.src_block)
         order: list[str] = []
         state: dict[str, int] = {}  # 1 = on stack, 2 = done
