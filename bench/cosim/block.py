@@ -15,8 +15,13 @@ Semantics of one master tick ``k`` at ``t = k*h`` (see :mod:`bench.cosim.master`
    ``h_block = period_ticks * h``.  Between updates a block's outputs are held.
 
 Must implement: :attr:`inputs`, :attr:`outputs` (tuples of :class:`Port`), :meth:`step`.
-May implement: :meth:`initialize`, :meth:`output`, :meth:`terminate`, :meth:`get_state`,
-:meth:`set_state`, and set :attr:`feedthrough`.
+May implement: :meth:`bind`, :meth:`initialize`, :meth:`output`, :meth:`terminate`,
+:meth:`get_state`, :meth:`set_state`, and set :attr:`feedthrough`.
+
+Before anything runs, :meth:`bench.cosim.system.System.validate` calls :meth:`Block.bind` with the
+block's period in seconds, so blocks whose behaviour depends on it (a continuous LTI discretised at
+its period, a delay that must be a whole number of periods) can prepare and report problems; it
+may also settle :attr:`feedthrough` (a zero delay is feedthrough, a positive one is not).
 
 ``u`` and ``y`` are float64 arrays owned by the master once the system is built (``y`` is a
 view into the master's signal buffer): write into them in place (``self.y[0] = ...``), never
@@ -100,9 +105,17 @@ class Block:
     #: True when an output at ``t`` depends on the input at ``t`` (D != 0).  The master orders
     #: feedthrough blocks after their sources, and a cycle of feedthrough blocks is an algebraic loop.
     feedthrough: bool = False
+    #: True when the block only *reads* ``u`` (in output/step) and keeps no other reference to
+    #: that array: the master may then make ``u`` a view into its signal buffer (no copy per tick)
+    input_views: bool = False
+    #: True when :meth:`step` does nothing (static maps such as a gain): the master skips it
+    stateless: bool = False
     #: MCAP topic grouping of the outputs: topic suffix -> output port names, recorded on
     #: ``/<name>/<suffix>``; outputs in no group go on ``/<name>`` (DESIGN.md: one topic per port group)
     output_groups: dict[str, tuple[str, ...]] = {}
+
+    #: the block's own period [s] (``period_ticks * step_s``), set by :meth:`bind`
+    period_s: float | None = None
 
     def __init__(self, name: str, *, period_ticks: int = 1):
         self.name = name
@@ -111,12 +124,26 @@ class Block:
         self.y = np.zeros(len(self.outputs))
 
     # -- hooks -------------------------------------------------------------------------------
+    def bind(self, period_s: float) -> list[str]:
+        """Learn the block's period [s] before the run; return problems (one line each).
+
+        Called by :meth:`~bench.cosim.system.System.validate` before ordering.  Overrides call
+        ``super().bind(period_s)`` first.  Problems are returned, not raised, so that the whole
+        system is reported at once.
+        """
+        self.period_s = period_s
+        return []
+
     def initialize(self, t0: float) -> None:
         """Prepare to run from ``t0`` [s]; ``y`` must hold valid outputs at ``t0`` afterwards
         (for feedthrough blocks, :meth:`output` is called right after with the inputs set)."""
 
     def output(self, t: float) -> None:
-        """Refresh ``y`` at time ``t`` [s] from the state and the inputs in ``u``."""
+        """Refresh ``y`` at time ``t`` [s] from the state and the inputs in ``u``.
+
+        Must not change the state: the master may call it more than once for the same ``t``
+        (at ``t0`` before observers start, and again in the first tick).
+        """
 
     def step(self, t: float, h: float) -> None:
         """Advance the state from ``t`` to ``t + h`` [s] with ``u`` held constant."""

@@ -16,12 +16,31 @@ from __future__ import annotations
 import math
 import time as _time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from bench.cosim.block import Block, StopSimulation
 from bench.cosim.system import System
 from bench.errors import NonFiniteError, SimulationError
+
+
+#: longest hyperperiod [ticks] tabulated in advance (beyond it, due blocks are found per tick)
+_MAX_SCHEDULE = 100_000
+
+
+class _Entry(NamedTuple):
+    """What the stepping loop needs of one block, resolved once (no attribute lookups per tick)."""
+
+    block: Block
+    n_in: int          # number of inputs to copy in (0: none, or u is a view into the buffer)
+    i0: int            # buffer index of the only input (n_in == 1), else -1
+    idx: np.ndarray    # buffer indices of all inputs
+    u: np.ndarray      # the block's input array (filled in place)
+    output: object     # bound output(t)
+    step: object       # bound step(t, h)
+    h: float           # the block's own step: period_ticks * master step [s]
+    regather: bool     # gather inputs again before step (a source comes later in the order)
 
 
 class Observer:
@@ -135,14 +154,34 @@ class Master:
                 if c.dst_block == b.name:
                     idx[b.input_index(c.dst_port)] = src_index[(c.src_block, c.src_port)]
             self.gather[b.name] = idx
-        # schedule over one hyperperiod: which blocks are due at k mod L
-        self.hyperperiod = math.lcm(*[b.period_ticks for b in blocks]) if blocks else 1
-        self.schedule: list[tuple] = []
-        for r in range(self.hyperperiod):
-            due = [b for b in blocks if r % b.period_ticks == 0]
-            self.schedule.append(tuple(
-                (b, self.gather[b.name], b.u, b.output, b.step, b.period_ticks * self.h, b.feedthrough)
-                for b in due))
+        # a block whose input comes from a block at or after it in the order read that input
+        # before the source refreshed it at t; such blocks gather again before their step so the
+        # step always integrates the inputs at t (else a non-feedthrough plant would lag a tick)
+        pos = {b.name: i for i, b in enumerate(blocks)}
+        late = {c.dst_block for c in system.connections if pos[c.src_block] >= pos[c.dst_block]}
+        self._entries = {}
+        for b in blocks:
+            idx = self.gather[b.name]
+            n_in = int(idx.size)
+            if n_in and b.input_views and np.array_equal(idx, np.arange(idx[0], idx[0] + n_in)):
+                # the inputs sit side by side in the buffer: read them in place, copy nothing
+                b.u = self._buffer[int(idx[0]):int(idx[0]) + n_in]
+                n_in = 0
+            self._entries[b.name] = _Entry(b, n_in, int(idx[0]) if n_in == 1 else -1, idx, b.u,
+                                           b.output, b.step, b.period_ticks * self.h,
+                                           b.name in late and n_in > 0)
+        # schedule over one hyperperiod: which blocks are due at k mod L, in Gauss-Seidel order
+        periods = [b.period_ticks for b in blocks]
+        self.hyperperiod = math.lcm(*periods) if blocks else 1
+        if self.hyperperiod > _MAX_SCHEDULE:  # co-prime periods: fall back to testing each tick
+            self.schedule = None
+        else:
+            self.schedule = [self._due(r) for r in range(self.hyperperiod)]
+
+    def _due(self, k: int) -> tuple[tuple, tuple]:
+        """Entries due at tick ``k``: (all of them, those with a step to take)."""
+        due = tuple(e for e in self._entries.values() if k % e.block.period_ticks == 0)
+        return due, tuple(e for e in due if not e.block.stateless)
 
     def index(self, address: str) -> int:
         """Position of ``"block.port"`` in the signal buffer."""
@@ -155,7 +194,9 @@ class Master:
         Parameters
         ----------
         stop_time : float
-            End time [s]; rounded to the tick grid (within 1e-9 of a tick, else an error).
+            End time [s]; must lie on the tick grid (within 1e-6 of a tick).
+        start_time : float
+            Start time [s], on the tick grid.
         history : bool
             Keep every output at every tick in memory (``RunResult.signals``).
         observers : sequence of Observer
@@ -164,45 +205,49 @@ class Master:
             Called at the start of every tick, before the output pass: a real-time loop (HIL) waits
             for the tick's deadline here.  ``None`` runs as fast as possible.
 
+        Returns
+        -------
+        RunResult
+            Ends early, normally, when a block raises :class:`StopSimulation` (``stopped_by``).
+
         Raises
         ------
         NonFiniteError
             A block output became NaN/Inf (names the time, block and port).
+        SimulationError
+            A stop or start time off the tick grid.
         """
         h = self.h
-        n_ticks = (stop_time - start_time) / h
-        N = round(n_ticks)
-        if abs(n_ticks - N) > 1e-6 * max(1.0, abs(n_ticks)):
-            raise SimulationError(f"stop time {stop_time:g} s is not a whole number of {h:g} s steps")
-        k0 = round(start_time / h)
+        k0, N = self._ticks(start_time, stop_time)
         Y, buf = self.Y, self._buffer
         hist = np.empty((N + 1, Y.size)) if history else None
-        sched, L = self.schedule, self.hyperperiod
-        take, isfinite = np.take, np.isfinite
+        sched, L, due_at = self.schedule, self.hyperperiod, self._due
+        # NaN/Inf anywhere makes the dot product non-finite; cheaper than Y.sum() on small arrays
+        take, isfinite, ydot, ones = buf.take, math.isfinite, Y.dot, np.ones(Y.size)
         stopped_by = reason = None
         k = 0
         result = None
         try:
             for b in self.order:
                 b.initialize(start_time)
-            for b in self.order:
-                if len(b.inputs):
-                    take(buf, self.gather[b.name], out=b.u)
-                b.output(start_time)
+            self._output_pass(self._entries.values(), start_time)
             for ob in observers:
                 ob.start(self)
             wall0 = _time.perf_counter()
             while True:
                 kk = k0 + k
-                t = kk * h
+                t = kk * h  # never accumulated (FMUs check currentCommunicationPoint)
                 if pacer is not None:
                     pacer(kk, t)
-                due = sched[kk % L]
-                for b, idx, u, output, _, _, _ in due:
-                    if idx.size:
-                        take(buf, idx, out=u)
+                due, stepping = sched[kk % L] if sched is not None else due_at(kk)
+                # output pass, Gauss-Seidel order (tuple unpacking: the cheapest field access)
+                for _, n, i0, idx, u, output, _, _, _ in due:
+                    if n == 1:
+                        u[0] = buf[i0]
+                    elif n:
+                        take(idx, out=u)
                     output(t)
-                if not isfinite(Y.sum()):
+                if not isfinite(ydot(ones)):
                     self._raise_nonfinite(t)
                 if hist is not None:
                     hist[k] = Y
@@ -211,23 +256,33 @@ class Master:
                 if k == N:
                     break
                 try:
-                    for b, _, _, _, step, hb, _ in due:
+                    for e in stepping:  # step pass: each due block advances by its own step
+                        _, _, _, idx, u, _, step, hb, regather = e
+                        if regather:
+                            take(idx, out=u)
                         step(t, hb)
                 except StopSimulation as stop:
-                    stopped_by, reason = b.name, stop.reason
-                    k += 1
-                    if stop.final_outputs_valid:
-                        t = (k0 + k) * h
-                        for b2, idx, u, output, *_ in sched[(k0 + k) % L]:
-                            if idx.size:
-                                take(buf, idx, out=u)
-                            output(t)
+                    stopped_by, reason = e.block.name, stop.reason
+                    valid = stop.final_outputs_valid
+                    # the others still advance to t + h, so the final outputs are consistent
+                    for e2 in stepping[stepping.index(e) + 1:]:
+                        try:
+                            if e2.regather:
+                                take(e2.idx, out=e2.u)
+                            e2.step(t, e2.h)
+                        except StopSimulation:
+                            pass
+                    if valid:
+                        k += 1
+                        kk = k0 + k
+                        t = kk * h
+                        self._output_pass((sched[kk % L] if sched is not None else due_at(kk))[0], t)
+                        if not isfinite(ydot(ones)):
+                            self._raise_nonfinite(t)
                         if hist is not None:
                             hist[k] = Y
                         for ob in observers:
-                            ob.tick(k0 + k, t, Y)
-                    else:
-                        k -= 1
+                            ob.tick(kk, t, Y)
                     break
                 k += 1
             wall = _time.perf_counter() - wall0
@@ -248,8 +303,30 @@ class Master:
             for b in self.order:
                 b.terminate()
 
+    def _ticks(self, start_time: float, stop_time: float) -> tuple[int, int]:
+        """First tick and number of ticks for a run; both times must be on the tick grid."""
+        h = self.h
+        for name, value in (("start time", start_time), ("stop time", stop_time)):
+            ticks = value / h
+            if not math.isfinite(ticks) or abs(ticks - round(ticks)) > 1e-6 * max(1.0, abs(ticks)):
+                raise SimulationError(f"{name} {value:g} s is not a whole number of {h:g} s steps")
+        k0, k1 = round(start_time / h), round(stop_time / h)
+        if k1 < k0:
+            raise SimulationError(f"stop time {stop_time:g} s is before the start time "
+                                  f"{start_time:g} s")
+        return k0, k1 - k0
+
+    def _output_pass(self, entries, t: float) -> None:
+        buf = self._buffer
+        for e in entries:
+            if e.n_in:
+                buf.take(e.idx, out=e.u)
+            e.output(t)
+
     def _raise_nonfinite(self, t: float) -> None:
         bad = np.flatnonzero(~np.isfinite(self.Y))
+        if not bad.size:  # finite values whose sum overflowed: nothing to stop for
+            return
         i = int(bad[0])
         raise NonFiniteError(f"non-finite value {self.Y[i]} at t = {t:.6g} s in {self.names[i]} "
                              f"[{self.units[i]}]; run stopped")

@@ -150,6 +150,8 @@ class System:
             loc = f"{self.block_where.get(name)}: " if self.block_where.get(name) else ""
             if b.period_ticks < 1:
                 problems.append(f"{loc}block {name!r}: period_ticks must be >= 1, got {b.period_ticks}")
+            else:
+                problems += [f"{loc}block {name!r}: {p}" for p in b.bind(b.period_ticks * self.step_s)]
             for p in b.inputs:
                 if (name, p.name) not in driven and p.default is None:
                     problems.append(f"{loc}input {name}.{p.name} [{p.unit}] is not connected")
