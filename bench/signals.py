@@ -104,8 +104,12 @@ def read_csv(path: str | Path, *, require_time: bool = True) -> Signals:
     return Signals(str(p), cols)
 
 
-def load_signals(path: str | Path, names: list[str] | None = None) -> Signals:
+def load_signals(path: str | Path, names: list[str] | None = None, *,
+                 require_time: bool = True) -> Signals:
     """Load ``names`` (all columns when ``None``) from a CSV or an MCAP file.
+
+    ``require_time=False`` accepts a CSV table without a time column (e.g. pendulum lengths and
+    periods); its rows are then numbered 0, 1, ...
 
     Raises
     ------
@@ -120,7 +124,7 @@ def load_signals(path: str | Path, names: list[str] | None = None) -> Signals:
 
         sig = Signals(str(p), read_fields(p, names))
     else:
-        sig = read_csv(p)
+        sig = read_csv(p, require_time=require_time)
     if names:
         sig = Signals(sig.source, {n: sig[n] for n in names})
     for n, (_, v) in sig.columns.items():

@@ -1,0 +1,138 @@
+"""Transport delay from command to response onset (Sec. 3.1.5, Fig. 22-24; 60 ms roll and yaw).
+
+The paper reads the delay off plots "from the command given to the start of the output response".
+Reading an onset by a threshold is biased by the response's own lag (a lag rises slowly), and a
+delay-only fit absorbs an unmodelled lag: a 60 ms delay + 15 rad/s lag is reported as ~109 ms that
+way (/work/shared/notes/mismatch_methods.md). So the delay is fitted *jointly* with the response
+dynamics, by output error, on the model
+
+    y = K · ω / (s^N (s + ω)) · e^(−sτ) u  +  free response (1, t, …, t^(N−1), e^(−ωt))
+
+with N integrators (0: thrust or speed; 1: a rate; 2: an angle from a torque command on an
+open-loop rig). τ and ω are found by a grid search with K and the free-response terms solved
+linearly (variable projection), then refined by Nelder-Mead. τ is not restricted to whole samples:
+the command is shifted by linear interpolation.
+
+Works for step and chirp records. Closed-loop flight records need a closed-loop model and are not
+handled here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bench.errors import DataError
+from bench.sysid.fit import (as_series, fit_percent, free_response_basis, lag_response,
+                             require_varying, same_length, uniform_step)
+from bench.sysid.motor import cutoff_grid
+
+
+@dataclass(frozen=True)
+class DelayFit:
+    """Estimated delay with the lag it was fitted with.
+
+    Attributes
+    ----------
+    delay_s : float
+        τ [s].
+    cutoff_rad_s : float
+        ω of the response lag fitted jointly [rad/s].
+    gain : float
+        K.
+    fit_percent : float
+        Output-error fit of the joint model [%].
+    simulated : ndarray
+        Model output.
+    """
+
+    delay_s: float
+    cutoff_rad_s: float
+    gain: float
+    fit_percent: float
+    simulated: np.ndarray
+
+
+def _shift(t, u, tau):
+    return np.interp(t - tau, t, u, left=u[0])
+
+
+def estimate_delay(t, u, y, *, integrators: int = 0, max_delay_s: float = 0.5,
+                   source: str = "") -> DelayFit:
+    """Estimate the transport delay τ from ``u`` to ``y``.
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Time [s], uniformly sampled.
+    u, y : array_like, shape (n,)
+        Command and response.
+    integrators : int
+        N, integrators between command and response (0, 1 or 2).
+    max_delay_s : float
+        Largest delay searched [s].
+
+    Raises
+    ------
+    DataError
+        Too few points, a constant command or response, NaN, non-uniform sampling, a record
+        shorter than ``max_delay_s``.
+    """
+    from scipy.optimize import minimize
+
+    t = as_series(t, "time", min_points=20, source=source)
+    u = as_series(u, "input", min_points=20, source=source)
+    y = as_series(y, "output", min_points=20, source=source)
+    same_length(("time", t), ("input", u), ("output", y), source=source)
+    require_varying(u, "input", source=source)
+    require_varying(y, "output", source=source)
+    h = uniform_step(t, source=source)
+    if integrators not in (0, 1, 2):
+        raise DataError(f"integrators: expected 0, 1 or 2, got {integrators!r}")
+    if not 0 < max_delay_s < t[-1] - t[0]:
+        raise DataError(f"{source + ': ' if source else ''}max delay: expected a positive delay "
+                        f"shorter than the record ({t[-1] - t[0]:g} s), got {max_delay_s:g} s")
+
+    def solve(tau, w):
+        ud = _shift(t, u, tau)
+        A = np.column_stack([lag_response(ud, h, w, integrators=integrators),
+                             free_response_basis(t, w, integrators=integrators)])
+        coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+        yhat = A @ coef
+        return float(np.sum((y - yhat) ** 2)), coef, yhat
+
+    taus = np.arange(0.0, max_delay_s + h / 2, max(h, max_delay_s / 100))
+    ws = cutoff_grid(h)[::3]
+    # Grid: the model is LTI, so the response to the shifted command is the shifted response to
+    # (u − u0) plus the response to the constant u0 held before the record: one filter per ω.
+    grid = np.empty((len(taus), len(ws)))
+    u0 = u[0]
+    for j, w in enumerate(ws):
+        base = u0 * lag_response(np.ones_like(u), h, w, integrators=integrators)
+        dev = lag_response(u - u0, h, w, integrators=integrators)
+        free = free_response_basis(t, w, integrators=integrators)
+        for i, tau in enumerate(taus):
+            A = np.column_stack([base + np.interp(t - tau, t, dev, left=0.0), free])
+            coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+            grid[i, j] = np.sum((y - A @ coef) ** 2)
+    i, j = np.unravel_index(int(np.argmin(grid)), grid.shape)
+    tau_step = taus[1] - taus[0] if len(taus) > 1 else h
+
+    lo_w, hi_w = np.log(ws[0]), np.log(ws[-1])
+
+    def cost(p):
+        # keep the simplex inside the searched box with a finite penalty (Nelder-Mead has no bounds)
+        tau, logw = float(np.clip(p[0], 0, max_delay_s)), float(np.clip(p[1], lo_w, hi_w))
+        out = abs(p[0] - tau) / tau_step + abs(p[1] - logw)
+        return solve(tau, np.exp(logw))[0] * (1 + out)
+
+    sol = minimize(cost, x0=[taus[i], np.log(ws[j])], method="Nelder-Mead",
+                   options={"initial_simplex": [[taus[i], np.log(ws[j])],
+                                                [taus[i] + tau_step, np.log(ws[j])],
+                                                [taus[i], np.log(ws[j]) + 0.3]],
+                            "xatol": 1e-5, "fatol": 1e-12, "maxiter": 400})
+    tau = float(np.clip(sol.x[0], 0, max_delay_s))
+    w = float(np.exp(np.clip(sol.x[1], lo_w, hi_w)))
+    _, coef, yhat = solve(tau, w)
+    return DelayFit(tau, w, float(coef[0]), fit_percent(y, yhat), yhat)
