@@ -63,7 +63,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.cosim.block import Block, Port
-from bench.errors import ConfigError
+from bench.errors import ConfigError, ValidationErrors
 
 #: rig name -> FMU integer code (``rig`` parameter of the FMU)
 RIGS = {"free": 0, "roll": 1, "pitch": 2, "yaw": 3, "altitude": 4}
@@ -459,4 +459,9 @@ def resolve_vehicle(params=None, overrides: dict | None = None):
         else:
             merged[key] = value
     # validated on their own so that a bad override is not blamed on a line of the file
-    return validate(VehicleParams, merged, source="overrides")
+    try:
+        return validate(VehicleParams, merged, source="overrides")
+    except ValidationErrors as exc:
+        if len(exc.problems) == 1:  # one problem: one line
+            raise ConfigError(exc.problems[0]) from None
+        raise
