@@ -366,7 +366,9 @@ class Log:
             sch = self.schema_record(name)
             f, l_ = first.get(name), last.get(name)
             rate = None
-            if counts[name] > 1 and l_ > f:
+            if name.startswith("/bench/"):
+                pass  # events and results are not periodic: a rate would mislead
+            elif counts[name] > 1 and l_ > f:
                 rate = (counts[name] - 1) / ((l_ - f) / 1e9)
             elif "rate_hz" in ch.metadata:
                 rate = float(ch.metadata["rate_hz"])

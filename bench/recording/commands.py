@@ -1,0 +1,165 @@
+"""``bench log``: inspect, plot, export/import, compare and recover MCAP logs.
+
+Human output goes to stderr, ``--json`` output alone to stdout (DESIGN.md, CLI conventions).
+Heavy imports (numpy, matplotlib) happen inside the commands.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+
+
+def _err(text: str = "") -> None:
+    click.echo(text, err=True)
+
+
+@click.group("log")
+def log():
+    """Inspect, plot, export and recover MCAP logs."""
+
+
+def _fmt(v, unit: str = "", digits: int = 4) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{digits}g}{unit}"
+    return f"{v}{unit}"
+
+
+def print_info(info) -> None:
+    """The human table of ``bench log info`` (stderr)."""
+    from bench.review.plots import limit_text
+
+    state = "complete" if info.complete else "TRUNCATED"
+    _err(f"{info.path}: {state}, {info.size_bytes} bytes, {info.chunks} chunks, "
+         f"{info.messages} messages, {_fmt(info.duration_s, ' s')} "
+         f"({_fmt(info.start_s, ' s')} .. {_fmt(info.end_s, ' s')})")
+    if info.truncation:
+        tr = info.truncation
+        _err(f"  truncated: {tr['reason']}; recovered {tr['recovered_chunks']} complete chunks, "
+             f"{tr['recovered_messages']} messages up to t = {_fmt(tr['recovered_until_s'], ' s')}; "
+             f"{tr['unreadable_bytes']} bytes at the end unreadable. "
+             f"Fix with: bench log recover {info.path} -o FIXED.mcap")
+    _err(f"  {'topic':<28} {'count':>8} {'rate':>10}  fields")
+    for t in info.topics:
+        fields = ", ".join(f"{f} [{t.units[f]}]" if f in t.units else f
+                           for f in t.fields if f not in ("tick", "t_ns"))
+        _err(f"  {t.topic:<28} {t.count:>8} {_fmt(t.rate_hz, ' Hz'):>10}  {fields}")
+    for name, md in info.metadata.items():
+        if name == "system":
+            continue
+        _err(f"  metadata {name}: " + ", ".join(
+            f"{k}={v if not isinstance(v, (dict, list)) else '{...}'}" for k, v in md.items()))
+    for a in info.attachments:
+        _err(f"  attachment {a['name']} ({a['media_type']}, {a['size_bytes']} bytes)")
+    if info.events:
+        kinds: dict[str, int] = {}
+        for e in info.events:
+            kinds[e.get("kind", "?")] = kinds.get(e.get("kind", "?"), 0) + 1
+        _err("  events: " + ", ".join(f"{k} x{n}" for k, n in kinds.items()))
+    m = info.metrics
+    if m:
+        _err(f"  verdict: {m.get('verdict', '-')}" + (f" (case {m['case']})" if m.get("case") else ""))
+        for s in m.get("specs", []) or []:
+            _err(f"    {s.get('verdict', '-'):<5} {s.get('name', s.get('metric', '?')):<24} "
+                 f"value {_fmt(s.get('value'))}  limit {limit_text(s)}")
+
+
+@log.command("info")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON on stdout.")
+def info_cmd(file, as_json):
+    """Topics, counts, rates, duration, metadata, spec verdicts; says if FILE is truncated."""
+    from bench.recording.reader import Log
+
+    info = Log(file).info()
+    if as_json:
+        click.echo(json.dumps(info.to_dict(), default=str, allow_nan=False))
+    else:
+        print_info(info)
+
+
+@log.command("recover")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
+              help="Where to write the repaired log.")
+@click.option("--json", "as_json", is_flag=True, help="Print what was recovered as JSON on stdout.")
+def recover_cmd(file, output, as_json):
+    """Rewrite a truncated log (killed run) as a complete MCAP: every complete chunk is kept."""
+    from dataclasses import asdict
+
+    from bench.recording.reader import recover
+
+    r = recover(file, output)
+    if as_json:
+        click.echo(json.dumps(asdict(r)))
+    else:
+        state = "was complete" if r.was_complete else f"was truncated ({r.reason})"
+        _err(f"{r.source} {state}: wrote {r.output} with {r.chunks} chunks, {r.messages} messages "
+             f"up to t = {_fmt(r.end_s, ' s')}; dropped {r.dropped_bytes} unreadable bytes")
+
+
+@log.command("export")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--csv", "csv_dir", required=True, type=click.Path(file_okay=False),
+              help="Folder for one CSV per topic (and log.json).")
+def export_cmd(file, csv_dir):
+    """Write one CSV per topic (header row, time in s) plus a manifest for `bench log import`."""
+    from bench.recording.csvio import export_csv
+
+    files = export_csv(file, csv_dir)
+    _err(f"wrote {len(files)} CSV files to {csv_dir}")
+
+
+@log.command("import")
+@click.argument("folder", type=click.Path(file_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False))
+def import_cmd(folder, output):
+    """Build an MCAP log from a folder written by `bench log export --csv`."""
+    from bench.recording.csvio import import_csv
+
+    n = import_csv(folder, output)
+    _err(f"wrote {output} with {n} messages")
+
+
+@log.command("plot")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--signal", "signals", multiple=True, metavar="TOPIC:FIELD",
+              help="Signal to plot (repeatable; also block.port). Default: step responses and efforts.")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="PNG (or SVG/PDF) file.")
+def plot_cmd(file, signals, output):
+    """Step responses with spec band, settling and overshoot marks; effort with saturation; events."""
+    from bench.review.plots import plot_log
+    from bench.recording.reader import Log
+
+    path = plot_log(Log(file), list(signals) or None, output)
+    _err(f"wrote {path}")
+
+
+@log.command("compare")
+@click.argument("a", type=click.Path(dir_okay=False))
+@click.argument("b", type=click.Path(dir_okay=False))
+@click.option("--signal", "signals", multiple=True, metavar="TOPIC:FIELD",
+              help="Signal to compare (repeatable). Default: every numeric field of the topics both logs share.")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the per-signal NRMSE as JSON on stdout.")
+def compare_cmd(a, b, signals, output, as_json):
+    """Overlay A and B, plot the residual, print the NRMSE of each signal."""
+    from bench.recording.reader import Log
+    from bench.review.plots import compare_logs
+
+    rows = compare_logs(Log(a), Log(b), list(signals) or None, output)
+    if as_json:
+        click.echo(json.dumps({"output": str(output), "signals": rows}, allow_nan=False, default=str))
+    else:
+        _err(f"{'signal':<32} {'NRMSE':>10} {'max |A-B|':>12}")
+        for r in rows:
+            _err(f"{r['signal']:<32} {_fmt(r['nrmse']):>10} {_fmt(r['max_abs_diff']):>12}")
+        _err(f"wrote {output}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(log())

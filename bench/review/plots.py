@@ -1,0 +1,371 @@
+"""Plots of a bench log: step responses with their spec marks, control effort, events; A/B compare.
+
+What a step-response panel shows (DESIGN.md, "Step-response metrics"): the response and the ideal
+step r0 -> r1, the settling band yfinal ± band·|Δ| (2 % by default) shaded from t0 to the window
+end, the settling instant (and the spec's upper settling bound when the log holds the spec table),
+the overshoot peak, and every event as a vertical marker.  The metrics come from the log's
+``/bench/metrics`` message (the case runner's numbers); a log without one (a plain ``bench sim``
+recording) gets them from :func:`bench.cases.metrics.step_metrics` (the one versioned definition).
+
+The control-effort panel shows the controller's outputs with the effort spec (dashed) and the
+command limit shaded beyond ±limit, and the saturation intervals (``saturation_on`` /
+``saturation_off`` events) shaded in time.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from bench.errors import DataError
+from bench.recording.schemas import EVENTS_TOPIC, METRICS_TOPIC
+
+_BENCH_TOPICS = (EVENTS_TOPIC, METRICS_TOPIC)
+_SKIP_FIELDS = ("tick", "t_ns")
+
+
+def _mpl():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+# -- signal addressing ---------------------------------------------------------------------------
+def resolve(log, signal: str) -> str:
+    """``TOPIC:FIELD`` for ``signal`` given as ``TOPIC:FIELD`` or as a ``block.port`` address."""
+    if ":" in signal:
+        return signal
+    block, sep, port = signal.partition(".")
+    if sep:
+        for topic, ch in sorted(log.channels.items()):
+            if ch.metadata.get("block") == block and port in log.fields_of(topic):
+                return f"{topic}:{port}"
+    raise DataError(f"{log.path}: signal {signal!r}: expected TOPIC:FIELD (e.g. /plant/attitude:phi) "
+                    f"or block.port of a recorded block")
+
+
+def signal_topics(log) -> list[str]:
+    """Topics holding block outputs (not the bench's own, not raw HIL topics without a block)."""
+    return [t for t, ch in sorted(log.channels.items())
+            if t not in _BENCH_TOPICS and ch.metadata.get("block")]
+
+
+def numeric_fields(log, topic: str) -> list[str]:
+    props = log.schema_of(topic).get("properties", {})
+    return [f for f, p in props.items() if f not in _SKIP_FIELDS and p.get("type") in ("number", "integer")]
+
+
+def _unit(log, address: str) -> str:
+    topic, _, fld = address.rpartition(":")
+    return log.units_of(topic).get(fld, "") if topic in log.channels else ""
+
+
+# -- step events ---------------------------------------------------------------------------------
+def _spec(metrics: dict | None, metric: str) -> dict | None:
+    for s in (metrics or {}).get("specs", []) or []:
+        if s.get("metric") == metric:
+            return s
+    return None
+
+
+def limit_text(spec: dict) -> str:
+    """``<= 1``, ``0.7~1`` or ``>= 2`` from a spec dict (``min``/``max``, or ``limit``)."""
+    if "limit" in spec and spec["limit"] is not None:
+        return str(spec["limit"])
+    lo, hi = spec.get("min"), spec.get("max")
+    if lo is not None and hi is not None:
+        return f"{lo:g}~{hi:g}"
+    if hi is not None:
+        return f"<= {hi:g}"
+    if lo is not None:
+        return f">= {lo:g}"
+    return "-"
+
+
+def command_limit(log, metrics: dict | None) -> float | None:
+    """The command (saturation) limit, from the metrics message or the saturation events."""
+    for src in (metrics or {}, (metrics or {}).get("metrics") or {}):
+        for key in ("command_limit", "u_limit"):
+            if isinstance(src.get(key), (int, float)):
+                return float(src[key])
+    for e in log.events():
+        if e.get("kind", "").startswith("saturation") and isinstance(e.get("limit"), (int, float)):
+            return float(e["limit"])
+    return None
+
+
+def step_views(log) -> list[dict]:
+    """One dict per step event: ``address``, ``t0``, ``r0``, ``r1`` and its ``metrics`` dict."""
+    metrics = log.metrics()
+    measured = list((metrics or {}).get("events") or [])
+    views = []
+    for e in log.events():
+        if e.get("kind") != "step" or "signal" not in e:
+            continue
+        try:
+            address = resolve(log, str(e["signal"]))
+        except DataError:
+            continue
+        t0 = e.get("t_ns", 0) / 1e9
+        m = next((x for x in measured if math.isclose(x.get("t0", -1), t0, abs_tol=1e-9)
+                  and x.get("signal") in (e["signal"], address)), None)
+        views.append({"address": address, "t0": t0, "r0": float(e.get("r0", 0.0)),
+                      "r1": float(e.get("r1", 0.0)), "metrics": m})
+    for v in views:
+        if v["metrics"] is None:
+            v["metrics"] = _local_metrics(log, v)
+    return views
+
+
+def _local_metrics(log, view) -> dict | None:
+    try:
+        from bench.cases.metrics import step_metrics
+    except ImportError:
+        return None
+    t, y = log.series(view["address"])
+    if t.size < 2:
+        return None
+    return step_metrics(t, y, t0=view["t0"], r0=view["r0"], r1=view["r1"]).as_dict()
+
+
+def effort_addresses(log) -> list[str]:
+    """The controller's outputs (block named ``controller``, else kinds that look like one)."""
+    out = []
+    for t in signal_topics(log):
+        ch = log.channels[t]
+        kind = ch.metadata.get("kind", "").lower()
+        if ch.metadata.get("block") == "controller" or any(w in kind for w in ("controller", "lqservo",
+                                                                              "pid", "compensator")):
+            out += [f"{t}:{f}" for f in numeric_fields(log, t)]
+    return out
+
+
+# -- drawing -------------------------------------------------------------------------------------
+def _events_markers(ax, events, t_range) -> None:
+    for e in events:
+        t = e.get("t_ns", 0) / 1e9
+        if t_range and not (t_range[0] <= t <= t_range[1]):
+            continue
+        kind = e.get("kind", "")
+        color = {"step": "0.5", "fault": "tab:red", "failsafe": "tab:red"}.get(kind, "tab:purple")
+        ax.axvline(t, color=color, lw=0.8, ls=":", zorder=0)
+        ax.annotate(kind, (t, 1.0), xycoords=("data", "axes fraction"), fontsize=7, color=color,
+                    rotation=90, va="top", ha="right")
+
+
+def _saturation_spans(events) -> list[tuple[float, float | None]]:
+    spans, on = [], None
+    for e in sorted(events, key=lambda e: e.get("t_ns", 0)):
+        if e.get("kind") == "saturation_on" and on is None:
+            on = e["t_ns"] / 1e9
+        elif e.get("kind") == "saturation_off" and on is not None:
+            spans.append((on, e["t_ns"] / 1e9))
+            on = None
+    if on is not None:
+        spans.append((on, None))
+    return spans
+
+
+def draw_step(ax, log, view, metrics_msg) -> None:
+    """One step-response panel with band, settling and overshoot marks."""
+    t, y = log.series(view["address"])
+    m = view["metrics"] or {}
+    r0, r1, t0 = view["r0"], view["r1"], view["t0"]
+    unit = _unit(log, view["address"])
+    ax.plot(t, y, lw=1.2, label=view["address"])
+    ax.step([t[0], t0, t[-1]], [r0, r1, r1], where="post", color="k", ls="--", lw=0.9, label="reference")
+    yfinal = m.get("yfinal", r1) if m.get("yfinal") is not None else r1
+    yinit = m.get("yinit", r0) if m.get("yinit") is not None else r0
+    delta = abs(yfinal - yinit)
+    band = (m.get("band") or 0.02) * delta
+    band = max(band, m.get("abs_tol") or 0.0)
+    t_end = m.get("t_end") or t[-1]
+    ax.fill_between([t0, t_end], yfinal - band, yfinal + band, color="tab:green", alpha=0.18,
+                    label=f"settling band ±{100 * (m.get('band') or 0.02):g} %")
+    ts = m.get("settling_time_s")
+    if ts is not None and m.get("settled", True):
+        ax.axvline(t0 + ts, color="tab:green", lw=1.0)
+        ax.annotate(f"settled {ts:.3g} s", (t0 + ts, yinit + 0.3 * (yfinal - yinit)), fontsize=8,
+                    color="tab:green", xytext=(4, 0), textcoords="offset points")
+    elif m:
+        ax.annotate("not settled in window", (t_end, yfinal), fontsize=8, color="tab:red", ha="right")
+    spec = _spec(metrics_msg, "settling_time_s")
+    if spec and spec.get("max") is not None:
+        ax.axvline(t0 + spec["max"], color="tab:orange", ls="--", lw=0.9,
+                   label=f"settling spec {limit_text(spec)} s")
+    win = (t >= t0) & (t <= t_end)
+    if win.any() and delta > 0:
+        sign = 1.0 if yfinal >= yinit else -1.0
+        i = int(np.argmax(sign * y[win]))
+        tp, yp = t[win][i], y[win][i]
+        ov = m.get("overshoot_pct")
+        if ov is None:
+            ov = 100 * max(0.0, (yp - yinit) / (yfinal - yinit) - 1)
+        ax.plot([tp], [yp], "v", color="tab:red", ms=6)
+        spec_o = _spec(metrics_msg, "overshoot_pct")
+        txt = f"overshoot {ov:.2g} %" + (f" (spec {limit_text(spec_o)})" if spec_o else "")
+        ax.annotate(txt, (tp, yp), fontsize=8, color="tab:red", xytext=(4, 4), textcoords="offset points")
+    ax.set_ylabel(f"{view['address'].rpartition(':')[2]} [{unit}]" if unit else view["address"])
+    ax.legend(fontsize=7, loc="lower right")
+
+
+def draw_effort(ax, log, addresses, metrics_msg) -> None:
+    """Control effort panel: outputs, effort spec, command limit shaded, saturation spans."""
+    for a in addresses:
+        t, u = log.series(a)
+        ax.step(t, u, where="post", lw=1.0, label=a)
+    spec = _spec(metrics_msg, "control_effort")
+    if spec and spec.get("max") is not None:
+        for s in (1, -1):
+            ax.axhline(s * spec["max"], color="tab:orange", ls="--", lw=0.9,
+                       label=f"effort spec {limit_text(spec)}" if s == 1 else None)
+    lim = command_limit(log, metrics_msg)
+    if lim is not None:
+        lo, hi = ax.get_ylim()
+        top = max(hi, 1.2 * lim)
+        ax.axhspan(lim, top, color="tab:red", alpha=0.12, label=f"saturation |u| >= {lim:g}")
+        ax.axhspan(-top, -lim, color="tab:red", alpha=0.12)
+        ax.set_ylim(min(lo, -1.1 * lim), max(hi, 1.1 * lim))
+    for a, b in _saturation_spans(log.events()):
+        ax.axvspan(a, b if b is not None else ax.get_xlim()[1], color="tab:red", alpha=0.2)
+    ax.set_ylabel("command [1]")
+    ax.legend(fontsize=7, loc="upper right")
+
+
+def plot_log(log, signals: list[str] | None, output: str | Path, *, dpi: int = 110) -> Path:
+    """Write the review figure of ``log`` to ``output`` (PNG; SVG/PDF by suffix).
+
+    Parameters
+    ----------
+    signals : list of str or None
+        ``TOPIC:FIELD`` (or ``block.port``) to plot, one panel each; ``None``: every step event's
+        response, then the control effort (or every signal topic when the log has no step event).
+    """
+    plt = _mpl()
+    metrics_msg = log.metrics()
+    views = step_views(log)
+    events = log.events()
+    panels: list[tuple[str, object]] = []
+    if signals:
+        for s in signals:
+            a = resolve(log, s)
+            log.series(a)  # validate now: one clear error before drawing anything
+            v = next((v for v in views if v["address"] == a), None)
+            panels.append(("step", v) if v else ("signal", a))
+    else:
+        panels += [("step", v) for v in views]
+        eff = effort_addresses(log)
+        if views and eff:
+            panels.append(("effort", eff))
+        if not views:
+            for t in signal_topics(log)[:8]:
+                panels.append(("topic", t))
+    if not panels:
+        raise DataError(f"{log.path}: nothing to plot (no signal topics); name signals with --signal")
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.6 * len(panels) + 0.6), sharex=True,
+                             squeeze=False)
+    title = (metrics_msg or {}).get("case") or log.metadata.get("bench", {}).get("case") or log.path.name
+    verdict = (metrics_msg or {}).get("verdict")
+    fig.suptitle(f"{title}" + (f" — {verdict.upper()}" if verdict else ""), fontsize=11)
+    t_all = []
+    for ax, (kind, what) in zip(axes[:, 0], panels):
+        if kind == "step":
+            draw_step(ax, log, what, metrics_msg)
+        elif kind == "effort":
+            draw_effort(ax, log, what, metrics_msg)
+        elif kind == "signal":
+            t, y = log.series(what)
+            ax.plot(t, y, lw=1.0, label=what)
+            u = _unit(log, what)
+            ax.set_ylabel(f"{what.rpartition(':')[2]} [{u}]" if u else what)
+            ax.legend(fontsize=7)
+        else:
+            for f in numeric_fields(log, what):
+                t, y = log.series(f"{what}:{f}")
+                ax.plot(t, y, lw=1.0, label=f"{f} [{log.units_of(what).get(f, '')}]")
+            ax.set_ylabel(what)
+            ax.legend(fontsize=7, loc="upper right")
+        ax.grid(True, alpha=0.3)
+        t_all.append(ax.get_xlim())
+    rng = (min(a for a, _ in t_all), max(b for _, b in t_all))
+    for ax in axes[:, 0]:
+        _events_markers(ax, [e for e in events if e.get("kind") != "step"] if views else events, rng)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.tight_layout()
+    out = Path(output)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return out
+
+
+# -- compare -------------------------------------------------------------------------------------
+def nrmse(a: np.ndarray, b: np.ndarray) -> float:
+    """RMS(a - b) / (max(a) - min(a)): the residual relative to A's range (NaN for a constant A)."""
+    if a.size == 0:
+        return math.nan
+    rng = float(np.max(a) - np.min(a))
+    rms = float(np.sqrt(np.mean((a - b) ** 2)))
+    if rng > 0:
+        return rms / rng
+    return 0.0 if rms == 0 else math.nan
+
+
+def compare_logs(a, b, signals: list[str] | None, output: str | Path, *, dpi: int = 110,
+                 max_panels: int = 6) -> list[dict]:
+    """Overlay ``a`` and ``b`` (two :class:`~bench.recording.reader.Log`), plot the residual B − A
+    (B interpolated on A's samples over the common time span), return per-signal NRMSE rows."""
+    if signals:
+        addrs = [resolve(a, s) for s in signals]
+    else:
+        common = [t for t in signal_topics(a) if t in b.channels]
+        addrs = [f"{t}:{f}" for t in common for f in numeric_fields(a, t) if f in b.fields_of(t)]
+        if not addrs:
+            raise DataError(f"{a.path} and {b.path} share no signal topic; name signals with --signal")
+    rows, curves = [], []
+    for addr in addrs:
+        ta, ya = a.series(addr)
+        tb, yb = b.series(resolve(b, addr))
+        lo, hi = max(ta[0], tb[0]), min(ta[-1], tb[-1])
+        sel = (ta >= lo) & (ta <= hi)
+        if not sel.any():
+            rows.append({"signal": addr, "nrmse": None, "max_abs_diff": None, "samples": 0})
+            continue
+        yb_on_a = np.interp(ta[sel], tb, yb)
+        res = yb_on_a - ya[sel]
+        e = nrmse(ya[sel], yb_on_a)
+        rows.append({"signal": addr, "nrmse": None if math.isnan(e) else e,
+                     "max_abs_diff": float(np.max(np.abs(res))), "samples": int(sel.sum())})
+        curves.append((addr, ta, ya, tb, yb, ta[sel], res, e))
+    plt = _mpl()
+    shown = curves[:max_panels]
+    if not shown:
+        raise DataError(f"{a.path} and {b.path} have no overlapping time span for {', '.join(addrs)}")
+    fig, axes = plt.subplots(2 * len(shown), 1, figsize=(9, 2.2 * 2 * len(shown) + 0.6), sharex=True,
+                             squeeze=False, gridspec_kw={"height_ratios": [2, 1] * len(shown)})
+    fig.suptitle(f"A = {a.path.name}   B = {b.path.name}", fontsize=10)
+    for i, (addr, ta, ya, tb, yb, tr, res, e) in enumerate(shown):
+        ax, axr = axes[2 * i, 0], axes[2 * i + 1, 0]
+        ax.plot(ta, ya, lw=1.1, label="A")
+        ax.plot(tb, yb, lw=1.1, ls="--", label="B")
+        u = _unit(a, addr)
+        ax.set_ylabel(f"{addr.rpartition(':')[2]} [{u}]" if u else addr)
+        ax.set_title(f"{addr}  NRMSE {e:.3g}" if not math.isnan(e) else addr, fontsize=9)
+        ax.legend(fontsize=7)
+        axr.plot(tr, res, color="tab:red", lw=0.9)
+        axr.axhline(0, color="k", lw=0.5)
+        axr.set_ylabel("B − A")
+        for x in (ax, axr):
+            x.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.tight_layout()
+    out = Path(output)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return rows
