@@ -12,7 +12,7 @@ Chirps follow the paper's Table 2 (motor identification: chirp of mean 0.48-0.54
 amplitude 0.05 or 0.1, 0-10 Hz over 60 s; validation: square-wave chirp of mean 0.49, amplitude
 0.0725, 0-10 Hz, 60 s).  Linear sweep, sine phase (starts at the mean, no jump at t0)::
 
-    phase(tau) = 2*pi*(f0_hz*tau + (f1_hz - f0_hz)*tau**2 / (2*duration_s)),  tau = t - start_time_s
+    phase(tau) = 2*pi*(f0_hz*tau + (f1_hz - f0_hz)*tau**2 / (2*duration_s)),  tau = t - start_s
     chirp        = mean + amplitude*sin(phase)          for 0 <= tau <= duration_s, else mean
     square_chirp = mean + amplitude*sign(sin(phase))    (sign(0) = +1)
 
@@ -51,32 +51,32 @@ def _num(name: str, value, *, positive: bool = False, nonneg: bool = False) -> f
 
 
 # -- vectorised signal functions (also used by bench excite) ------------------------------------
-def chirp_phase(t, *, f0_hz: float, f1_hz: float, duration_s: float, start_time_s: float = 0.0):
+def chirp_phase(t, *, f0_hz: float, f1_hz: float, duration_s: float, start_s: float = 0.0):
     """Phase [rad] of the linear sweep at ``t`` [s] (array or float)."""
-    tau = np.asarray(t, dtype=float) - start_time_s
+    tau = np.asarray(t, dtype=float) - start_s
     return _TWO_PI * (f0_hz * tau + (f1_hz - f0_hz) * tau * tau / (2.0 * duration_s))
 
 
 def chirp(t, *, mean: float = 0.0, amplitude: float = 1.0, f0_hz: float = 0.0,
-          f1_hz: float = 10.0, duration_s: float = 60.0, start_time_s: float = 0.0) -> np.ndarray:
+          f1_hz: float = 10.0, duration_s: float = 60.0, start_s: float = 0.0) -> np.ndarray:
     """Linear sine chirp (paper Table 2); ``mean`` outside ``[start, start + duration]``."""
     t = np.asarray(t, dtype=float)
-    tau = t - start_time_s
+    tau = t - start_s
     on = (tau >= -TIME_TOL) & (tau <= duration_s + TIME_TOL)
     y = mean + amplitude * np.sin(chirp_phase(t, f0_hz=f0_hz, f1_hz=f1_hz, duration_s=duration_s,
-                                              start_time_s=start_time_s))
+                                              start_s=start_s))
     return np.where(on, y, mean)
 
 
 def square_chirp(t, *, mean: float = 0.0, amplitude: float = 1.0, f0_hz: float = 0.0,
                  f1_hz: float = 10.0, duration_s: float = 60.0,
-                 start_time_s: float = 0.0) -> np.ndarray:
+                 start_s: float = 0.0) -> np.ndarray:
     """Square-wave chirp (paper Table 2 validation signal): the sign of the sine chirp."""
     t = np.asarray(t, dtype=float)
-    tau = t - start_time_s
+    tau = t - start_s
     on = (tau >= -TIME_TOL) & (tau <= duration_s + TIME_TOL)
     s = np.sin(chirp_phase(t, f0_hz=f0_hz, f1_hz=f1_hz, duration_s=duration_s,
-                           start_time_s=start_time_s))
+                           start_s=start_s))
     return np.where(on, mean + amplitude * np.where(s >= 0, 1.0, -1.0), mean)
 
 
@@ -136,13 +136,13 @@ class Step(Source):
 
 
 class Ramp(Source):
-    """``initial`` until ``start_time_s``, then rising at ``slope_per_s`` [unit/s]."""
+    """``initial`` until ``start_s``, then rising at ``slope_per_s`` [unit/s]."""
 
-    def __init__(self, name: str, *, slope_per_s: float, start_time_s: float = 0.0,
+    def __init__(self, name: str, *, slope_per_s: float, start_s: float = 0.0,
                  initial: float = 0.0, unit: str = "*", period_ticks: int = 1):
         super().__init__(name, unit=unit, period_ticks=period_ticks)
         self.slope = _num("slope_per_s", slope_per_s)
-        self.start = _num("start_time_s", start_time_s)
+        self.start = _num("start_s", start_s)
         self.initial = _num("initial", initial)
 
     def value(self, t: float) -> float:
@@ -175,8 +175,8 @@ class Chirp(Source):
     f0_hz, f1_hz : float
         Start and end frequency [Hz] (Table 2: 0 and 10).
     duration_s : float
-        Sweep length [s] (Table 2: 60); ``mean`` before ``start_time_s`` and after the sweep.
-    start_time_s : float
+        Sweep length [s] (Table 2: 60); ``mean`` before ``start_s`` and after the sweep.
+    start_s : float
         Sweep start [s].
     """
 
@@ -184,13 +184,13 @@ class Chirp(Source):
 
     def __init__(self, name: str, *, mean: float = 0.0, amplitude: float = 1.0,
                  f0_hz: float = 0.0, f1_hz: float = 10.0, duration_s: float = 60.0,
-                 start_time_s: float = 0.0, unit: str = "*", period_ticks: int = 1):
+                 start_s: float = 0.0, unit: str = "*", period_ticks: int = 1):
         super().__init__(name, unit=unit, period_ticks=period_ticks)
         self.mean, self.amplitude = _num("mean", mean), _num("amplitude", amplitude)
         self.f0 = _num("f0_hz", f0_hz, nonneg=True)
         self.f1 = _num("f1_hz", f1_hz, nonneg=True)
         self.duration = _num("duration_s", duration_s, positive=True)
-        self.start = _num("start_time_s", start_time_s)
+        self.start = _num("start_s", start_s)
         self._k = (self.f1 - self.f0) / (2.0 * self.duration)
 
     def value(self, t: float) -> float:
@@ -228,12 +228,12 @@ class PRBS(Source):
         Seed for the initial register state.
     mean : float
         Centre value [unit].
-    start_time_s : float
+    start_s : float
         Before it the output is ``mean``.
     """
 
     def __init__(self, name: str, *, amplitude: float = 1.0, bit_s: float = 0.01, order: int = 10,
-                 seed: int = 0, mean: float = 0.0, start_time_s: float = 0.0, unit: str = "*",
+                 seed: int = 0, mean: float = 0.0, start_s: float = 0.0, unit: str = "*",
                  period_ticks: int = 1):
         from scipy.signal import max_len_seq
 
@@ -244,7 +244,7 @@ class PRBS(Source):
             raise ConfigError(f"seed: expected a whole number >= 0, got {seed!r}")
         self.amplitude, self.mean = _num("amplitude", amplitude), _num("mean", mean)
         self.bit_s = _num("bit_s", bit_s, positive=True)
-        self.start = _num("start_time_s", start_time_s)
+        self.start = _num("start_s", start_s)
         rng = np.random.default_rng(seed)
         state = rng.integers(0, 2, order)
         if not state.any():
