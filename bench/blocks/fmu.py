@@ -173,7 +173,8 @@ def _dependencies(xml: Path, md, version: int) -> dict:
     root = ET.parse(xml).getroot()
     ms = root.find("ModelStructure")
     variables = md.modelVariables
-    by_vr = {v.valueReference: v for v in variables}
+    # FMI 3 aliases (fmpy appends them with .alias set) share the value reference of their base
+    by_vr = {v.valueReference: v for v in variables if getattr(v, "alias", None) is None}
     out: dict[str, set | None] = {}
     if ms is None:
         return out
@@ -196,6 +197,10 @@ def _dependencies(xml: Path, md, version: int) -> dict:
             out[var.name] = None if deps is None else {resolve(t).name for t in deps.split()}
         except (KeyError, IndexError, ValueError, TypeError):
             continue  # a malformed entry: treat that output conservatively below
+    for v in variables:
+        base = getattr(v, "alias", None)
+        if base is not None and base.name in out:
+            out[v.name] = out[base.name]
     return out
 
 
@@ -330,7 +335,8 @@ class FMUBlock(Block):
         def pick(names, causality):
             candidates = [v for v in md.modelVariables if v.causality == causality]
             if names is None:
-                return [v for v in candidates if v.type in NUMERIC_TYPES and not v.shape]
+                return [v for v in candidates if v.type in NUMERIC_TYPES and not v.shape
+                        and getattr(v, "alias", None) is None]
             chosen = []
             for n in names:
                 v = variables.get(n)
@@ -376,6 +382,7 @@ class FMUBlock(Block):
             (self.archive.depends.get(v.name, None) is None)
             or bool(self.archive.depends[v.name] & in_names) for v in self._out_vars)
         super().__init__(name, period_ticks=period_ticks)
+        self.u[:] = [p.default for p in self.inputs]
         self.fmu = None  # the fmpy instance while running
         self.messages: deque[str] = deque(maxlen=20)
         self._states: list = []
@@ -413,8 +420,9 @@ class FMUBlock(Block):
         except Exception as exc:
             raise ConfigError(f"{self.path}: start values: {exc}{self._last_message()}") from None
         self._bind()
+        # inputs are not set here: the master gathers them only after every block is initialised,
+        # so the FMU initialises with its input start values; output()/step() then pass them on
         try:
-            self._set_inputs()
             if self.version == 2:
                 self.fmu.enterInitializationMode()
                 self.fmu.exitInitializationMode()
