@@ -99,6 +99,29 @@ class RunResult:
         except ValueError:
             raise KeyError(f"no signal {address!r}; signals: {', '.join(self.names)}") from None
 
+    def write_csv(self, out) -> None:
+        """Write ``time`` and one column per signal (``block.port``) as CSV.
+
+        Parameters
+        ----------
+        out : path or text stream
+            Numbers are written in Python's shortest round-trip form (``repr``), so reading the
+            file back gives the same float64 values.
+        """
+        import csv
+
+        def write(fh):
+            w = csv.writer(fh, lineterminator="\n")
+            w.writerow(["time", *self.names])
+            rows = np.vstack([self.time, self.signals]).T.tolist() if self.time.size else []
+            w.writerows([repr(v) for v in row] for row in rows)
+
+        if hasattr(out, "write"):
+            write(out)
+        else:
+            with open(out, "w", newline="", encoding="utf-8") as fh:
+                write(fh)
+
     @property
     def realtime_factor(self) -> float:
         return self.stop_time / self.wall_s if self.wall_s > 0 else math.inf
@@ -118,8 +141,10 @@ class Master:
         self.h = float(system.step_s)
         self.order: list[Block] = system.validate()
         blocks = self.order
-        # one buffer for all outputs; each block's y is a view into it
-        sizes = [len(b.outputs) for b in blocks]
+        # one buffer for all outputs; each block's y is a view into it.  Laid out in declaration
+        # order (not execution order) so that histories and CSV columns read as the file does
+        declared = list(system.blocks.values())
+        sizes = [len(b.outputs) for b in declared]
         offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
         n_out = int(offsets[-1])
         # unconnected inputs with a default read from constant slots after the outputs
@@ -131,7 +156,7 @@ class Master:
         self.names: list[str] = []
         self.units: list[str] = []
         self.offset: dict[str, int] = {}
-        for b, off, n in zip(blocks, offsets[:-1], sizes):
+        for b, off, n in zip(declared, offsets[:-1], sizes):
             old = b.y
             b.y = self.Y[off:off + n]
             b.y[:] = old

@@ -1,0 +1,104 @@
+"""``bench sim SYSTEM.yaml -o out.csv [--stop-time T] [--json]``: run a system without specs.
+
+Writes a CSV with ``time`` [s] and one column per block output (``block.port``), every tick.
+Progress goes to stderr (a bar for long runs when stderr is a terminal), then one summary line;
+``--json`` prints the summary as JSON on stdout instead (the CSV then needs ``-o``).
+Exit codes: 0 ran (also when a block ended the run early, which the summary reports), 2 error.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+
+#: runs with at least this many ticks get a progress bar (on a terminal)
+PROGRESS_MIN_TICKS = 50_000
+
+
+class _Progress:
+    """Observer driving a rich progress bar on stderr, refreshed about 200 times per run."""
+
+    def __init__(self, n_ticks: int, label: str):
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self.every = max(1, n_ticks // 200)
+        self.bar = Progress(TextColumn("{task.description}"), BarColumn(),
+                            TextColumn("{task.percentage:>3.0f}%"), TimeRemainingColumn(),
+                            console=Console(stderr=True), transient=True)
+        self.task = self.bar.add_task(label, total=n_ticks)
+        self.k0 = None
+
+    def start(self, master) -> None:
+        self.bar.start()
+
+    def tick(self, k, t, Y) -> None:
+        if self.k0 is None:
+            self.k0 = k
+        if (k - self.k0) % self.every == 0:
+            self.bar.update(self.task, completed=k - self.k0)
+
+    def finish(self, result) -> None:
+        self.bar.stop()
+
+
+@click.command("sim")
+@click.argument("system_file", metavar="SYSTEM.yaml", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", type=click.Path(dir_okay=False, writable=True),
+              help="CSV file to write (default: stdout).")
+@click.option("--stop-time", type=float, default=None, metavar="T",
+              help="Run length [s] (default: the file's stop_time_s).")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout (needs -o).")
+@click.option("--no-progress", is_flag=True, help="Never show a progress bar.")
+def sim(system_file, output, stop_time, as_json, no_progress):
+    """Simulate SYSTEM.yaml (blocks, connections, rates; no specs) and write every output to CSV.
+
+    \b
+    Example:
+      bench sim testcases/systems/example.yaml -o example.csv --stop-time 2
+    """
+    from bench.cosim.master import Master
+    from bench.cosim.yaml_system import load_system
+    from bench.errors import ConfigError
+
+    if as_json and not output:
+        raise ConfigError("--json prints the summary on stdout, so give the CSV a file with -o")
+    system = load_system(system_file)
+    T = stop_time if stop_time is not None else system.metadata.get("stop_time_s")
+    if T is None:
+        raise ConfigError(f"{system_file}: no run length: give --stop-time T or stop_time_s in the file")
+    if T <= 0:
+        raise ConfigError(f"--stop-time: expected a time > 0 s, got {T:g}")
+    master = Master(system)
+    n_ticks = round(T / system.step_s)
+    observers = []
+    if not no_progress and n_ticks >= PROGRESS_MIN_TICKS and sys.stderr.isatty():
+        observers.append(_Progress(n_ticks, f"sim {system_file}"))
+    result = master.run(T, observers=observers)
+    if output:
+        result.write_csv(output)
+    else:
+        result.write_csv(sys.stdout)
+    summary = {
+        "system": str(system_file),
+        "output": output,
+        "step_s": system.step_s,
+        "stop_time_s": result.stop_time,
+        "ticks": result.ticks,
+        "signals": len(result.names),
+        "stopped_by": result.stopped_by,
+        "stop_reason": result.stop_reason,
+        "wall_s": round(result.wall_s, 6),
+        "realtime_factor": round(result.realtime_factor, 1),
+    }
+    if as_json:
+        click.echo(json.dumps(summary))
+    else:
+        early = (f"; stopped early by {result.stopped_by}: {result.stop_reason}"
+                 if result.stopped_by else "")
+        click.echo(f"sim: {result.ticks} ticks to t = {result.stop_time:g} s, "
+                   f"{len(result.names)} signals, {result.wall_s:.3g} s wall "
+                   f"({result.realtime_factor:.0f}x real time){early}"
+                   + (f" -> {output}" if output else ""), err=True)
