@@ -268,6 +268,12 @@ class Recorder(Observer):
                 ch.seq += m
                 times.append(tns if walls is None else (walls if sel is None else walls[sel]))
                 orders.append(np.full(m, ch.order, dtype=np.int64))
+        if self._pending and times and min(p[0] for p in self._pending) < int(times[0][0]) \
+                and self._walls is None:
+            # events posted after the fact (the case runner's step events) go in a chunk of
+            # their own, so the signal chunks stay bounded in simulated time
+            self._write(cids, seqs, times, orders, payloads)
+            cids, seqs, times, orders, payloads = [], [], [], [], []
         if self._pending:
             lt, od, cd, pl = zip(*self._pending)
             self._pending, self._pending_bytes = [], 0
@@ -281,6 +287,9 @@ class Recorder(Observer):
             times.append(np.asarray(lt, dtype=np.int64))
             orders.append(np.asarray(od, dtype=np.int64))
             payloads += pl
+        self._write(cids, seqs, times, orders, payloads)
+
+    def _write(self, cids, seqs, times, orders, payloads) -> None:
         if not payloads:
             return
         cid_a, seq_a = np.concatenate(cids), np.concatenate(seqs)

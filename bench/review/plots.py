@@ -238,7 +238,18 @@ def draw_effort(ax, log, addresses, metrics_msg) -> None:
 
 
 def plot_log(log, signals: list[str] | None, output: str | Path, *, dpi: int = 110) -> Path:
-    """Write the review figure of ``log`` to ``output`` (PNG; SVG/PDF by suffix).
+    """Write the review figure of ``log`` (:func:`review_figure`) to ``output`` (PNG; SVG/PDF by suffix)."""
+    plt = _mpl()
+    fig = review_figure(log, signals)
+    out = Path(output)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return out
+
+
+def review_figure(log, signals: list[str] | None = None):
+    """The review figure of ``log`` as a matplotlib Figure.
 
     Parameters
     ----------
@@ -297,11 +308,7 @@ def plot_log(log, signals: list[str] | None, output: str | Path, *, dpi: int = 1
         _events_markers(ax, [e for e in events if e.get("kind") != "step"] if views else events, rng)
     axes[-1, 0].set_xlabel("time [s]")
     fig.tight_layout()
-    out = Path(output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi)
-    plt.close(fig)
-    return out
+    return fig
 
 
 # -- compare -------------------------------------------------------------------------------------

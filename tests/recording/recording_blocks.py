@@ -76,3 +76,34 @@ def roll_loop(*, seed=0, noise=0.0, step_s=1e-3) -> System:
     s.connect("plant.p", "controller.p")
     s.connect("controller.tau_x", "plant.tau_x")
     return s
+
+
+SPECS = [
+    {"name": "roll settling", "metric": "settling_time_s", "value": 0.93, "min": 0.7, "max": 1.0,
+     "verdict": "pass"},
+    {"name": "roll overshoot", "metric": "overshoot_pct", "value": 7.8, "min": None, "max": 5.0,
+     "verdict": "fail"},
+    {"name": "roll effort", "metric": "control_effort", "value": 0.2, "min": None, "max": 0.3,
+     "verdict": "pass"},
+]
+
+
+def record_loop(path, *, seed=1, noise=0.01, duration=3.0, **kwargs):
+    """Fly the test loop with a recorder, a step event, saturation events and a verdict.
+
+    Returns (RunResult, Recorder).
+    """
+    from bench.cosim.master import Master
+    from bench.recording.recorder import Recorder
+
+    master = Master(roll_loop(seed=seed, noise=noise))
+    rec = Recorder(path, metadata={"case": "loop", "seed": seed, "parameters": {"gain": 20.0}},
+                   attachments={"loop.yaml": "name: loop\nseed: 1\n"}, **kwargs)
+    with rec:
+        res = master.run(duration, observers=[rec])
+        rec.event(0.5, "step", signal="plant.phi", r0=0.0, r1=0.1)
+        rec.event(0.6, "saturation_on", limit=0.5)
+        rec.event(0.7, "saturation_off", limit=0.5)
+        rec.metrics({"case": "loop", "verdict": "fail", "spec_row": "roll", "specs": SPECS,
+                     "command_limit": 0.5})
+    return res, rec
