@@ -81,8 +81,10 @@ def plant_block(spec: PlantSpec, *, case_file: str | Path, axis: str, name: str 
 
 def _fmu_start(vehicle: VehicleParams, rig: str) -> dict:
     """FMU start values: the vehicle schema (same names as params.yaml) and the rig."""
+    from bench.plants.quadrotor import RIGS
+
     start = {k: v for k, v in vehicle.model_dump().items() if k != "delay_s"}
-    start["rig"] = rig
+    start["rig"] = RIGS[rig]
     return start
 
 
@@ -246,7 +248,23 @@ def build_case(case: Case, case_file: str | Path, *, plant_override=None, delay_
         u_ref = vehicle.hover_command if case.axis == "altitude" else 0.0
         built.measured["ref"] = (f"plant.{ax['y']}", cmd, u_ref)
     _add_faults(case, s)
+    _hold_collective(s, vehicle)
     return built
+
+
+def _hold_collective(s: System, vehicle: VehicleParams) -> None:
+    """Drive an undriven ``plant.f_t_cmd`` with the hover command mg/(4 b_T) (eq. 13).
+
+    The plant's own default is computed from *its* parameters (an FMU's from its XML start
+    values), so the case states it explicitly from the vehicle it flies.
+    """
+    plant = s.blocks["plant"]
+    if "f_t_cmd" not in {p.name for p in plant.inputs}:
+        return
+    if any(c.dst == "plant.f_t_cmd" for c in s.connections):
+        return
+    s.add(make_block("constant", "hover", {"value": vehicle.hover_command}))
+    s.connect("hover.y", "plant.f_t_cmd")
 
 
 def _add_faults(case: Case, s: System) -> None:

@@ -1,0 +1,17 @@
+# Altitude lead-lag compensator (ours; the paper gives no equation for Fig. 42) — see the README's case table for the expected verdict and why.
+name: altitude_leadlag
+description: Altitude compensator (ours), 0.5 m height step, no delay
+axis: altitude
+plant:
+  fmu: fmus/quadrotor.fmu
+controller: controllers/altitude_leadlag.yaml
+delay_s: paper
+sensors:
+  rate_hz: 100
+  seed: 1
+  noise:
+    height: {variance: 3.385e-5} # rangefinder, Sec. 3.2.1 / Table 4
+    acc: {variance: 0.505}       # accelerometer z, Sec. 3.2.1 / Table 4
+stimulus: {kind: step, amplitude: 0.5, time_s: 1.0}
+duration_s: 8.0
+specs: height

@@ -1,0 +1,17 @@
+# Motor-aware LQG servo (Table 9, 4 weights) with the Table 3 yaw Kalman filter — see the README's case table for the expected verdict and why.
+name: yaw_lqg
+description: Motor-aware LQG, 10 deg yaw step, 60 ms delay
+axis: yaw
+plant:
+  fmu: fmus/quadrotor.fmu
+controller: controllers/yaw_lqg.yaml
+delay_s: paper
+sensors:
+  rate_hz: 100
+  seed: 1
+  noise:
+    angle: {variance: 2.5e-4}    # Table 3 R(1,1)
+    rate: {variance: 5.0e-2}     # Table 3 R(2,2)
+stimulus: {kind: step, amplitude_deg: 10, time_s: 1.0}
+duration_s: 8.0
+specs: yaw
