@@ -2,8 +2,9 @@
 measure the period of a pendulum swinging through the zero-crossing time").
 
 The trace is centred on its mean (the IMU is rarely mounted level). A crossing is counted only
-when the angle has left a hysteresis band of ±10 % of the swing amplitude on the other side (ours),
-so sensor noise near zero does not add crossings; its time is interpolated linearly between the
+when the angle has left a hysteresis band on the other side, so sensor noise near zero does not add
+crossings: the band is the larger of 10 % of the swing amplitude and 4 noise sigmas (ours; sigma
+from the median absolute first difference, which a slow swing barely moves); its time is interpolated linearly between the
 samples around the sign change (the mean of all sign changes inside the band, when noise gives
 several). The period is twice the slope of a straight-line fit of crossing time against crossing
 number, which uses every crossing instead of the first and last only.
@@ -20,6 +21,8 @@ from bench.sysid.fit import as_series, require_varying, same_length
 
 #: hysteresis half-band as a fraction of the swing amplitude (ours)
 BAND_FRACTION = 0.1
+#: hysteresis half-band in noise standard deviations (ours)
+NOISE_SIGMAS = 4.0
 
 
 @dataclass(frozen=True)
@@ -63,7 +66,8 @@ def swing_period(t, angle, *, source: str = "") -> PeriodFit:
     offset = float(np.mean(x))
     x = x - offset
     amplitude = float(np.percentile(np.abs(x), 99))
-    band = BAND_FRACTION * amplitude
+    sigma = float(np.median(np.abs(np.diff(x)))) / 0.6745 / np.sqrt(2.0)
+    band = max(BAND_FRACTION * amplitude, NOISE_SIGMAS * sigma)
     state = 0              # side of the band last seen: +1 above, -1 below, 0 not yet
     left = 0               # last sample that was outside the band
     crossings = []
