@@ -252,8 +252,8 @@ class ImuMapping:
 
     def body_to_euler(self, phi: float, theta: float, psi: float) -> tuple[float, float, float]:
         """Inverse of :meth:`euler_to_body` (used by the emulated BNO055); heading in [0, 2 pi)."""
-        roll = (phi + self.offsets_rad[0]) * self.roll_sign
-        pitch = (theta + self.offsets_rad[1]) * self.pitch_sign
+        roll = _wrap((phi + self.offsets_rad[0]) * self.roll_sign)
+        pitch = _wrap((theta + self.offsets_rad[1]) * self.pitch_sign)
         heading = ((psi + self.offsets_rad[2]) * self.heading_sign) % (2 * math.pi)
         return heading, roll, pitch
 

@@ -1,0 +1,77 @@
+"""``bench hil CASE.yaml [--arm]`` and ``bench hil motor-test CASE.yaml --arm --motor N``."""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+
+class _CaseOrCommand(click.Group):
+    """``bench hil CASE.yaml`` runs a session; ``bench hil motor-test ...`` is a subcommand."""
+
+    def parse_args(self, ctx, args):
+        if args and args[0] not in self.commands and not args[0].startswith("-"):
+            args = ["session", *args]
+        return super().parse_args(ctx, args)
+
+
+@click.group(cls=_CaseOrCommand)
+def hil():
+    """Hardware-in-the-loop session: ESCs over CAN, the IMU over serial, real time.
+
+    bench hil CASE.yaml [--arm]: pre-flight, then the case's controller against the hardware
+    (without --arm every command sent is zero).  bench hil motor-test CASE.yaml --arm --motor N.
+    """
+
+
+def _print(out, as_json: bool) -> None:
+    from bench.cli import exit_with
+
+    if as_json:
+        click.echo(json.dumps(out.as_dict(), indent=2, default=str))
+    else:
+        t = out.timing
+        if t:
+            click.echo(f"timing: {t['rate_hz']:g} Hz, {t['periods']} periods, jitter p50 "
+                       f"{t['lateness_p50_us']:.0f} us p99 {t['lateness_p99_us']:.0f} us max "
+                       f"{t['lateness_max_us']:.0f} us, overruns {t['overruns']}", err=True)
+        for note in out.notes:
+            click.echo(f"note: {note}", err=True)
+        if out.result and out.armed and not out.reason:
+            from bench.cases.commands import print_result
+            from bench.cases.result import CaseResult
+
+            try:
+                print_result(CaseResult(**out.result))
+            except TypeError:
+                click.echo(json.dumps(out.result.get("specs", []), indent=2), err=True)
+        status = f"FAILSAFE {out.reason}: {out.detail}" if out.reason else (
+            "dry run complete (not armed)" if not out.armed else "session complete")
+        click.echo(f"{status}; log {out.record or 'not recorded'}", err=True)
+    exit_with(out.exit_code)
+
+
+@hil.command("session", hidden=True)
+@click.argument("case_file", type=click.Path(dir_okay=False))
+@click.option("--arm", is_flag=True, help="Allow non-zero motor commands (after a passed pre-flight).")
+@click.option("--duration", type=float, help="Session length [s] (default: hil.duration_s or the case's).")
+@click.option("--no-record", is_flag=True, help="Do not write the MCAP log.")
+@click.option("--json", "as_json", is_flag=True, help="Print the session result JSON on stdout.")
+def session(case_file, arm, duration, no_record, as_json):
+    """Run CASE_FILE against the hardware (exit 0 pass, 1 spec failure or failsafe, 2 error)."""
+    from bench.hil.session import run_session
+
+    _print(run_session(case_file, arm=arm, record=not no_record, duration_s=duration), as_json)
+
+
+@hil.command("motor-test")
+@click.argument("case_file", type=click.Path(dir_okay=False))
+@click.option("--arm", is_flag=True, help="Required: this spins a motor.")
+@click.option("--motor", type=int, required=True, help="Motor 1..4 (eq. 10 numbering).")
+@click.option("--json", "as_json", is_flag=True)
+def motor_test(case_file, arm, motor, as_json):
+    """Spin one motor at a low command (hil.motor_test) for a few seconds."""
+    from bench.hil.session import run_motor_test
+
+    _print(run_motor_test(case_file, motor=motor, arm=arm), as_json)

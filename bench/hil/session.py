@@ -1,0 +1,498 @@
+"""A HIL session: ``bench hil CASE.yaml [--arm]`` and ``bench hil motor-test``.
+
+Sequence (DESIGN.md safety rules)::
+
+    start the emulated rig (hil.emulated) ─▶ open CAN + serial ─▶ configure the BNO055 (NDOF)
+      ─▶ I/O thread ─▶ pre-flight (zero commands; IMU frames arriving and plausible, every ESC's
+      Status heard) ─▶ [--arm] ─▶ the case's system with the plant replaced by the HILBridge,
+      paced in real time ─▶ failsafe / end: zero commands for failsafe_s ─▶ close log and links
+
+Nothing non-zero is sent before ``--arm`` and a passed pre-flight, and the log holds the
+``preflight`` event before the first non-zero command.  Every exit path the process controls
+(normal end, a watchdog reason, an exception, Ctrl-C, SIGTERM) sends zero commands for
+``failsafe_s`` (0.5 s) and closes the MCAP log.  A SIGKILL cannot be caught: there the ESC's own
+command timeout (100 ms on the emulated ESC) stops the motors.
+
+The simulated parts of a case that are physical on a rig are removed: the command delay block is
+set to 0 and the sensor noise to none (the hardware has its own), and the master steps at the
+loop period (1 / hil.rate_hz).  The session records to MCAP like a simulation (wall-clock log
+times), plus raw CAN frames (``/hil/can``), raw serial bytes (``/hil/serial``), per-period timing
+(``/hil/timing/period``), the timing summary (``/hil/timing``) and the events ``preflight``,
+``armed``, ``first_nonzero_command``, ``failsafe`` / ``session_end``.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import os
+import select
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from bench.errors import BenchError, ConfigError, HardwareError, NonFiniteError
+from bench.hil.config import HilConfig, load_hil
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@dataclass
+class SessionResult:
+    """Outcome of a session (``--json`` prints it)."""
+
+    case: str
+    armed: bool
+    exit_code: int
+    reason: str | None = None
+    detail: str = ""
+    preflight: dict = field(default_factory=dict)
+    timing: dict = field(default_factory=dict)
+    devices: dict = field(default_factory=dict)
+    result: dict | None = None
+    record: str | None = None
+    rig_log: str | None = None
+    notes: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+# -- the emulated rig as a subprocess -------------------------------------------------------------
+class RigProcess:
+    """``bench emulate rig`` in its own process; :attr:`info` is its JSON line."""
+
+    def __init__(self, cfg, *, log_path: Path, baud: int):
+        cmd = [sys.executable, "-m", "bench.cli", "emulate", "rig", "--baud", str(baud),
+               "--plant", cfg.plant, "--esc-timeout", repr(cfg.esc_timeout_s), "--log", str(log_path)]
+        for f in cfg.faults:
+            cmd += ["--fault", f]
+        for k, v in cfg.params.items():
+            cmd += ["--param", f"{k}={json.dumps(v)}"]
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        self.log_path = log_path
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                     start_new_session=True)  # Ctrl-C goes to the bench, not the rig
+        ready, _, _ = select.select([self.proc.stdout], [], [], 30.0)
+        line = self.proc.stdout.readline() if ready else ""
+        try:
+            self.info = json.loads(line)
+        except json.JSONDecodeError:
+            self.stop()
+            err = self.proc.stderr.read().strip().splitlines()
+            raise HardwareError("emulated rig did not start: " + (err[-1] if err else "no output")) from None
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=3)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+# -- raw-frame recording --------------------------------------------------------------------------
+class RawBuffer:
+    """Thread-safe buffer of raw frames/bytes (deque appends), drained into the recorder by the loop."""
+
+    def __init__(self, mono0_ns: int):
+        self.q: deque = deque()
+        self.mono0_ns = mono0_ns
+
+    def can_hook(self, direction, t_ns, can_id, data):
+        self.q.append(("/hil/can", t_ns - self.mono0_ns,
+                       {"dir": direction, "id": can_id, "data": base64.b64encode(data).decode()}))
+
+    def serial_hook(self, direction, t_ns, data):
+        self.q.append(("/hil/serial", t_ns - self.mono0_ns,
+                       {"dir": direction, "data": base64.b64encode(data).decode()}))
+
+    def drain(self, rec) -> None:
+        q = self.q
+        while q:
+            topic, t_ns, msg = q.popleft()
+            if rec is not None:
+                rec.write(topic, max(0, t_ns), msg)
+
+
+class _Drain:
+    """Observer: move raw frames into the MCAP every tick (the recorder is not thread-safe)."""
+
+    def __init__(self, raw: RawBuffer, rec):
+        self.raw, self.rec = raw, rec
+
+    def start(self, master):
+        pass
+
+    def tick(self, k, t, Y):
+        if self.raw.q:
+            self.raw.drain(self.rec)
+
+    def finish(self, result):
+        self.raw.drain(self.rec)
+
+
+# -- the session ---------------------------------------------------------------------------------
+class Session:
+    """Devices, recorder, safety state of one ``bench hil`` run (use :func:`run_session`)."""
+
+    def __init__(self, case_file, *, arm: bool, record: bool = True, duration_s: float | None = None,
+                 log=None):
+        from bench.cases.schema import load_case
+
+        self.case_file = Path(case_file)
+        if not self.case_file.exists():
+            raise ConfigError(f"{case_file}: case file not found")
+        self.case = load_case(case_file)
+        self.cfg: HilConfig = load_hil(self.case, case_file)
+        self.arm = arm
+        self.duration_s = duration_s or self.cfg.duration_s or self.case.duration_s
+        self.record = record
+        self.log = log or (lambda msg: print(f"bench hil: {msg}", file=sys.stderr, flush=True))
+        self.stop_flag = threading.Event()
+        self.rig: RigProcess | None = None
+        self.can = self.serial = self.io = self.rec = None
+        self.mono0_ns = time.monotonic_ns()
+        self.raw = RawBuffer(self.mono0_ns)
+        self.out = SessionResult(case=self.case.name, armed=arm, exit_code=0)
+        self.preflight_passed = False
+
+    # -- events ------------------------------------------------------------------------------
+    def t_rel(self) -> float:
+        return (time.monotonic_ns() - self.mono0_ns) * 1e-9
+
+    def event(self, kind: str, **fields) -> None:
+        if self.rec is not None:
+            self.raw.drain(self.rec)
+            self.rec.event(self.t_rel(), kind, **fields)
+
+    # -- setup -------------------------------------------------------------------------------
+    def _signals(self) -> None:
+        def handler(signum, frame):
+            self.stop_flag.set()
+
+        self._old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+
+    def _restore_signals(self) -> None:
+        for s, h in getattr(self, "_old", {}).items():
+            signal.signal(s, h)
+
+    def open(self) -> None:
+        from bench.hil.bno055 import MODE_IMU, MODE_NDOF, Bno055, ImuMapping
+        from bench.hil.bridge import HilIO
+        from bench.hil.can_link import CanLink
+        from bench.hil.serial_link import SerialLink
+
+        cfg = self.cfg
+        can_cfg = cfg.can.model_dump()
+        imu_port = cfg.imu.port
+        if cfg.emulator is not None:
+            log_path = Path(cfg.emulator.log) if cfg.emulator.log else ROOT / "logs" / f"{self.case.name}_rig.jsonl"
+            if log_path.exists():
+                log_path.unlink()
+            self.rig = RigProcess(cfg.emulator, log_path=log_path, baud=cfg.imu.baud)
+            self.out.rig_log = str(log_path)
+            can_cfg.update(interface="slcan", channel=self.rig.info["can"]["channel"])
+            imu_port = self.rig.info["serial"]
+            self.log(f"emulated rig pid {self.rig.info['pid']}: CAN slcan {can_cfg['channel']}, IMU {imu_port}")
+        if self.record:
+            self._open_recorder()
+        hook_can = self.raw.can_hook if (cfg.record_raw and self.rec is not None) else None
+        hook_ser = self.raw.serial_hook if (cfg.record_raw and self.rec is not None) else None
+        options = dict(can_cfg.pop("options") or {})
+        if can_cfg.get("bitrate") is not None and can_cfg["interface"] not in ("virtual", "udp_multicast"):
+            options["bitrate"] = can_cfg["bitrate"]
+        self.can = CanLink.open(can_cfg["interface"], can_cfg["channel"], hook=hook_can, **options)
+        self.serial = SerialLink.open(imu_port, baudrate=cfg.imu.baud, timeout=0.005, hook=hook_ser)
+        if cfg.esc.protocol == "dronecan":
+            from bench.hil.dronecan_esc import DroneCanCodec
+
+            codec = DroneCanCodec(node_id=cfg.esc.node_id, priority=cfg.esc.priority)
+        else:
+            from bench.cases.schema import resolve
+            from bench.hil.dbc_esc import DbcEscCodec
+
+            codec = DbcEscCodec(resolve(cfg.esc.dbc, self.case_file) if cfg.esc.dbc else None)
+            codec.extended = codec.cmd_msg.is_extended_frame
+        m = cfg.imu.mapping
+        mapping = ImuMapping.from_config(m.model_dump())
+        imu = Bno055(self.serial, mapping, timeout_s=cfg.imu.timeout_s)
+        self.io = HilIO(self.can, codec, imu, motors=cfg.esc.motors)
+        # zero commands first: an ESC that was left spinning by a killed session stops now
+        self.io.send_zero()
+        imu.configure(MODE_NDOF if cfg.imu.mode == "ndof" else MODE_IMU)
+        self.event("imu_configured", mode=cfg.imu.mode, mapping=m.model_dump())
+        self.io.start()
+
+    def _open_recorder(self) -> None:
+        from bench.cases.runner import record_path
+        from bench.recording.recorder import Recorder
+
+        path = record_path(self.case, self.case_file)
+        if path is None:
+            return
+        path = path.with_name(path.stem + "_hil.mcap") if not str(self.case.record).endswith(".mcap") else path
+        meta = {"case": self.case.name, "case_file": str(self.case_file), "mode": "hil",
+                "armed": str(self.arm), "hil": self.cfg.model_dump_json()}
+        self.rec = Recorder(path, metadata=meta, attachments={self.case_file.name: self.case_file},
+                            wall_clock=True)
+        self.mono0_ns = time.monotonic_ns()  # recorder wall0 ~ now: event log times are wall-clock
+        self.raw.mono0_ns = self.mono0_ns
+        self.out.record = str(path)
+
+    # -- pre-flight --------------------------------------------------------------------------
+    def preflight(self) -> dict:
+        """Zero commands at the loop rate until the IMU and every ESC are heard, then check plausibility."""
+        cfg, io = self.cfg, self.io
+        pf = cfg.preflight
+        period = 1.0 / cfg.rate_hz
+        escs = sorted(set(cfg.esc.motors))
+        t_end = time.monotonic() + pf.timeout_s
+        while time.monotonic() < t_end and not self.stop_flag.is_set():
+            if not io.send_zero():
+                break
+            sample, n = io.latest()
+            if n >= pf.imu_samples and io.esc_heard() >= set(escs):
+                break
+            time.sleep(period)
+        sample, n = io.latest()
+        g = 9.81
+        checks = {"imu_samples": n, "imu_errors": io.imu_errors, "esc_heard": sorted(io.esc_heard()),
+                  "esc_expected": escs, "can_ok": not io.can_failed}
+        problems = []
+        if io.can_failed:
+            problems.append(f"CAN send failed: {self.can.last_error}")
+        if n < pf.imu_samples:
+            problems.append(f"IMU: expected >= {pf.imu_samples} samples in {pf.timeout_s:g} s, got {n}"
+                            + (f" (last error: {io.last_imu_error})" if io.last_imu_error else ""))
+        if sample is not None:
+            acc = math.sqrt(sum(a * a for a in sample.acc))
+            checks.update(phi=sample.phi, theta=sample.theta, acc_norm=acc)
+            vals = [sample.phi, sample.theta, sample.psi, sample.p, sample.q, sample.r, *sample.acc]
+            if not all(math.isfinite(v) for v in vals):
+                problems.append("IMU: non-finite values")
+            if abs(sample.phi) > pf.max_tilt_rad or abs(sample.theta) > pf.max_tilt_rad:
+                problems.append(f"IMU: tilt at rest expected below {pf.max_tilt_rad:g} rad, got "
+                                f"phi {sample.phi:.3f}, theta {sample.theta:.3f}")
+            if abs(acc / g - 1) > pf.gravity_tolerance:
+                problems.append(f"IMU: |acc| at rest expected {g} m/s2 +- {pf.gravity_tolerance:.0%}, got {acc:.2f}")
+        missing = sorted(set(escs) - io.esc_heard())
+        if missing:
+            problems.append(f"ESC: no Status from ESC index {missing} (expected {escs})")
+        if self.stop_flag.is_set():
+            problems.append("operator stop during pre-flight")
+        checks["esc_command_timeout_s"] = cfg.esc.command_timeout_s
+        checks["passed"] = not problems
+        checks["problems"] = problems
+        self.preflight_passed = not problems
+        self.out.preflight = checks
+        self.event("preflight", **{k: v for k, v in checks.items()})
+        return checks
+
+    # -- failsafe ----------------------------------------------------------------------------
+    def hold_zero(self, seconds: float) -> None:
+        """Send zero commands at the loop rate for ``seconds`` (failsafe and every exit)."""
+        if self.io is None:
+            return
+        period = 1.0 / self.cfg.rate_hz
+        t_end = time.monotonic() + seconds
+        while time.monotonic() < t_end:
+            self.io.send_zero()
+            time.sleep(period)
+
+    def close(self) -> None:
+        for step in (lambda: self.io and self.io.stop(), lambda: self.can and self.can.close(),
+                     lambda: self.serial and self.serial.close(), lambda: self.rig and self.rig.stop()):
+            try:
+                step()
+            except Exception:  # noqa: BLE001 - close everything that can be closed
+                pass
+        if self.rec is not None:
+            try:
+                self.raw.drain(self.rec)
+            finally:
+                self.rec.close()
+        self._restore_signals()
+
+    # -- the flight ---------------------------------------------------------------------------
+    def fly(self) -> None:
+        from bench.cases.build import plant_block
+        from bench.cases.runner import run_case
+        from bench.cosim.system import period_ticks_for
+        from bench.hil.bridge import HILBridge
+        from bench.hil.realtime import RealtimePacer
+
+        cfg, case = self.cfg, self.case
+        step_s = 1.0 / cfg.rate_hz
+        sensors = case.sensors.model_copy(update={"noise": {}})
+        if period_ticks_for(sensors.rate_hz, step_s) is None:
+            sensors = sensors.model_copy(update={"rate_hz": cfg.rate_hz})
+        hil_case = case.model_copy(update={"delay_s": 0.0, "step_s": step_s, "sensors": sensors,
+                                           "duration_s": self.duration_s})
+        plant, _ = plant_block(case.plant, case_file=self.case_file, axis=case.axis)
+        stale_s = cfg.imu.stale_periods * max(step_s, 1.0 / cfg.imu.fusion_rate_hz)
+        self.bridge = HILBridge("plant", io=self.io, inputs=plant.inputs, outputs=plant.outputs,
+                                armed=self.arm and self.preflight_passed, max_command=cfg.limits.max_command,
+                                ramp_per_s=cfg.limits.ramp_per_s, imu_stale_s=stale_s,
+                                esc_silent_s=cfg.esc.status_timeout_s, stop_flag=self.stop_flag,
+                                on_event=self.event)
+        self.bridge.output_groups = getattr(plant, "output_groups", {})
+        try:
+            plant.terminate()
+        except Exception:  # noqa: BLE001 - only its ports were needed
+            pass
+        n_periods = int(self.duration_s * cfg.rate_hz) + 10
+        self.pacer = RealtimePacer(step_s, grace=10, max_periods=n_periods + 10,
+                                   realtime=cfg.realtime_priority, cpu=cfg.cpu)
+        observers = [_Drain(self.raw, self.rec)]
+        if self.rec is not None:
+            observers.insert(0, self.rec)
+        self.event("armed" if self.bridge.armed else "dry_run", armed=self.bridge.armed,
+                   rate_hz=cfg.rate_hz, duration_s=self.duration_s)
+        try:
+            result = run_case(self.case_file, case=hil_case, record=False, write_json=False,
+                              plant_override=self.bridge, observers=observers, pacer=self.pacer)
+        finally:
+            self.pacer.stop()
+        self.out.result = result.as_dict()
+        if self.bridge.failsafe_reason:
+            self.out.reason, self.out.detail = self.bridge.failsafe_reason, self.bridge.failsafe_detail
+        self._result = result
+
+    def timing(self) -> None:
+        p = getattr(self, "pacer", None)
+        if p is None:
+            return
+        st = p.stats(self.cfg.rate_hz)
+        self.out.timing = st.as_dict()
+        self.out.notes += st.notes
+        if self.rec is not None:
+            n = min(p.n, p.lateness.size)
+            t0 = (p.t0_ns or self.mono0_ns) - self.mono0_ns
+            for j in range(n):
+                self.rec.write("/hil/timing/period", t0 + j * p.period_ns + int(p.lateness[j]),
+                               {"period": j, "lateness_us": float(p.lateness[j]) / 1e3,
+                                "exec_us": float(p.exec_ns[j]) / 1e3 if j < n - 1 else None,
+                                "overrun": bool(p.overrun[j])})
+            self.rec.write("/hil/timing", (time.monotonic_ns() - self.mono0_ns), st.as_dict())
+
+
+def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s: float | None = None,
+                log=None) -> SessionResult:
+    """Run ``bench hil CASE.yaml [--arm]``; see the module docstring.  Never raises after the
+    devices are open without first sending zero commands for ``failsafe_s``."""
+    s = Session(case_file, arm=arm, record=record, duration_s=duration_s, log=log)
+    s._signals()
+    reason = detail = None
+    try:
+        try:
+            s.open()
+            pf = s.preflight()
+            if not pf["passed"]:
+                if s.stop_flag.is_set():
+                    reason, detail = "operator_stop", "SIGINT/SIGTERM during pre-flight"
+                else:
+                    raise HardwareError("pre-flight failed: " + "; ".join(pf["problems"]))
+            elif arm:
+                s.log("pre-flight passed; ARMED")
+            else:
+                s.log("pre-flight passed; not armed (dry run: every command sent is zero)")
+            if reason is None:
+                s.fly()
+                reason, detail = s.out.reason, s.out.detail
+        except NonFiniteError as exc:
+            reason, detail = "nonfinite_command", str(exc)
+        except KeyboardInterrupt:
+            reason, detail = "operator_stop", "KeyboardInterrupt"
+        except BenchError:
+            s.out.reason = "error"
+            s.hold_zero(s.cfg.failsafe_s)
+            s.event("failsafe", reason="error", detail="bench error (see stderr)")
+            raise
+        except Exception as exc:
+            s.hold_zero(s.cfg.failsafe_s)
+            s.event("failsafe", reason="error", detail=f"{type(exc).__name__}: {exc}")
+            raise
+        s.hold_zero(s.cfg.failsafe_s)
+        s.out.reason, s.out.detail = reason, detail or ""
+        s.timing()
+        if s.io is not None:
+            s.out.devices = s.io.stats()
+        if reason is not None:
+            s.event("failsafe", reason=reason, detail=detail or "", zero_for_s=s.cfg.failsafe_s)
+            s.log(f"FAILSAFE {reason}: {detail}; zero commands sent for {s.cfg.failsafe_s:g} s")
+            s.out.exit_code = 1
+        else:
+            s.event("session_end", armed=s.bridge.armed)
+            res = getattr(s, "_result", None)
+            s.out.exit_code = res.exit_code if (res is not None and s.bridge.armed) else 0
+        if s.rec is not None:
+            s.rec.metrics({"hil": {k: v for k, v in s.out.as_dict().items() if k != "result"},
+                           **(s.out.result or {})})
+    finally:
+        s.close()
+    return s.out
+
+
+def run_motor_test(case_file, *, motor: int, arm: bool, log=None) -> SessionResult:
+    """Spin motor ``motor`` (1..4) at ``hil.motor_test.command`` for its duration, then zero."""
+    if not 1 <= motor <= 4:
+        raise ConfigError(f"--motor: expected 1..4, got {motor}")
+    if not arm:
+        raise ConfigError("motor-test spins a motor: it needs --arm")
+    s = Session(case_file, arm=arm, record=True, log=log)
+    s._signals()
+    reason = detail = None
+    try:
+        try:
+            s.open()
+            pf = s.preflight()
+            if not pf["passed"]:
+                if s.stop_flag.is_set():
+                    reason, detail = "operator_stop", "during pre-flight"
+                else:
+                    raise HardwareError("pre-flight failed: " + "; ".join(pf["problems"]))
+            if reason is None:
+                reason, detail = _spin(s, motor)
+        finally:
+            s.hold_zero(s.cfg.failsafe_s)
+        s.out.reason, s.out.detail = reason, detail or ""
+        s.out.devices = s.io.stats() if s.io else {}
+        s.event("failsafe" if reason else "session_end", reason=reason, motor=motor)
+        s.out.exit_code = 1 if reason else 0
+    finally:
+        s.close()
+    return s.out
+
+
+def _spin(s: Session, motor: int) -> tuple[str | None, str | None]:
+    from bench.hil.dronecan_esc import command_value
+
+    cfg = s.cfg
+    period = 1.0 / cfg.rate_hz
+    target = min(cfg.motor_test.command, cfg.limits.max_command)
+    s.event("motor_test", motor=motor, command=target, duration_s=cfg.motor_test.duration_s)
+    s.log(f"motor test: M{motor} at M* = {target:g} for {cfg.motor_test.duration_s:g} s")
+    escs = sorted(set(cfg.esc.motors))
+    m_star = 0.0
+    t_end = time.monotonic() + cfg.motor_test.duration_s
+    while time.monotonic() < t_end:
+        if s.stop_flag.is_set():
+            return "operator_stop", "SIGINT/SIGTERM"
+        m_star = min(target, m_star + cfg.limits.ramp_per_s * period)
+        raw = [0, 0, 0, 0]
+        raw[motor - 1] = command_value(m_star)
+        if not s.io.send_motor_commands(raw):
+            return "can_error", str(s.can.last_error)
+        age = s.io.oldest_status_age_s(escs)
+        if age > cfg.esc.status_timeout_s:
+            return "esc_silent", f"no ESC Status for {age:.2f} s"
+        time.sleep(period)
+    return None, None
