@@ -1,0 +1,97 @@
+"""Acceptance: an independent reader (TypeScript @mcap/core under node) reads a bench MCAP.
+
+The npm packages are installed by this test into ``tests/_node/`` (gitignored), pinned, from the
+npm registry; the test is skipped only where node/npm are absent.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import orjson
+import pytest
+from recording_blocks import SPECS
+
+from bench.recording.reader import Log
+
+HERE = Path(__file__).parent
+NODE_DIR = HERE.parent / "_node"
+PACKAGES = {"@mcap/core": "2.2.2", "@mcap/nodejs": "1.0.2", "@mcap/support": "1.1.0"}
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def node_reader():
+    node, npm = shutil.which("node"), shutil.which("npm")
+    if node is None or npm is None:
+        pytest.skip("node/npm not installed: cannot run the independent @mcap/core reader")
+    NODE_DIR.mkdir(exist_ok=True)
+    pkg = {"name": "bench-mcap-reader-test", "private": True, "dependencies": PACKAGES}
+    (NODE_DIR / "package.json").write_text(json.dumps(pkg, indent=2) + "\n")
+    installed = all((NODE_DIR / "node_modules" / name / "package.json").is_file() and
+                    json.loads((NODE_DIR / "node_modules" / name / "package.json").read_text())["version"] == v
+                    for name, v in PACKAGES.items())
+    if not installed:
+        r = subprocess.run([npm, "install", "--no-audit", "--no-fund", "--ignore-scripts",
+                            "--loglevel=error"], cwd=NODE_DIR, capture_output=True, text=True,
+                           timeout=400)
+        assert r.returncode == 0, f"npm install failed: {r.stderr[-2000:]}"
+    script = NODE_DIR / "read_mcap.js"
+    shutil.copyfile(HERE / "node" / "read_mcap.js", script)
+
+    def read(path) -> dict:
+        r = subprocess.run([node, str(script), str(path)], cwd=NODE_DIR, capture_output=True,
+                           text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        return json.loads(r.stdout)
+
+    return read
+
+
+def test_node_reader_sees_channels_schemas_counts_and_values(node_reader, loop_log):
+    js = node_reader(loop_log)
+    log = Log(loop_log)
+    topics = {c["topic"]: c for c in js["channels"]}
+    assert set(topics) == set(log.channels) == {"/bench/events", "/bench/metrics", "/ref/roll",
+                                                 "/controller/roll", "/plant/attitude", "/plant/rates"}
+    assert all(c["messageEncoding"] == "json" for c in js["channels"])
+    assert topics["/controller/roll"]["metadata"]["period_ticks"] == "10"
+    schemas = {s["id"]: s for s in js["schemas"]}
+    att = schemas[topics["/plant/attitude"]["schemaId"]]
+    assert att["encoding"] == "jsonschema"
+    assert list(att["data"]["properties"]) == ["tick", "t_ns", "phi", "theta"]
+    # counts from the indexed reader, the stream reader and the statistics record agree
+    assert js["counts"] == {"/ref/roll": 3001, "/controller/roll": 301, "/plant/attitude": 3001,
+                            "/plant/rates": 3001, "/bench/events": 3, "/bench/metrics": 1}
+    assert {topics_by_id: n for topics_by_id, n in js["stream"]["counts"].items()} == \
+        {str(c["id"]): js["counts"][c["topic"]] for c in js["channels"]}
+    assert js["statistics"]["messageCount"] == sum(js["counts"].values())
+    assert js["stream"]["done"] is True and js["ordered"] is True
+    # a few decoded values equal the Python side's
+    _, phi = log.series("/plant/attitude:phi")
+    first, last = js["first"]["/plant/attitude"], js["last"]["/plant/attitude"]
+    assert first["logTime"] == 0 and first["message"]["tick"] == 0
+    assert last["logTime"] == 3_000_000_000 and last["message"]["t_ns"] == 3_000_000_000
+    assert last["message"]["phi"] == phi[-1]
+    assert js["first"]["/bench/events"]["message"]["kind"] == "step"
+    assert js["last"]["/bench/metrics"]["message"]["specs"] == SPECS
+    md = {m["name"]: m["metadata"] for m in js["metadata"]}
+    assert md["bench"]["case"] == "loop" and orjson.loads(md["system"]["blocks"])[0]["name"] == "ref"
+    assert js["attachments"] == [{"name": "loop.yaml", "mediaType": "application/yaml",
+                                  "size": len(b"name: loop\nseed: 1\n")}]
+
+
+def test_node_reader_reads_a_recovered_log(node_reader, loop_log, tmp_path):
+    from bench.recording.reader import recover
+
+    data = loop_log.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:len(data) // 2])
+    r = recover(cut, tmp_path / "fixed.mcap")
+    js = node_reader(tmp_path / "fixed.mcap")
+    assert sum(js["counts"].values()) == r.messages > 0
+    assert js["stream"]["done"] is True
