@@ -1,0 +1,206 @@
+"""The effect catalogue: physics a nominal model commonly leaves out.
+
+Each effect has one parameter (the issue's stable names and keys) and an *absent* value at
+which the augmented model equals the nominal one.  Effects act at one of three places:
+
+* ``input``: on the recorded command before the plant (delay, lag, saturation, rate limit,
+  deadzone, bias, gain, backlash, quantization), in the physical order of
+  :data:`INPUT_ORDER` (command electronics first, then transport delay, then the actuator);
+* ``plant``: inside the rigid body, added to the angular acceleration (viscous damping,
+  Coulomb friction);
+* ``output``: on the measurement (sensor lag).
+
+Sample-level implementations of the memoryless and rate-type nonlinearities live here; the
+linear ones (delay, lags, damping) are folded into the discretised model by
+:mod:`bench.diagnose.linear`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class EffectKind:
+    """One catalogue entry.
+
+    Attributes
+    ----------
+    name : str
+        Stable effect name (issue 9).
+    key : str
+        Its single parameter key.
+    unit : str
+        Unit of the parameter (``"*"``: the unit of the input signal).
+    stage : str
+        ``"input"``, ``"plant"`` or ``"output"``.
+    absent : float
+        Parameter value at which the effect vanishes (``inf`` for limits and cutoffs).
+    description : str
+        One line for tables and the report.
+    """
+
+    name: str
+    key: str
+    unit: str
+    stage: str
+    absent: float
+    description: str
+
+
+CATALOGUE: dict[str, EffectKind] = {e.name: e for e in (
+    EffectKind("input_delay", "delay_s", "s", "input", 0.0, "transport delay on the input"),
+    EffectKind("actuator_lag", "cutoff_rad_s", "rad/s", "input", np.inf,
+               "unit-gain first-order lag on the input"),
+    EffectKind("saturation", "limit", "*", "input", np.inf, "symmetric limit on the input"),
+    EffectKind("rate_limit", "rate_per_s", "*/s", "input", np.inf, "slew-rate limit on the input"),
+    EffectKind("deadzone", "width", "*", "input", 0.0,
+               "zero output for |u| < width, shifted beyond"),
+    EffectKind("input_bias", "bias", "*", "input", 0.0, "constant added to the input"),
+    EffectKind("gain_error", "factor", "1", "input", 1.0, "factor multiplying the input"),
+    EffectKind("viscous_damping", "coefficient", "1/s", "plant", 0.0,
+               "-c * rate added to the angular acceleration"),
+    EffectKind("sensor_lag", "cutoff_rad_s", "rad/s", "output", np.inf,
+               "unit-gain first-order lag on the measurement"),
+    EffectKind("coulomb_friction", "level", "rad/s^2", "plant", 0.0,
+               "-level * sign(rate) added to the angular acceleration"),
+    EffectKind("backlash", "width", "*", "input", 0.0, "play of total width on the input"),
+    EffectKind("quantization", "step", "*", "input", 0.0, "input rounded to multiples of step"),
+)}
+
+#: physical order of the input-side effects: command electronics (bias, gain, quantisation),
+#: transport (delay), then the actuator's own nonlinearities and dynamics.  Delay commutes with
+#: the memoryless ones on a zero-order-hold signal, so the order only matters for the others.
+INPUT_ORDER = ("input_bias", "gain_error", "quantization", "input_delay", "deadzone", "backlash",
+               "saturation", "rate_limit", "actuator_lag")
+
+
+def is_absent(name: str, value: float) -> bool:
+    """True when ``value`` of effect ``name`` makes it vanish."""
+    a = CATALOGUE[name].absent
+    return bool(np.isinf(a) and np.isinf(value)) or value == a
+
+
+def apply_static(name: str, value: float, u: np.ndarray, h: float) -> np.ndarray:
+    """Apply a sample-level input effect to ``u`` (held over each sample of ``h`` s).
+
+    Linear dynamic effects (delay, lag) are handled by the discretisation and must not be
+    passed here.
+
+    Parameters
+    ----------
+    name : str
+        Effect name.
+    value : float
+        Its parameter.
+    u : ndarray, shape (n,)
+        Input samples.
+    h : float
+        Sample period [s] (for the rate limit).
+    """
+    if name == "input_bias":
+        return u + value
+    if name == "gain_error":
+        return u * value
+    if name == "saturation":
+        return np.clip(u, -value, value) if np.isfinite(value) else u
+    if name == "deadzone":
+        w = abs(value)
+        return np.sign(u) * np.maximum(np.abs(u) - w, 0.0)
+    if name == "quantization":
+        return np.round(u / value) * value if value > 0 else u
+    if name == "rate_limit":
+        return rate_limit_mean(u, value * h) if np.isfinite(value) else u
+    if name == "backlash":
+        return backlash(u, value)
+    raise ValueError(f"{name} is not a sample-level input effect")
+
+
+def rate_limit(u: np.ndarray, max_step: float) -> np.ndarray:
+    """Limit the change between consecutive samples to ``max_step``.
+
+    The Python loop runs only over the stretches where the limiter is active (the output
+    equals the input elsewhere), so a limit that rarely bites costs little.
+    """
+    u = np.asarray(u, float)
+    if max_step <= 0:
+        return np.full_like(u, u[0])
+    lim = float(max_step)
+    jumps = np.flatnonzero(np.abs(np.diff(u)) > lim) + 1
+    if jumps.size == 0:
+        return u.copy()
+    out = u.copy()
+    x = u.tolist()
+    k = int(jumps[0])
+    n = len(x)
+    ji = 0
+    while k < n:
+        y = out[k - 1]
+        # active stretch: follow with limited slope until the output meets the input
+        while k < n:
+            d = x[k] - y
+            if d > lim:
+                y += lim
+            elif d < -lim:
+                y -= lim
+            else:
+                y = x[k]
+                out[k] = y
+                break
+            out[k] = y
+            k += 1
+        # jump to the next sample where the input itself moves too fast
+        while ji < jumps.size and jumps[ji] <= k:
+            ji += 1
+        if ji >= jumps.size:
+            break
+        k = int(jumps[ji])
+    return out
+
+
+def rate_limit_mean(u: np.ndarray, max_step: float) -> np.ndarray:
+    """A continuous-time rate limiter driven by a ZOH input, as per-sample means.
+
+    With the input held over each sample, the limiter's output is a ramp of slope ``+-r``
+    that either stays short of the input (start + sgn(d) r T / 2 on average) or meets it
+    after ``|d| / r`` (mean ``u - d |d| / (2 r T)``), where ``d`` is the gap at the start of
+    the sample.  Feeding these means to the ZOH model is accurate to O(T^2); the plain
+    sample-level recursion would lag the physical limiter by half a sample.
+    """
+    end = rate_limit(u, max_step)
+    if max_step <= 0:
+        return end
+    start = np.concatenate([end[:1], end[:-1]])
+    d = u - start
+    sat = np.abs(d) > max_step
+    return np.where(sat, start + np.sign(d) * 0.5 * max_step, u - d * np.abs(d) / (2.0 * max_step))
+
+
+def backlash(u: np.ndarray, width: float) -> np.ndarray:
+    """Play of total ``width``: ``y_k = clip(y_{k-1}, u_k - w/2, u_k + w/2)``.
+
+    Starts at the first input (ours: no information about the initial contact side).  A
+    clip of a clip is a clip, so the recursion is an associative scan over (lo, hi) pairs:
+    log2(n) vectorised passes instead of a Python loop.
+    """
+    half = 0.5 * abs(width)
+    u = np.asarray(u, float)
+    if half == 0:
+        return u.copy()
+    lo = u - half
+    hi = u + half
+    lo[0] = hi[0] = u[0]
+    n = u.size
+    shift = 1
+    while shift < n:
+        # compose map k with map k - shift (applied first): new bounds = old clamped into map k
+        plo = lo[:-shift]
+        phi = hi[:-shift]
+        nlo = np.minimum(np.maximum(plo, lo[shift:]), hi[shift:])
+        nhi = np.minimum(np.maximum(phi, lo[shift:]), hi[shift:])
+        lo = np.concatenate([lo[:shift], nlo])
+        hi = np.concatenate([hi[:shift], nhi])
+        shift *= 2
+    return lo  # after the full scan every map is constant (lo == hi) thanks to map 0

@@ -1,0 +1,182 @@
+"""Fit effect parameters by re-simulation (output error), alone and jointly.
+
+Each effect's parameter is searched in a coordinate that makes the cost well-scaled (log for
+cutoffs, rates and gains; fractions of the input's range for widths and limits): a coarse grid
+first (cost surfaces of limits and quantisers are flat or jagged, and a delay's has side
+minima), then a bounded Brent refinement around the best grid point.  Pairs are fitted jointly
+-- coordinate passes from the single-effect optima, then Nelder-Mead on both -- so a delay
+cannot absorb an unmodelled lag (mismatch_methods.md: a delay-only fit reports ~109 ms for a
+60 ms delay + 15 rad/s lag).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize
+
+from bench.diagnose.effects import CATALOGUE
+from bench.diagnose.replay import Replay
+
+
+@dataclass(frozen=True)
+class Coord:
+    """Search coordinate of one effect: ``value = to_value(z)`` for ``z`` in ``[lo, hi]``."""
+
+    lo: float
+    hi: float
+    log: bool
+    scale: float
+    grid_n: int
+    smooth: bool = True  # Brent refinement makes sense
+
+    def value(self, z: float) -> float:
+        return float(np.exp(z) if self.log else z * self.scale)
+
+    def z(self, value: float) -> float:
+        return float(np.log(value) if self.log else value / self.scale)
+
+    def grid(self) -> np.ndarray:
+        return np.linspace(self.lo, self.hi, self.grid_n)
+
+
+def coordinates(r: Replay) -> dict[str, Coord]:
+    """Search ranges from the record (ours; wide enough for the paper's vehicle and rigs)."""
+    u = r.u
+    us = float(np.percentile(np.abs(u - np.median(u)), 99)) or r.u_max
+    span = float(np.percentile(u, 99.5) - np.percentile(u, 0.5)) or us
+    h = r.h
+    acc = _accel_scale(r)
+    du = r.du_max
+    return {
+        "input_delay": Coord(0.0, 0.3 / 0.005, False, 0.005, int(0.3 / min(h, 0.005)) + 1),
+        "actuator_lag": Coord(np.log(0.5), np.log(min(2000.0, 2.0 / h)), True, 1.0, 31),
+        "saturation": Coord(0.05, 1.0, False, r.u_max, 39),
+        "rate_limit": Coord(np.log(0.01 * du), np.log(du), True, 1.0, 31),
+        "deadzone": Coord(0.0, 0.5, False, us, 41),
+        "input_bias": Coord(-0.5, 0.5, False, us, 21),
+        "gain_error": Coord(np.log(0.2), np.log(5.0), True, 1.0, 25),
+        "viscous_damping": Coord(0.0, 40.0, False, 1.0, 41),
+        "coulomb_friction": Coord(0.0, 1.0, False, acc, 21),
+        "backlash": Coord(0.0, 1.0, False, span, 41),
+        "quantization": Coord(0.0, 0.5, False, r.u_max, 201, smooth=False),
+    }
+
+
+def _accel_scale(r: Replay) -> float:
+    """Typical |angular acceleration| of the nominal prediction (friction search range)."""
+    try:
+        yhat = r.prediction({})[0]
+    except Exception:  # pragma: no cover - defensive: degenerate record
+        return 1.0
+    d = yhat if r.model.order < 2 else np.gradient(yhat, r.h)
+    a = np.gradient(d, r.h)
+    return float(np.percentile(np.abs(a), 95)) or 1.0
+
+
+@dataclass
+class Fit:
+    """A fitted effect set."""
+
+    params: dict[str, float]
+    sse: float
+    n_eval: int
+
+
+def _cost(r: Replay, base: dict, name: str, c: Coord, rows, z: float) -> float:
+    p = dict(base)
+    p[name] = c.value(z)
+    return r.sse(p, rows)
+
+
+def fit_one(r: Replay, name: str, coords: dict[str, Coord], *, base: dict | None = None,
+            rows=None, start: float | None = None, local: bool = False) -> Fit:
+    """Fit effect ``name`` alone (others fixed in ``base``).
+
+    ``local`` refines around ``start`` only (held-out refits start from the full-data optimum).
+    """
+    base = dict(base or {})
+    c = coords[name]
+    n = 0
+    if local and start is not None:
+        z0 = c.z(start) if not (c.log and not np.isfinite(start)) else c.hi
+        w = (c.hi - c.lo) / (c.grid_n - 1)
+        zs = np.clip(z0 + w * np.linspace(-2, 2, 5), c.lo, c.hi)
+    else:
+        zs = c.grid()
+    costs = np.array([_cost(r, base, name, c, rows, z) for z in zs])
+    n += len(zs)
+    i = int(np.argmin(costs))
+    zb, cb = float(zs[i]), float(costs[i])
+    if c.smooth and len(zs) > 2:
+        lo = zs[max(i - 1, 0)]
+        hi = zs[min(i + 1, len(zs) - 1)]
+        if hi > lo:
+            res = optimize.minimize_scalar(lambda z: _cost(r, base, name, c, rows, z),
+                                           bounds=(lo, hi), method="bounded",
+                                           options={"xatol": 1e-4 * (c.hi - c.lo)})
+            n += res.nfev
+            if res.fun < cb:
+                zb, cb = float(res.x), float(res.fun)
+    elif not c.smooth and len(zs) > 2:  # jagged: a finer grid around the best point
+        lo = zs[max(i - 1, 0)]
+        hi = zs[min(i + 1, len(zs) - 1)]
+        fine = np.linspace(lo, hi, 21)
+        fc = np.array([_cost(r, base, name, c, rows, z) for z in fine])
+        n += fine.size
+        j = int(np.argmin(fc))
+        if fc[j] < cb:
+            zb, cb = float(fine[j]), float(fc[j])
+    base[name] = c.value(zb)
+    return Fit(base, cb, n)
+
+
+def fit_set(r: Replay, names: tuple[str, ...], coords: dict[str, Coord], *,
+            start: dict[str, float], rows=None, passes: int = 2, local: bool = False) -> Fit:
+    """Fit several effects jointly: coordinate passes, then Nelder-Mead on all of them."""
+    params = {k: start[k] for k in names}
+    n = 0
+    sse = r.sse(params, rows)
+    for _ in range(passes):
+        for name in names:
+            others = {k: v for k, v in params.items() if k != name}
+            f = fit_one(r, name, coords, base=others, rows=rows, start=params[name], local=local)
+            n += f.n_eval
+            if f.sse <= sse:
+                params, sse = f.params, f.sse
+    # joint polish: the coordinate passes zig-zag on correlated pairs (delay vs lag)
+    cs = [coords[k] for k in names]
+
+    def z_of(k, c):
+        v = params[k]
+        if c.log and not np.isfinite(v):
+            return c.hi
+        return float(np.clip(c.z(v), c.lo, c.hi))
+
+    z0 = np.array([z_of(k, c) for k, c in zip(names, cs)])
+
+    def cost(z):
+        z = np.clip(z, [c.lo for c in cs], [c.hi for c in cs])
+        return r.sse({k: c.value(zi) for k, c, zi in zip(names, cs, z)}, rows)
+
+    if all(c.smooth for c in cs):
+        step = np.array([(c.hi - c.lo) / (c.grid_n - 1) for c in cs])
+        simplex = np.vstack([z0] + [z0 + np.diag(step)[i] for i in range(len(cs))])
+        res = optimize.minimize(cost, z0, method="Nelder-Mead",
+                                options={"initial_simplex": simplex, "xatol": 1e-4, "fatol": 1e-6 * sse,
+                                         "maxfev": 120})
+        n += res.nfev
+        if res.fun < sse:
+            z = np.clip(res.x, [c.lo for c in cs], [c.hi for c in cs])
+            params = {k: c.value(zi) for k, c, zi in zip(names, cs, z)}
+            sse = float(res.fun)
+    return Fit(params, sse, n)
+
+
+def describe_value(name: str, value: float) -> str:
+    """Human form of a parameter (ms for delays)."""
+    k = CATALOGUE[name].key
+    if name == "input_delay":
+        return f"{k}={value * 1e3:.1f} ms"
+    return f"{k}={value:.4g}"

@@ -1,0 +1,249 @@
+"""Replay a record's input through a (possibly augmented) linear model and score the residual.
+
+Output error, not equation error: the *recorded* command is replayed through the model (for
+closed-loop data the controller would hide errors in its own outputs; mismatch_methods.md).
+With white measurement noise this stays consistent in closed loop, because the model's output
+at sample k depends on commands up to k-1 only.
+
+Integrating plants drift under open-loop replay, so the record is cut into contiguous windows
+(1 s by default, ours) and each window gets a *free initial response*: the residual is projected
+off the span of ``C Phi^j`` -- exactly the plant's homogeneous solution, with damping if that
+effect is present.  Input-side states (delay line, actuator lag) are functions of the recorded
+input alone, so they come from one global simulation and need no free parameters; every
+input-side candidate therefore has the same number of nuisance parameters, and BIC compares
+them fairly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bench.diagnose import linear
+from bench.diagnose.effects import CATALOGUE, INPUT_ORDER, apply_static
+from bench.errors import DataError
+
+#: effects applied sample by sample before the linear part
+STATIC = tuple(n for n in INPUT_ORDER if n not in ("input_delay", "actuator_lag"))
+
+
+@dataclass
+class Record:
+    """A record on a uniform time base.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Time [s], uniform step ``h``.
+    u : ndarray, shape (n,)
+        Input (the recorded command).
+    Y : ndarray, shape (p, n)
+        Measured outputs.
+    h : float
+        Sample period [s].
+    input_name : str
+    output_names : list of str
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    Y: np.ndarray
+    h: float
+    input_name: str
+    output_names: list[str]
+
+    @property
+    def n(self) -> int:
+        return self.t.size
+
+
+def prepare_record(signals, input_name: str, output_names: list[str]) -> Record:
+    """Put the input and outputs of a :class:`bench.signals.Signals` on one uniform time base.
+
+    The first output's time base is the reference.  The input is read as a zero-order hold (the
+    last command at or before each sample: that is what the actuator saw); other outputs are
+    interpolated linearly.  A non-uniform reference base is resampled onto its median step.
+    """
+    t_ref, y0 = signals[output_names[0]]
+    if t_ref.size < 50:
+        raise DataError(f"{signals.source}: signal {output_names[0]!r} has {t_ref.size} samples, "
+                        f"expected at least 50")
+    dt = np.diff(t_ref)
+    h = float(np.median(dt))
+    if h <= 0:
+        raise DataError(f"{signals.source}: time must increase")
+    t = t_ref
+    if np.max(np.abs(dt - h)) > 0.01 * h:
+        t = t_ref[0] + h * np.arange(int(np.floor((t_ref[-1] - t_ref[0]) / h + 1e-9)) + 1)
+    Y = []
+    for name in output_names:
+        ti, yi = signals[name]
+        Y.append(yi if (ti is t_ref and t is t_ref) else np.interp(t, ti, yi))
+    tu, uu = signals[input_name]
+    if tu is t_ref and t is t_ref:
+        u = uu
+    else:
+        idx = np.searchsorted(tu, t + 1e-9 * h, side="right") - 1
+        u = uu[np.clip(idx, 0, tu.size - 1)]
+    return Record(np.asarray(t, float), np.asarray(u, float), np.vstack(Y).astype(float), h,
+                  input_name, list(output_names))
+
+
+def noise_sigma(y: np.ndarray) -> float:
+    """Robust white-noise level from third differences (var(Δ³v) = 20 σ²; smooth motion adds
+    little at the record rate).  Used to weight outputs and as the locator's noise floor."""
+    d3 = np.diff(y, 3)
+    mad = np.median(np.abs(d3 - np.median(d3)))
+    s = 1.4826 * mad / np.sqrt(20.0)
+    return float(max(s, 1e-12 * (np.std(y) + 1e-300)))
+
+
+class Replay:
+    """Scores effect sets on one record.
+
+    Parameters
+    ----------
+    model : LinearModel
+        Nominal continuous model.
+    record : Record
+    window_s : float
+        Length of the free-response windows [s] (ours: 1 s, mismatch_methods.md).
+    """
+
+    def __init__(self, model: linear.LinearModel, record: Record, *, window_s: float = 1.0):
+        if model.n_outputs != record.Y.shape[0]:
+            raise DataError(f"model has {model.n_outputs} outputs, record gives {record.Y.shape[0]}")
+        self.model = model
+        self.rec = record
+        self.h = record.h
+        L = int(round(window_s / record.h))
+        L = max(L, 4 * (model.n_states + 2))
+        self.L = L
+        self.nw = record.n // L
+        if self.nw < 2:
+            raise DataError(f"record of {record.n} samples is shorter than two {window_s:g} s windows")
+        self.n_used = self.nw * L
+        self.sigma = np.array([noise_sigma(y) for y in record.Y])
+        self.w = 1.0 / self.sigma
+        self._tf_cache: dict = {}
+        self._q_cache: dict = {}
+        Yc = record.Y[:, :self.n_used]
+        self.Yw = self._windows(Yc)
+        self.u = record.u
+        self.u_max = float(np.max(np.abs(record.u))) or 1.0
+        self.du_max = float(np.max(np.abs(np.diff(record.u))) / record.h) or 1.0
+
+    # -- layout ------------------------------------------------------------------------------
+    def _windows(self, Y: np.ndarray) -> np.ndarray:
+        """(p, n_used) -> weighted (nw, p*L) with rows = windows."""
+        p = Y.shape[0]
+        Z = (Y[:, :self.n_used] * self.w[:, None]).reshape(p, self.nw, self.L)
+        return Z.transpose(1, 0, 2).reshape(self.nw, p * self.L)
+
+    def _unwindow(self, R: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`_windows` (unweighted), shape (p, n_used)."""
+        p = self.model.n_outputs
+        Z = R.reshape(self.nw, p, self.L).transpose(1, 0, 2).reshape(p, self.n_used)
+        return Z / self.w[:, None]
+
+    # -- model pieces ------------------------------------------------------------------------
+    def plant(self, damping: float) -> linear.LinearModel:
+        return linear.with_damping(self.model, damping) if damping else self.model
+
+    def _q(self, damping: float) -> np.ndarray:
+        key = round(float(damping), 12)
+        q = self._q_cache.get(key)
+        if q is None:
+            O = linear.free_response_basis(self.plant(damping), self.h, self.L)  # (p, L, n)
+            M = (O * self.w[:, None, None]).reshape(-1, O.shape[2])
+            U, s, _ = np.linalg.svd(M, full_matrices=False)
+            q = U[:, s > s[0] * 1e-10]
+            self._q_cache[key] = q
+        return q
+
+    def _dtf(self, delay: float, cutoff: float, damping: float) -> linear.DiscreteTF:
+        key = (round(float(delay), 12), round(float(cutoff), 9) if np.isfinite(cutoff) else None,
+               round(float(damping), 12))
+        d = self._tf_cache.get(key)
+        if d is None:
+            m = linear.with_actuator_lag(self.plant(damping), cutoff)
+            d = linear.discrete_tf(m, self.h, delay)
+            if len(self._tf_cache) > 2048:
+                self._tf_cache.clear()
+            self._tf_cache[key] = d
+        return d
+
+    def input_after(self, effects: dict[str, float]) -> np.ndarray:
+        """The input after the sample-level input effects, in physical order."""
+        u = self.u
+        for name in STATIC:
+            if name in effects:
+                u = apply_static(name, effects[name], u, self.h)
+        return u
+
+    def forced(self, effects: dict[str, float]) -> np.ndarray:
+        """Forced response of the augmented model from a zero state, shape (p, n)."""
+        u = self.input_after(effects)
+        d = self._dtf(effects.get("input_delay", 0.0), effects.get("actuator_lag", np.inf),
+                      effects.get("viscous_damping", 0.0))
+        return d.simulate(u)
+
+    # -- scoring -----------------------------------------------------------------------------
+    def _project(self, E: np.ndarray, damping: float) -> np.ndarray:
+        q = self._q(damping)
+        return E - (E @ q) @ q.T
+
+    def residual(self, effects: dict[str, float]) -> np.ndarray:
+        """Weighted residual after the free initial response of each window, (nw, p*L)."""
+        damping = effects.get("viscous_damping", 0.0)
+        F = self.forced(effects)
+        E = self._project(self.Yw - self._windows(F), damping)
+        level = effects.get("coulomb_friction", 0.0)
+        if level:
+            for _ in range(2):  # rate from the fitted trajectory, refined once
+                yhat = self.rec.Y[:, :self.n_used] - self._unwindow(E)
+                rate = self._rate(yhat[0])
+                G = self._friction_regressor(rate, damping)
+                E = self._project(self.Yw - self._windows(F - level * G), damping)
+        return E
+
+    def _rate(self, y: np.ndarray) -> np.ndarray:
+        if self.model.order >= 2:
+            return np.gradient(y, self.h)
+        return y
+
+    def _friction_regressor(self, rate: np.ndarray, damping: float) -> np.ndarray:
+        """Response of the output to sign(rate) injected as angular acceleration."""
+        path = linear.plant_accel_path(self.model, damping)
+        d = linear.discrete_tf(path, self.h, 0.0)
+        s = np.sign(rate)
+        s = np.concatenate([s, np.zeros(self.rec.n - s.size)])
+        g = d.simulate(s)[0]
+        return np.tile(g, (self.model.n_outputs, 1))
+
+    def sse(self, effects: dict[str, float], rows: np.ndarray | None = None) -> float:
+        R = self.residual(effects)
+        if rows is not None:
+            R = R[rows]
+        return float(np.sum(R * R))
+
+    def residual_series(self, effects: dict[str, float]) -> np.ndarray:
+        """Unweighted residual y - ŷ per output, shape (p, n_used)."""
+        return self._unwindow(self.residual(effects))
+
+    def prediction(self, effects: dict[str, float]) -> np.ndarray:
+        """ŷ (forced response plus each window's free response), shape (p, n_used)."""
+        return self.rec.Y[:, :self.n_used] - self.residual_series(effects)
+
+    @property
+    def n_samples(self) -> int:
+        return self.n_used * self.model.n_outputs
+
+    @property
+    def n_nuisance(self) -> int:
+        return self.nw * self._q(0.0).shape[1]
+
+
+def known_effect(name: str) -> bool:
+    return name in CATALOGUE

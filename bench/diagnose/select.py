@@ -1,0 +1,197 @@
+"""Select the missing physics: BIC over singles and pairs, held-out confirmation, ties.
+
+* Every catalogue effect is fitted alone (this *is* the cheap screen); the best few
+  (``TOP_K``, ours) with positive support are then fitted in all pairs, jointly.
+* ``BIC = N ln(SSE/N) + k ln N`` with k the effect parameters (the windows' free initial
+  states are the same for every candidate, see :mod:`bench.diagnose.replay`).  BIC rather than
+  AIC: AIC over-selects on long records.  An effect set is *valid* when removing any one of its
+  effects costs more than ``THRESHOLD`` (ours: 10, "very strong" on the Kass-Raftery scale --
+  it is also what keeps clean records clean with a dozen candidates tried).
+* The best valid set is confirmed on held-out contiguous blocks: windows alternate between two
+  folds, each fold's parameters are refitted on the other and scored on it (a short burst
+  still lands in both folds); an effect whose held-out improvement is below ``HELDOUT_MIN``
+  (in units of the noise variance) is dropped.
+* Other valid sets within ``TIE`` of the best BIC are *alternatives*: the verdict is then
+  ``indistinguishable`` (e.g. a 60 ms delay vs a 15 rad/s lag when nothing excites above
+  ~10 rad/s).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bench.diagnose.effects import CATALOGUE
+from bench.diagnose.fit import Fit, coordinates, fit_one, fit_set
+from bench.diagnose.replay import Replay
+
+THRESHOLD = 10.0
+TIE = 10.0
+TOP_K = 5
+HELDOUT_MIN = 2.0
+
+#: in single-input output-error replay of a linear model, an actuator lag and a sensor lag of
+#: the same cutoff have the same transfer function (they commute): only the noise path differs.
+#: sensor_lag is therefore not fitted separately; it is reported as the equivalent explanation.
+EQUIVALENT = {"actuator_lag": ["sensor_lag"]}
+
+
+@dataclass
+class Candidate:
+    """One fitted effect set."""
+
+    names: tuple[str, ...]
+    params: dict[str, float]
+    sse: float
+    bic: float
+    delta_bic: float  # vs the nominal model
+    member_delta_bic: dict[str, float] = field(default_factory=dict)
+    valid: bool = False
+
+
+@dataclass
+class Explanation:
+    """The outcome of :func:`explain`."""
+
+    verdict: str
+    best: Candidate
+    nominal: Candidate
+    alternatives: list[Candidate]
+    candidates: list[Candidate]
+    heldout: dict  # sse/nrmse before and after on held-out blocks, per-effect held-out gains
+    dropped: list[str]
+    n_eval: int
+
+
+def bic(sse: float, n: int, k: int) -> float:
+    return float(n * np.log(max(sse, 1e-300) / n) + k * np.log(n))
+
+
+def catalogue_for(r: Replay, names=None) -> list[str]:
+    """Effects that apply to this model (plant-side ones need an angle/rate output)."""
+    names = list(names or CATALOGUE)
+    out = []
+    for n in names:
+        if n == "sensor_lag" and "actuator_lag" in names:
+            continue
+        if CATALOGUE[n].stage == "plant" and (r.model.order < 1 or r.model.n_outputs != 1):
+            continue
+        out.append(n)
+    return out
+
+
+def explain(r: Replay, *, names=None, top_k: int = TOP_K) -> Explanation:
+    """Fit the catalogue on ``r`` and decide.
+
+    Parameters
+    ----------
+    r : Replay
+    names : list of str, optional
+        Restrict the catalogue (default: all that apply).
+    top_k : int
+        Singles carried into the pair fits.
+    """
+    N = r.n_samples
+    coords = coordinates(r)
+    sse0 = r.sse({})
+    nominal = Candidate((), {}, sse0, bic(sse0, N, 0), 0.0, {}, True)
+    n_eval = 1
+    singles: dict[str, Candidate] = {}
+    for name in catalogue_for(r, names):
+        f = fit_one(r, name, coords)
+        n_eval += f.n_eval
+        b = bic(f.sse, N, 1)
+        d = nominal.bic - b
+        singles[name] = Candidate((name,), f.params, f.sse, b, d, {name: d}, d > THRESHOLD)
+    ranked = sorted(singles.values(), key=lambda c: c.bic)
+    screened = [c for c in ranked if c.delta_bic > 0][:top_k]
+    pairs: list[Candidate] = []
+    for a, b_ in itertools.combinations(screened, 2):
+        names2 = tuple(sorted((a.names[0], b_.names[0]), key=list(CATALOGUE).index))
+        start = {a.names[0]: a.params[a.names[0]], b_.names[0]: b_.params[b_.names[0]]}
+        f = fit_set(r, names2, coords, start=start)
+        n_eval += f.n_eval
+        bb = bic(f.sse, N, 2)
+        member = {n: singles[m].bic - bb for n in names2 for m in names2 if m != n}
+        pairs.append(Candidate(names2, f.params, f.sse, bb, nominal.bic - bb, member,
+                               all(v > THRESHOLD for v in member.values())))
+    cands = [nominal] + ranked + pairs
+    valid = sorted([c for c in cands if c.valid], key=lambda c: c.bic)
+    best = valid[0]
+    dropped: list[str] = []
+    heldout, best, more, d = _confirm(r, best, singles, nominal, coords)
+    n_eval += more
+    dropped += d
+    if best.names:
+        alternatives = [c for c in valid if c is not best and c.names and c.bic - best.bic < TIE
+                        and not set(c.names) < set(best.names)]
+    else:
+        alternatives = []
+    if not best.names:
+        verdict = "no_missing_physics"
+    elif alternatives:
+        verdict = "indistinguishable"
+    else:
+        verdict = "mismatch"
+    return Explanation(verdict, best, nominal, alternatives, cands, heldout, dropped, n_eval)
+
+
+def _folds(r: Replay) -> list[np.ndarray]:
+    """Two folds of alternating contiguous windows (never shuffled samples)."""
+    idx = np.arange(r.nw)
+    return [idx % 2 == 0, idx % 2 == 1]
+
+
+def heldout_sse(r: Replay, cand: Candidate, coords) -> tuple[float, int]:
+    """Cross-fitted SSE of ``cand``: each fold scored with parameters fitted on the other."""
+    total, n = 0.0, 0
+    for k, test in enumerate(_folds(r)):
+        train = ~test
+        if cand.names:
+            if len(cand.names) == 1:
+                name = cand.names[0]
+                f: Fit = fit_one(r, name, coords, rows=train, start=cand.params[name], local=True)
+            else:
+                f = fit_set(r, cand.names, coords, start=cand.params, rows=train, passes=1,
+                            local=True)
+            params = f.params
+            n += f.n_eval
+        else:
+            params = {}
+        total += r.sse(params, test)
+        n += 1
+    return total, n
+
+
+def _confirm(r: Replay, best: Candidate, singles, nominal, coords):
+    """Held-out check of ``best``; drop members that do not generalise (repeat on the rest)."""
+    n_eval = 0
+    dropped = []
+    sigma2 = best.sse / r.n_samples
+    ho0, k = heldout_sse(r, nominal, coords)
+    n_eval += k
+    gains: dict[str, float] = {}
+    while best.names:
+        ho_best, k = heldout_sse(r, best, coords)
+        n_eval += k
+        bad = None
+        for name in best.names:
+            rest = tuple(x for x in best.names if x != name)
+            if rest:
+                ho_rest, k = heldout_sse(r, singles[rest[0]], coords)
+                n_eval += k
+            else:
+                ho_rest = ho0
+            gains[name] = (ho_rest - ho_best) / sigma2
+            if gains[name] < HELDOUT_MIN and bad is None:
+                bad = name
+        if bad is None:
+            break
+        dropped.append(bad)
+        rest = tuple(x for x in best.names if x != bad)
+        best = singles[rest[0]] if rest else nominal
+        gains = {}
+    ho_after = heldout_sse(r, best, coords)[0] if best.names else ho0
+    return {"sse_before": ho0, "sse_after": ho_after, "gain_chi2": gains}, best, n_eval, dropped
