@@ -48,7 +48,7 @@ default: the hover command m g / (4 b_T) of eq. 13, so a roll case connects only
 
 Outputs at t + h are computed at the end of the step with the inputs held over it (FMI
 co-simulation semantics), so ``sat_i`` and the ``f_w`` part of ``acc_*`` describe the step that
-just ended.  No direct feedthrough.
+just ended; at t0 they use the inputs' defaults.  No direct feedthrough.
 
 Integration: classical RK4 with equal sub-steps per block step (ceil(h / 1 ms) unless ``substeps``
 is given), inputs held (ZOH) -- the scheme of the C FMU framework (``fmus/common/core.c``) and of
@@ -369,8 +369,6 @@ class QuadrotorBlock(Block):
             raise ConfigError(f"thrust0: expected finite thrusts >= 0 N, got {thrust0!r}")
         self.initial_state = initial_state(init, thrusts)
         self._s = list(self.initial_state)
-        self._stepped = False
-        self._rhs_u = self.u  # held inputs of the current step, rebound in step()
 
     def _check_rig(self, init: dict) -> None:
         movable = {"free": set(init), "roll": {"phi0", "p0"}, "pitch": {"theta0", "q0"},
@@ -386,32 +384,27 @@ class QuadrotorBlock(Block):
 
     # -- Block hooks -------------------------------------------------------------------------
     def initialize(self, t0: float) -> None:
+        # outputs at t0 use the inputs' defaults, as the FMU initialises with its input start
+        # values (the bench's FMU block passes inputs on at the first step): the two then agree
+        # from t0 on.  Only sat_i and the f_w part of acc_* can depend on it.
         self._s = list(self.initial_state)
-        self._stepped = False
-        self.model.outputs(self._s, self.u, self.y)
-
-    def output(self, t: float) -> None:
-        # before the first step, show the outputs for the inputs connected at t0 (sat flags);
-        # afterwards the outputs at t were produced by the step that ended at t (FMI CS)
-        if not self._stepped:
-            self.model.outputs(self._s, self.u, self.y)
+        self.model.outputs(self._s, [p.default for p in self.inputs], self.y)
 
     def step(self, t: float, h: float) -> None:
+        # the outputs at t + h are computed with the inputs held over the step (no feedthrough)
         u = [float(v) for v in self.u]
         model = self.model
         targets = model.targets(u)
         n = self.substeps if self.substeps is not None else substeps_for(h)
         self._s = rk4_step(lambda s: model.derivatives(s, u, targets), self._s, h, n)
         model.outputs(self._s, u, self.y)
-        self._stepped = True
 
     def get_state(self):
-        return (tuple(self._s), self._stepped, self.y.copy())
+        return (tuple(self._s), self.y.copy())
 
     def set_state(self, state) -> None:
-        s, stepped, y = state
+        s, y = state
         self._s = list(s)
-        self._stepped = stepped
         self.y[:] = y
 
     @property

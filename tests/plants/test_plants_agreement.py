@@ -81,3 +81,33 @@ def test_motor_input_mode_and_parameters_agree(quadrotor_fmu):
                                                            "drag_gain_nm")},
                          phi0=0.1, vx0=1.0, z0=-2.0, r0=0.2, fmu_params=params)
     assert_agree(Yp, Yf)
+
+
+def test_fmu_block_and_python_block_agree_in_a_closed_loop_system(quadrotor_fmu):
+    """Both plants in one bench System behind feedthrough PD loops (Sum + Gain blocks): the FMU
+    has no direct feedthrough, so no algebraic loop, and the two runs agree tick by tick."""
+    from bench.blocks.fmu import FMUBlock
+    from bench.blocks.math import Gain, Sum
+    from bench.blocks.sources import Step
+    from bench.cosim.master import simulate
+    from bench.cosim.system import System
+    from bench.plants.quadrotor import QuadrotorBlock
+
+    s = System(step_s=1e-3)
+    s.add(Step("ref", time_s=0.5, final=math.radians(30.0)))
+    s.add(QuadrotorBlock("py", rig="roll"))
+    s.add(FMUBlock("fmu", quadrotor_fmu, start={"rig": 1.0}))
+    assert not s.blocks["fmu"].feedthrough
+    for plant in ("py", "fmu"):
+        # tau_x = 0.06 (ref - phi) - 0.012 p
+        s.add(Sum(f"err_{plant}", signs="+-")).add(Gain(f"kp_{plant}", k=0.06))
+        s.add(Gain(f"kd_{plant}", k=-0.012)).add(Sum(f"u_{plant}", signs="++"))
+        s.connect("ref.y", f"err_{plant}.u1").connect(f"{plant}.phi", f"err_{plant}.u2")
+        s.connect(f"err_{plant}.y", f"kp_{plant}.u").connect(f"{plant}.p", f"kd_{plant}.u")
+        s.connect(f"kp_{plant}.y", f"u_{plant}.u1").connect(f"kd_{plant}.y", f"u_{plant}.u2")
+        s.connect(f"u_{plant}.y", f"{plant}.tau_x_cmd")
+    r = simulate(s, 3.0)
+    assert r["py.phi"][-1] == pytest.approx(math.radians(30.0), rel=0.02)
+    Yp = np.array([r[f"py.{n}"] for n in OUTPUT_NAMES])
+    Yf = np.array([r[f"fmu.{n}"] for n in OUTPUT_NAMES])
+    assert_agree(Yp, Yf)
