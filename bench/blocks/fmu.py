@@ -286,6 +286,32 @@ def _groups(variables, ports_idx, table, version) -> list[_Group]:
     return groups
 
 
+class _Stepper(ctypes.Structure):
+    """Mirror of ``Stepper`` in ``fmus/common/stepper.c`` (same field order)."""
+
+    _fields_ = [("inst", ctypes.c_void_p), ("set", ctypes.c_void_p), ("get", ctypes.c_void_p),
+                ("do_step", ctypes.c_void_p),
+                ("vr_in", ctypes.c_void_p), ("u", ctypes.c_void_p), ("n_in", ctypes.c_size_t),
+                ("vr_out", ctypes.c_void_p), ("y", ctypes.c_void_p), ("n_out", ctypes.c_size_t),
+                ("version", ctypes.c_int), ("no_set_prior", ctypes.c_int), ("substeps", ctypes.c_int),
+                ("failed", ctypes.c_int), ("terminate", ctypes.c_int), ("last_t", ctypes.c_double),
+                ("last_h", ctypes.c_double), ("last_successful", ctypes.c_double)]
+
+
+_stepper_lib = None
+
+
+def _load_stepper():
+    """ctypes handle of the accelerator, or ``None`` (no compiler): loaded once per process."""
+    global _stepper_lib
+    if _stepper_lib is None:
+        from bench.blocks.fmu_build import stepper_library
+
+        path = stepper_library()
+        _stepper_lib = ctypes.CDLL(str(path)) if path is not None else False
+    return _stepper_lib or None
+
+
 class FMUBlock(Block):
     """A Co-Simulation FMU (FMI 2.0 or 3.0) as a block.
 
@@ -308,6 +334,10 @@ class FMUBlock(Block):
     logging : bool
         Ask the FMU for debug logging (messages kept for error reports).
     """
+
+    #: use the C accelerator (fmus/common/stepper.c) when the ports allow; tests switch it off
+    #: to cover the pure-ctypes path
+    use_stepper = True
 
     def __init__(self, name: str, path: str | os.PathLike, *, inputs: list[str] | None = None,
                  outputs: list[str] | None = None, start: dict | None = None, substeps: int = 1,
@@ -466,41 +496,77 @@ class FMUBlock(Block):
         return f" (FMU says: {bad[-1]})" if bad else ""
 
     def _bind(self) -> None:
-        """Resolve the raw FMI functions and build their argument tuples once."""
-        dll, inst = self.fmu.dll, self.fmu.component
+        """Resolve the raw FMI functions and build their argument tuples once.
+
+        The hot-path functions are fresh foreign-function objects without ``argtypes`` (fmpy's
+        have them, and converting arguments through ``from_param`` costs about as much as the
+        call): every argument is prebuilt as a ctypes object -- the instance as ``c_void_p``,
+        counts as ``c_size_t``, time and step as ``c_double`` objects updated in place -- so a
+        call converts nothing.
+        """
+        dll = self.fmu.dll
+        inst = ctypes.c_void_p(self.fmu.component)
         v = "fmi2" if self.version == 2 else "fmi3"
         u_addr, y_addr = self.u.ctypes.data, self.y.ctypes.data
         dptr = ctypes.POINTER(ctypes.c_double)
+        proto = ctypes.CFUNCTYPE(ctypes.c_int)
+
+        def raw(fname):
+            return proto(ctypes.cast(getattr(dll, fname), ctypes.c_void_p).value)
 
         def calls(groups, kind, base):
             out = []
             for g in groups:
-                fn = getattr(dll, f"{v}{kind}{g.suffix}")
-                fn.restype = ctypes.c_int
+                fn = raw(f"{v}{kind}{g.suffix}")
                 if g.direct:
                     buf = ctypes.cast(base + 8 * int(g.ports[0]), dptr)
                     view = None
                 else:
                     buf, view = g.values, np.ctypeslib.as_array(g.values)
-                args = (inst, g.vrs, len(g.vrs), buf) + ((len(g.vrs),) if self.version == 3 else ())
+                n = ctypes.c_size_t(len(g.vrs))
+                args = (inst, g.vrs, n, buf) + ((n,) if self.version == 3 else ())
                 out.append((fn, args, view, g.ports))
             return out
 
         self._setters = calls(self._in_groups, "Set", u_addr)
         self._getters = calls(self._out_groups, "Get", y_addr)
-        self._do_step = getattr(dll, f"{v}DoStep")
-        self._do_step.restype = ctypes.c_int
         self._inst = inst
+        self._t, self._h = ctypes.c_double(0.0), ctypes.c_double(0.0)
+        self._do_step = raw(f"{v}DoStep")
         if self.version == 2:
-            self._do_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
-            self._step_tail = (1,)  # noSetFMUStatePriorToCurrentPoint
+            self._no_set_prior = ctypes.c_int(1)
+            self._step_args = (inst, self._t, self._h, self._no_set_prior)
         else:
-            self._do_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_bool,
-                                      *[ctypes.POINTER(ctypes.c_bool)] * 3, ctypes.POINTER(ctypes.c_double)]
+            self._no_set_prior = ctypes.c_bool(True)
             self._event, self._term, self._early = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool()
             self._last = ctypes.c_double()
-            self._step_tail = (True, ctypes.pointer(self._event), ctypes.pointer(self._term),
-                               ctypes.pointer(self._early), ctypes.pointer(self._last))
+            self._step_args = (inst, self._t, self._h, self._no_set_prior,
+                               ctypes.byref(self._event), ctypes.byref(self._term),
+                               ctypes.byref(self._early), ctypes.byref(self._last))
+        self._fast = None
+        real = "Real" if self.version == 2 else "Float64"
+        simple = all(len(gs) <= 1 and all(g.direct and g.suffix == real for g in gs)
+                     for gs in (self._in_groups, self._out_groups))
+        lib = _load_stepper() if simple and self.use_stepper else None
+        if lib is not None:
+            # one foreign call per tick: set inputs + doStep(s) + get outputs in C
+            S = _Stepper()
+            S.inst = inst.value
+            S.set = ctypes.cast(getattr(dll, f"{v}Set{real}"), ctypes.c_void_p).value
+            S.get = ctypes.cast(getattr(dll, f"{v}Get{real}"), ctypes.c_void_p).value
+            S.do_step = ctypes.cast(getattr(dll, f"{v}DoStep"), ctypes.c_void_p).value
+            for side, groups, base in (("in", self._in_groups, u_addr), ("out", self._out_groups, y_addr)):
+                if groups:
+                    g = groups[0]
+                    setattr(S, f"vr_{side}", ctypes.addressof(g.vrs))
+                    setattr(S, "u" if side == "in" else "y", base + 8 * int(g.ports[0]))
+                    setattr(S, f"n_{side}", len(g.vrs))
+            S.version, S.no_set_prior, S.substeps = self.version, 1, self.substeps
+            self._stepper = S
+            self._sp = ctypes.byref(S)
+            self._with_inputs = ctypes.c_int(0 if self.feedthrough else 1)
+            self._fast = proto(ctypes.cast(lib.bench_step, ctypes.c_void_p).value)
+            self._fast_io = proto(ctypes.cast(lib.bench_io, ctypes.c_void_p).value)
 
     def _set_inputs(self) -> None:
         u = self.u
@@ -528,28 +594,51 @@ class FMUBlock(Block):
     def output(self, t: float) -> None:
         """Feedthrough FMUs: pass the inputs at ``t`` and read the outputs at ``t``."""
         if self.feedthrough:
+            if self._fast is not None:
+                status = self._fast_io(self._sp)
+                if status:
+                    self._fail("set inputs" if self._stepper.failed == 1 else "get outputs", status, t)
+                return
             self._set_inputs()
             self._get_outputs(t)
 
     def step(self, t: float, h: float) -> None:
         """doStep(s) from ``t`` to ``t + h`` [s] with the inputs held."""
+        fast = self._fast
+        if fast is not None:
+            tc = self._t
+            tc.value, self._h.value = t, h
+            status = fast(self._sp, tc, self._h, self._with_inputs)
+            if status or self._stepper.failed:
+                self._fast_failed(status, t, h)
+            return
         if not self.feedthrough:
             self._set_inputs()
-        do_step, inst, tail = self._do_step, self._inst, self._step_tail
+        do_step, args, tc, hc = self._do_step, self._step_args, self._t, self._h
         n = self.substeps
         if n == 1:
-            status = do_step(inst, t, h, *tail)
+            tc.value, hc.value = t, h
+            status = do_step(*args)
             if status or (self.version == 3 and self._term.value):
                 self._after_step(status, t, h)
         else:
-            hs = h / n
+            hs = hc.value = h / n
             for i in range(n):
-                ti = t + i * hs  # offsets from t, not an accumulated sum
-                status = do_step(inst, ti, hs, *tail)
+                tc.value = ti = t + i * hs  # offsets from t, not an accumulated sum
+                status = do_step(*args)
                 if status or (self.version == 3 and self._term.value):
                     self._after_step(status, ti, hs, end=t + h)
-                    break
         self._get_outputs(t + h)
+
+    def _fast_failed(self, status, t, h) -> None:
+        S = self._stepper
+        if S.failed == 1:
+            self._fail("set inputs", status, t)
+        if S.failed == 3:
+            self._fail("get outputs", status, t + h)
+        if self.version == 3:
+            self._term.value, self._last.value = bool(S.terminate), S.last_successful
+        self._after_step(status, S.last_t, S.last_h, end=t + h)
 
     def _after_step(self, status, t, h, end=None) -> None:
         """Non-OK doStep: warnings pass, Discard/terminate stop the run, errors raise."""
@@ -560,10 +649,11 @@ class FMUBlock(Block):
             self._fail(f"doStep({t:.9g}, {h:.9g})", status, None)
         if self.version == 2:
             terminated, last = ctypes.c_int(0), ctypes.c_double(t)
-            self.fmu.dll.fmi2GetBooleanStatus.restype = ctypes.c_int
-            self.fmu.dll.fmi2GetBooleanStatus(self._inst, _fmi2Terminated, ctypes.byref(terminated))
-            self.fmu.dll.fmi2GetRealStatus.restype = ctypes.c_int
-            st = self.fmu.dll.fmi2GetRealStatus(self._inst, _fmi2LastSuccessfulTime, ctypes.byref(last))
+            dll = self.fmu.dll
+            dll.fmi2GetBooleanStatus.restype = dll.fmi2GetRealStatus.restype = ctypes.c_int
+            dll.fmi2GetBooleanStatus(self._inst, ctypes.c_int(_fmi2Terminated), ctypes.byref(terminated))
+            st = dll.fmi2GetRealStatus(self._inst, ctypes.c_int(_fmi2LastSuccessfulTime),
+                                       ctypes.byref(last))
             reached = st == 0 and abs(last.value - (t + h)) <= 1e-9 * max(1.0, abs(t + h))
             reason = ("FMU requested termination (fmi2Discard, fmi2Terminated)" if terminated.value
                       else "doStep returned fmi2Discard")
@@ -584,6 +674,7 @@ class FMUBlock(Block):
         fmu, self.fmu = self.fmu, None
         if fmu is None:
             return
+        self._fast = None  # its function pointers die with the library
         for s in self._states:
             try:
                 (fmu.freeFMUstate if self.version == 2 else fmu.freeFMUState)(s)
@@ -610,7 +701,9 @@ class FMUBlock(Block):
             return None
         state = self.fmu.getFMUstate() if self.version == 2 else self.fmu.getFMUState()
         self._states.append(state)
-        self._step_tail = (0,) if self.version == 2 else (False, *self._step_tail[1:])
+        self._no_set_prior.value = False  # the importer may now roll back
+        if self._fast is not None:
+            self._stepper.no_set_prior = 0
         return _Snapshot(state, self.y.copy())
 
     def set_state(self, state) -> None:

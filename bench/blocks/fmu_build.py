@@ -229,3 +229,47 @@ def ensure_fmu(fmu_path: str | os.PathLike, *, fmi_version: int | None = None) -
 def build_all(src_dir: str | os.PathLike, *, fmi_versions=(2, 3), werror: bool = False) -> list[Path]:
     """Build ``src_dir`` for each version in ``fmi_versions``; returns the archives."""
     return [build_fmu(src_dir, fmi_version=v, werror=werror) for v in fmi_versions]
+
+
+_stepper_cache: dict[str, Path | None] = {}
+
+
+def stepper_library() -> Path | None:
+    """The compiled importer-side accelerator ``fmus/common/stepper.c`` (``None`` if unavailable).
+
+    Built once per source version into ``fmus/common/build/`` (or the temp folder when that is
+    not writable) and reused; without a C compiler the FMU block uses plain ctypes calls.
+    """
+    import hashlib
+
+    src = COMMON_DIR / "stepper.c"
+    if not src.is_file():
+        return None
+    digest = hashlib.sha1(src.read_bytes()).hexdigest()[:12]
+    if digest in _stepper_cache:
+        return _stepper_cache[digest]
+    lib = None
+    for folder in (COMMON_DIR / "build", Path(tempfile.gettempdir()) / "bench-stepper"):
+        target = folder / f"stepper-{digest}{_shared_suffix()}"
+        if target.is_file():
+            lib = target
+            break
+        cc = os.environ.get("CC", "gcc")
+        if shutil.which(cc) is None:
+            break
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            fd, part = tempfile.mkstemp(prefix=target.name + ".", suffix=".part", dir=folder)
+            os.close(fd)
+        except OSError:
+            continue
+        proc = subprocess.run([cc, *CFLAGS, "-fvisibility=default", "-o", part, str(src)],
+                              capture_output=True, text=True)
+        if proc.returncode == 0:
+            os.replace(part, target)  # atomic, as for FMUs: parallel workers may race here
+            lib = target
+            break
+        Path(part).unlink(missing_ok=True)
+        break
+    _stepper_cache[digest] = lib
+    return lib
