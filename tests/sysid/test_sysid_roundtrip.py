@@ -1,0 +1,101 @@
+"""Round trip through the bench's own plant: records made by the Python quadrotor plant
+(bench.plants.quadrotor, eq. 8 motor lags) with changed parameters, played through the
+co-simulation master -> bench identify -> parameter file -> the plant again -> the same records
+within the noise.
+
+The C FMU (fmus/quadrotor) was not in the tree when this was written; the Python plant implements
+the same equations (its tests compare the two).
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from bench.blocks.delay import Delay
+from bench.blocks.sources import Table
+from bench.cli import main
+from bench.cosim.master import Master
+from bench.cosim.system import System
+from bench.plants.quadrotor import QuadrotorBlock
+from bench.vehicle import load_vehicle
+
+STEP = 1e-3
+SIGMA = 0.1  # load-cell noise [N]
+#: the "real" vehicle: not the paper's motor (ours)
+TRUE = {"thrust_gain_n": 7.6, "motor_cutoff_rad_s": 22.0, "delay_s": {"altitude": 0.042}}
+
+
+def fly(command_csv, stop_s, *, params=None, overrides=None, delay_s=0.0):
+    """M_cmd from ``command_csv`` -> transport delay -> all four motors; thrust of motor 1."""
+    cmd = Table("cmd", path=str(command_csv), column="m_cmd", interpolation="zoh")
+    first = float(np.loadtxt(command_csv, delimiter=",", skiprows=1, max_rows=1)[1])
+    system = System(step_s=STEP)
+    system.add(cmd)
+    system.add(Delay("lag", delay_s=delay_s, initial=first, interpolate=True))
+    system.add(QuadrotorBlock("plant", params=params, overrides=overrides, rig="altitude",
+                              input_mode="motors", thrust0=0.0))
+    system.connect("cmd.y", "lag.u")
+    for i in range(1, 5):
+        system.connect("lag.y", f"plant.m{i}_cmd")
+    res = Master(system).run(stop_s)
+    return res.time, res["cmd.y"], res["plant.thrust_1"]
+
+
+def _csv(path, **cols):
+    names = list(cols)
+    np.savetxt(path, np.column_stack([cols[n] for n in names]), delimiter=",",
+               header=",".join(names), comments="", fmt="%.10g")
+    return str(path)
+
+
+def _identify(capsys, *argv):
+    assert main(["identify", *argv, "--json"]) == 0
+    out, err = capsys.readouterr()
+    return json.loads(out)
+
+
+@pytest.mark.slow
+def test_plant_records_identify_and_reproduce(tmp_path, capsys):
+    rng = np.random.default_rng(21)
+    # excitation files written by the bench itself (Table 2 signals, shortened to 20 s)
+    chirp_csv, square_csv = tmp_path / "chirp.csv", tmp_path / "square.csv"
+    assert main(["excite", "chirp", "--duration", "20", "-o", str(chirp_csv)]) == 0
+    assert main(["excite", "square-chirp", "--duration", "20", "-o", str(square_csv)]) == 0
+    t, step_u = np.arange(3001) * STEP, np.where(np.arange(3001) * STEP >= 1.0, 0.6, 0.5)
+    step_csv = _csv(tmp_path / "step_cmd.csv", time=t, m_cmd=step_u)
+    capsys.readouterr()
+
+    # "measured" records: the true plant, no delay on the stand for the motor model (Sec. 3.1.4),
+    # the true delay for the step record (Sec. 3.1.5), load-cell noise on every thrust
+    records = {}
+    for name, csv, stop, delay in (("chirp", chirp_csv, 20.0, 0.0), ("square", square_csv, 20.0, 0.0),
+                                   ("step", step_csv, 3.0, TRUE["delay_s"]["altitude"])):
+        tt, u, thrust = fly(csv, stop, overrides=TRUE, delay_s=delay)
+        y = thrust + rng.normal(0.0, SIGMA, thrust.shape)
+        records[name] = (tt, u, y, _csv(tmp_path / f"{name}_rec.csv", time=tt, m_cmd=u, thrust=y))
+
+    p1, p2 = tmp_path / "motor.yaml", tmp_path / "vehicle.yaml"
+    motor = _identify(capsys, "motor", "--data", records["chirp"][3], "--validate",
+                      records["square"][3], "-o", str(p1))
+    delay = _identify(capsys, "delay", "--data", records["step"][3], "--input", "m_cmd",
+                      "--output", "thrust", "--axis", "altitude", "--base", str(p1), "-o", str(p2))
+    assert motor["cutoff_rad_s"] == pytest.approx(22.0, rel=0.03)
+    assert motor["gain"] == pytest.approx(7.6, rel=0.02)
+    assert delay["delay_s"] == pytest.approx(0.042, abs=0.004)
+
+    identified = load_vehicle(p2)
+    assert identified.delay_s.altitude == pytest.approx(delay["delay_s"], rel=1e-5)
+    assert identified.motor_cutoff_rad_s == pytest.approx(motor["cutoff_rad_s"], rel=1e-5)
+
+    # the plant with the identified file reproduces every record within the noise; the paper's
+    # vehicle does not (so this check can fail)
+    for name, (tt, u, y, _) in records.items():
+        d = identified.delay_s.altitude if name == "step" else 0.0
+        _, _, replay = fly(records[name][3], tt[-1], params=p2, delay_s=d)
+        _, _, paper = fly(records[name][3], tt[-1], delay_s=d)
+        settled = tt > 0.3  # thrust0 = 0 at start in both: the first 0.3 s is the same spin-up
+        rms = float(np.sqrt(np.mean((y - replay)[settled] ** 2)))
+        rms_paper = float(np.sqrt(np.mean((y - paper)[settled] ** 2)))
+        assert rms < 1.05 * SIGMA, (name, rms)
+        assert rms_paper > 2 * SIGMA, (name, rms_paper)
