@@ -237,3 +237,55 @@ def main() -> None:
 
 if __name__ == "__main__":  # pragma: no cover
     main()
+
+
+def fmu_start(vehicle=None, *, rig: str = "free", input_mode: str = "commands", **initial) -> dict:
+    """Start values that make the FMU the plant ``QuadrotorBlock(params=vehicle, rig=rig, ...)``.
+
+    The vehicle parameters go in by name; ``rig``/``input_mode`` as their codes; the inputs
+    ``f_t_cmd`` and ``m1_cmd``..``m4_cmd`` start at the hover command of *this* vehicle (eq. 13),
+    because an FMU's input start value is fixed in its model description (params.yaml's hover)
+    and an unconnected input keeps it.  ``initial`` takes the initial-state parameters
+    (``phi0=0.1``, ``thrust0=[...]`` -> ``motors_at_hover = 0`` and ``thrust0_i``).
+
+    Parameters
+    ----------
+    vehicle : VehicleParams or path, optional
+        Default the paper's vehicle.
+
+    Returns
+    -------
+    dict
+        Variable name -> value, for :class:`bench.blocks.fmu.FMUBlock` ``start=``.
+    """
+    from bench.errors import ConfigError
+    from bench.plants.quadrotor import INPUT_MODES, RIGS, resolve_vehicle
+
+    v = resolve_vehicle(vehicle)
+    if rig not in RIGS:
+        raise ConfigError(f"rig: expected one of {', '.join(RIGS)}, got {rig!r}")
+    if input_mode not in INPUT_MODES:
+        raise ConfigError(f"input_mode: expected one of {', '.join(INPUT_MODES)}, got {input_mode!r}")
+    start = {k: float(val) for k, val in v.model_dump().items() if k != "delay_s"}
+    start["rig"] = float(RIGS[rig])
+    start["input_mode"] = float(INPUT_MODES[input_mode])
+    hover = v.hover_command
+    start["f_t_cmd"] = hover
+    for i in range(1, 5):
+        start[f"m{i}_cmd"] = hover
+    thrust0 = initial.pop("thrust0", None)
+    if thrust0 is not None:
+        values = [float(thrust0)] * 4 if isinstance(thrust0, (int, float)) else [float(t) for t in thrust0]
+        if len(values) != 4:
+            raise ConfigError(f"thrust0: expected one number or 4 numbers [N], got {thrust0!r}")
+        start["motors_at_hover"] = 0.0
+        for i, t in enumerate(values, start=1):
+            start[f"thrust0_{i}"] = t
+    names = {var.name for var in variables(v) if var.causality == "parameter"}
+    for key, value in initial.items():
+        if key not in names:
+            from bench.cosim.system import nearest
+
+            raise ConfigError(f"unknown quadrotor FMU parameter {key!r}{nearest(key, names)}")
+        start[key] = float(value)
+    return start

@@ -111,3 +111,26 @@ def test_fmu_block_and_python_block_agree_in_a_closed_loop_system(quadrotor_fmu)
     Yp = np.array([r[f"py.{n}"] for n in OUTPUT_NAMES])
     Yf = np.array([r[f"fmu.{n}"] for n in OUTPUT_NAMES])
     assert_agree(Yp, Yf)
+
+
+def test_fmu_start_values_make_the_fmu_the_python_plant(quadrotor_fmu):
+    """fmu_start(vehicle) carries the parameters, the rig and the vehicle's hover command, so an
+    FMU with a heavier vehicle and f_t_cmd unconnected still hovers, like the Python plant."""
+    from bench.blocks.fmu import FMUBlock
+    from bench.cosim.master import simulate
+    from bench.cosim.system import System
+    from bench.plants.fmu_description import fmu_start
+    from bench.plants.quadrotor import QuadrotorBlock
+
+    over = {"mass_kg": 2.4, "ixx_kg_m2": 0.03}
+    v = load_vehicle(overrides=over)
+    s = System(step_s=1e-3)
+    s.add(QuadrotorBlock("py", overrides=over, phi0=0.05))
+    s.add(FMUBlock("fmu", quadrotor_fmu, start=fmu_start(v, phi0=0.05)))
+    r = simulate(s, 2.0)
+    # held at phi0 with thrust m g: sinks at g (1 - cos phi0) and drifts east (+y)
+    z = 0.5 * v.gravity_m_s2 * (1 - math.cos(0.05)) * 2.0**2
+    assert r["fmu.z"][-1] == pytest.approx(z, rel=1e-6) and r["fmu.y"][-1] > 0.1
+    Yp = np.array([r[f"py.{n}"] for n in OUTPUT_NAMES])
+    Yf = np.array([r[f"fmu.{n}"] for n in OUTPUT_NAMES])
+    assert_agree(Yp, Yf)
