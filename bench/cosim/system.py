@@ -122,6 +122,8 @@ class System:
                 problems.append(f"{loc}connection {c.src} -> {c.dst}: unknown block "
                                 f"{c.dst_block!r}{nearest(c.dst_block, self.blocks)}")
             if src_b is None or dst_b is None:
+                if dst_b is not None:  # its input is wired (to a bad source): not also "unconnected"
+                    driven.setdefault((c.dst_block, c.dst_port), c)
                 continue
             out = {p.name: p for p in src_b.outputs}
             inp = {p.name: p for p in dst_b.inputs}
@@ -186,7 +188,8 @@ class System:
             if state.get(n) == 2:
                 return
             if state.get(n) == 1:
-                cycle = stack[stack.index(n):] + [n]
+                # the stack runs against the signal flow (a block, then what drives it): reverse it
+                cycle = (stack[stack.index(n):] + [n])[::-1]
                 raise AlgebraicLoopError(
                     "algebraic loop through direct-feedthrough blocks: " + " -> ".join(cycle)
                     + " (break it with a delay or a block without feedthrough)")
