@@ -373,6 +373,12 @@ class Bno055:
                 if got:
                     return got[0]
             if time.monotonic() >= deadline:
+                # this thread may not have run for a while (GIL, scheduling): look once more
+                # at what arrived before calling it a timeout
+                if self.link.in_waiting:
+                    got = self.parser.feed(self.link.read(self.link.in_waiting))
+                    if got:
+                        return got[0]
                 self.timeouts += 1
                 return None
 

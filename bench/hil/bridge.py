@@ -220,6 +220,11 @@ class HILBridge(Block):
             self._mode = "commands"
             self._in = [names.index(n) for n in ("f_t_cmd", "tau_x_cmd", "tau_y_cmd", "tau_z_cmd")]
         out_names = [p.name for p in self.outputs]
+        # the plant's topics (/plant/attitude, /plant/rates, /plant/accel) for the IMU outputs;
+        # a session replacing a plant block copies that block's groups instead
+        groups = {"attitude": ("phi", "theta", "psi"), "rates": ("p", "q", "r"),
+                  "accel": ("acc_x", "acc_y", "acc_z")}
+        self.output_groups = {k: v for k, v in groups.items() if all(n in out_names for n in v)}
         self._out = [(out_names.index(n), n) for n in _IMU_OUTPUTS if n in out_names]
         self._sat = [out_names.index(f"sat_{i}") if f"sat_{i}" in out_names else -1 for i in range(1, 5)]
         self.io = io
@@ -236,12 +241,13 @@ class HILBridge(Block):
         self.failsafe_detail: str = ""
         self.first_nonzero_ns: int | None = None
         self._last_samples = -1
-        self._last_sample_ns = 0
+        self._last_sample_ns = self._start_ns = 0
         self._last_step_ns: int | None = None
 
     # -- block hooks -------------------------------------------------------------------------
     def initialize(self, t0: float) -> None:
-        self._last_sample_ns = time.monotonic_ns()
+        # a sample read before the loop started counts from the start (no false imu_stale at t0)
+        self._start_ns = self._last_sample_ns = time.monotonic_ns()
         self._last_step_ns = None
         self.output(t0)
 
@@ -251,7 +257,8 @@ class HILBridge(Block):
             return
         if count != self._last_samples:
             self._last_samples = count
-            self._last_sample_ns = time.monotonic_ns()
+            # staleness is measured from when the sample was read, not when the loop noticed it
+            self._last_sample_ns = max(sample.t_ns, self._start_ns)
             y = self.y
             vals = {"phi": sample.phi, "theta": sample.theta, "psi": sample.psi, "p": sample.p,
                     "q": sample.q, "r": sample.r, "acc_x": sample.acc[0], "acc_y": sample.acc[1],

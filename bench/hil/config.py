@@ -88,7 +88,7 @@ class ImuConfig(_Strict):
     mode: Literal["ndof", "imu"] = "ndof"
     fusion_rate_hz: float = Field(100.0, gt=0, description="BNO055 fusion output rate")
     stale_periods: float = Field(3.0, gt=0, description="imu_stale after this many IMU periods without a sample")
-    timeout_s: float = Field(0.02, gt=0, description="per-request response timeout")
+    timeout_s: float = Field(0.008, gt=0, description="per-request response timeout (a burst is ~2.6 ms of wire)")
     mapping: MappingConfig = Field(default_factory=MappingConfig)
 
 

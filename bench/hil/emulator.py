@@ -117,7 +117,7 @@ class Rig:
     STATE = ("phi", "theta", "psi", "p", "q", "r", "acc_x", "acc_y", "acc_z")
 
     def __init__(self, can_port: FdPort, serial_port: FdPort, plant, *, step_s: float = 1e-3,
-                 baud: int = 115200, esc_timeout_s: float = 0.1, status_rate_hz: float = 50.0,
+                 baud: int = 115200, esc_timeout_s: float = 0.1, status_rate_hz: float = 20.0,
                  faults: list[Fault] | None = None, log_path=None, mapping: B.ImuMapping | None = None,
                  seed: int = 0):
         self.can = can_port

@@ -322,12 +322,35 @@ class Session:
         self._restore_signals()
 
     # -- the flight ---------------------------------------------------------------------------
+    def _bridge(self, inputs=None, outputs=None, output_groups=None):
+        from bench.hil.bridge import HILBridge
+        from bench.hil.realtime import RealtimePacer
+
+        cfg = self.cfg
+        step_s = 1.0 / cfg.rate_hz
+        stale_s = cfg.imu.stale_periods * max(step_s, 1.0 / cfg.imu.fusion_rate_hz)
+        self.bridge = HILBridge("plant", io=self.io, inputs=inputs, outputs=outputs,
+                                armed=self.arm and self.preflight_passed, max_command=cfg.limits.max_command,
+                                ramp_per_s=cfg.limits.ramp_per_s, imu_stale_s=stale_s,
+                                esc_silent_s=cfg.esc.status_timeout_s, stop_flag=self.stop_flag,
+                                on_event=self.event)
+        if output_groups:
+            self.bridge.output_groups = output_groups
+        n_periods = int(self.duration_s * cfg.rate_hz) + 10
+        self.pacer = RealtimePacer(step_s, grace=10, max_periods=n_periods + 10,
+                                   realtime=cfg.realtime_priority, cpu=cfg.cpu)
+        observers = [_Drain(self.raw, self.rec)]
+        if self.rec is not None:
+            observers.insert(0, self.rec)
+        self.event("armed" if self.bridge.armed else "dry_run", armed=self.bridge.armed,
+                   rate_hz=cfg.rate_hz, duration_s=self.duration_s)
+        return self.bridge, observers
+
     def fly(self) -> None:
+        """The case's system with the plant replaced by the bridge, through the case runner."""
         from bench.cases.build import plant_block
         from bench.cases.runner import run_case
         from bench.cosim.system import period_ticks_for
-        from bench.hil.bridge import HILBridge
-        from bench.hil.realtime import RealtimePacer
 
         cfg, case = self.cfg, self.case
         step_s = 1.0 / cfg.rate_hz
@@ -337,34 +360,35 @@ class Session:
         hil_case = case.model_copy(update={"delay_s": 0.0, "step_s": step_s, "sensors": sensors,
                                            "duration_s": self.duration_s})
         plant, _ = plant_block(case.plant, case_file=self.case_file, axis=case.axis)
-        stale_s = cfg.imu.stale_periods * max(step_s, 1.0 / cfg.imu.fusion_rate_hz)
-        self.bridge = HILBridge("plant", io=self.io, inputs=plant.inputs, outputs=plant.outputs,
-                                armed=self.arm and self.preflight_passed, max_command=cfg.limits.max_command,
-                                ramp_per_s=cfg.limits.ramp_per_s, imu_stale_s=stale_s,
-                                esc_silent_s=cfg.esc.status_timeout_s, stop_flag=self.stop_flag,
-                                on_event=self.event)
-        self.bridge.output_groups = getattr(plant, "output_groups", {})
         try:
             plant.terminate()
         except Exception:  # noqa: BLE001 - only its ports were needed
             pass
-        n_periods = int(self.duration_s * cfg.rate_hz) + 10
-        self.pacer = RealtimePacer(step_s, grace=10, max_periods=n_periods + 10,
-                                   realtime=cfg.realtime_priority, cpu=cfg.cpu)
-        observers = [_Drain(self.raw, self.rec)]
-        if self.rec is not None:
-            observers.insert(0, self.rec)
-        self.event("armed" if self.bridge.armed else "dry_run", armed=self.bridge.armed,
-                   rate_hz=cfg.rate_hz, duration_s=self.duration_s)
+        bridge, observers = self._bridge(plant.inputs, plant.outputs, getattr(plant, "output_groups", {}))
         try:
             result = run_case(self.case_file, case=hil_case, record=False, write_json=False,
-                              plant_override=self.bridge, observers=observers, pacer=self.pacer)
+                              plant_override=bridge, observers=observers, pacer=self.pacer)
         finally:
             self.pacer.stop()
         self.out.result = result.as_dict()
-        if self.bridge.failsafe_reason:
-            self.out.reason, self.out.detail = self.bridge.failsafe_reason, self.bridge.failsafe_detail
+        if bridge.failsafe_reason:
+            self.out.reason, self.out.detail = bridge.failsafe_reason, bridge.failsafe_detail
         self._result = result
+
+    def fly_system(self, factory) -> None:
+        """Fly ``factory(bridge) -> System`` (benchmarks, tests, systems without a case runner)."""
+        from bench.cosim.master import Master
+
+        bridge, observers = self._bridge()
+        system = factory(bridge)
+        try:
+            res = Master(system).run(self.duration_s, observers=observers, pacer=self.pacer, history=True)
+        finally:
+            self.pacer.stop()
+        self.run_result = res
+        self.out.result = {"ticks": res.ticks, "stop_time_s": res.stop_time, "stopped_by": res.stopped_by}
+        if bridge.failsafe_reason:
+            self.out.reason, self.out.detail = bridge.failsafe_reason, bridge.failsafe_detail
 
     def timing(self) -> None:
         p = getattr(self, "pacer", None)
@@ -385,12 +409,15 @@ class Session:
 
 
 def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s: float | None = None,
-                log=None) -> SessionResult:
+                log=None, system_factory=None, keep=None) -> SessionResult:
     """Run ``bench hil CASE.yaml [--arm]``; see the module docstring.  Never raises after the
     devices are open without first sending zero commands for ``failsafe_s``."""
     s = Session(case_file, arm=arm, record=record, duration_s=duration_s, log=log)
     s._signals()
     reason = detail = None
+    switch = sys.getswitchinterval()
+    # the I/O thread gets the GIL within 1 ms instead of 5 ms when the loop thread is busy
+    sys.setswitchinterval(0.001)
     try:
         try:
             s.open()
@@ -405,7 +432,7 @@ def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s
             else:
                 s.log("pre-flight passed; not armed (dry run: every command sent is zero)")
             if reason is None:
-                s.fly()
+                s.fly() if system_factory is None else s.fly_system(system_factory)
                 reason, detail = s.out.reason, s.out.detail
         except NonFiniteError as exc:
             reason, detail = "nonfinite_command", str(exc)
@@ -438,6 +465,9 @@ def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s
                            **(s.out.result or {})})
     finally:
         s.close()
+        sys.setswitchinterval(switch)
+        if keep is not None:
+            keep.append(s)  # tests and benchmarks look at the bridge, pacer and run
     return s.out
 
 

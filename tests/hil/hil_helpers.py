@@ -1,0 +1,56 @@
+"""Helpers shared by the HIL end-to-end tests (run as a script: a bench session in its own process)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+PY = str(ROOT / ".venv" / "bin" / "python") if (ROOT / ".venv" / "bin" / "python").exists() else sys.executable
+
+
+def write_case(path: Path, hil: dict, *, duration_s: float = 3.0, name: str = "hil_test") -> Path:
+    """A minimal case file whose hil: section is ``hil`` (the PD loop replaces its controller)."""
+    import yaml
+
+    doc = {"name": name, "axis": "roll", "plant": {"python": "quadrotor"},
+           "controller": str(ROOT / "controllers" / "roll_lqg.yaml"),
+           "stimulus": {"kind": "step", "amplitude_deg": 10, "time_s": 1.0},
+           "duration_s": duration_s, "specs": "roll", "record": str(path.with_suffix(".mcap")), "hil": hil}
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def read_rig_log(path) -> list[dict]:
+    return [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+
+
+def start_rig(log: Path, *args: str) -> tuple[subprocess.Popen, dict]:
+    proc = subprocess.Popen([PY, "-m", "bench.cli", "emulate", "rig", "--log", str(log), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    info = json.loads(proc.stdout.readline())
+    return proc, info
+
+
+def wait_for(predicate, timeout_s: float) -> bool:
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+if __name__ == "__main__":  # python hil_helpers.py CASE.yaml [--arm]: a PD session in this process
+    sys.path.insert(0, str(ROOT))
+    from bench.hil.loops import pd_roll_system
+    from bench.hil.session import run_session
+
+    case = sys.argv[1]
+    out = run_session(case, arm="--arm" in sys.argv,
+                      system_factory=lambda b: pd_roll_system(b, rate_hz=100.0))
+    print(json.dumps({"exit_code": out.exit_code, "reason": out.reason}))
+    sys.exit(out.exit_code)
