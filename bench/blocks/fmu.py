@@ -204,6 +204,15 @@ def _dependencies(xml: Path, md, version: int) -> dict:
     return out
 
 
+def nearest(name: str, pool) -> str:
+    """``" (did you mean 'x'?)"``: a case-insensitive match first, else the closest spelling."""
+    from bench.cosim.system import nearest as closest
+
+    pool = list(pool)
+    same = [p for p in pool if p.lower() == name.lower()]
+    return f" (did you mean {same[0]!r}?)" if same else closest(name, pool)
+
+
 def unit_of(var) -> str:
     """The variable's unit, or its declared type's, or ``"1"``."""
     unit = getattr(var, "unit", None) or (var.declaredType.unit if getattr(var, "declaredType", None)
@@ -343,7 +352,6 @@ class FMUBlock(Block):
                  outputs: list[str] | None = None, start: dict | None = None, substeps: int = 1,
                  period_ticks: int = 1, logging: bool = False):
         from bench.blocks.fmu_build import ensure_fmu
-        from bench.cosim.system import nearest
 
         self.path = ensure_fmu(path) if str(path).endswith(".fmu") else Path(path)
         self.archive = open_fmu(self.path)
