@@ -99,3 +99,26 @@ def test_plant_records_identify_and_reproduce(tmp_path, capsys):
         rms_paper = float(np.sqrt(np.mean((y - paper)[settled] ** 2)))
         assert rms < 1.05 * SIGMA, (name, rms)
         assert rms_paper > 2 * SIGMA, (name, rms_paper)
+
+
+def test_identify_from_a_bench_mcap_log(tmp_path, capsys):
+    """A run recorded by the bench's MCAP recorder is a --data record (signals as TOPIC:FIELD)."""
+    from bench.recording.recorder import Recorder
+
+    exc = tmp_path / "chirp.csv"
+    assert main(["excite", "chirp", "--duration", "8", "-o", str(exc)]) == 0
+    system = System(step_s=STEP)
+    system.add(Table("cmd", path=str(exc), column="m_cmd", interpolation="zoh"))
+    system.add(QuadrotorBlock("plant", overrides=TRUE, rig="altitude", input_mode="motors"))
+    for i in range(1, 5):
+        system.connect("cmd.y", f"plant.m{i}_cmd")
+    log = tmp_path / "run.mcap"
+    with Recorder(log) as rec:
+        Master(system).run(8.0, observers=[rec])
+    capsys.readouterr()
+    res = _identify(capsys, "motor", "--data", str(log), "--input", "/cmd:y",
+                    "--output", "/plant/motors:thrust_1")
+    # noise-free plant output: the fit is the plant's own eq. (8) lag
+    assert res["cutoff_rad_s"] == pytest.approx(22.0, rel=1e-4)
+    assert res["gain"] == pytest.approx(7.6, rel=1e-4)
+    assert res["fit_percent"] > 99.9
