@@ -30,6 +30,14 @@ Physics
   a_B - g R^T e_z with a_B = V_B' + omega_B x V_B, i.e. (-f_t e_z + f_w) / m in free flight and
   -g R^T e_z on an attitude rig whose pivot does not move.
 
+Reconciliations of the paper relied on (DESIGN.md)
+-------------------------------------------------
+* b_T = 9.134 N per M_cmd is the dynamic fit of eq. (26), the one eq. (28)-(31) use (static fit
+  8.8381); it comes from the vehicle file (``thrust_gain_n``).
+* Sec. 2.3 cites "(13), (14)" for the motor models: they are eq. (8) and (9), implemented here.
+* 4 b_T omega_m / m = 313.7 from the parameters; eq. (31) prints 313.5.  The plant uses the
+  parameters, so its altitude gain is 313.7.
+
 Rigs (the paper's Figure 31 platforms)
 --------------------------------------
 ``rig`` = ``free`` (6-DOF), ``roll`` / ``pitch`` / ``yaw`` (rotation about that one body axis only;

@@ -269,3 +269,23 @@ def test_substeps_default_follows_the_fmu_rule():
     assert np.array_equal(a.y, b.y)
     assert not np.array_equal(a.y, c.y)
     assert np.allclose(a.y, c.y, rtol=1e-6, atol=1e-9)
+
+
+def test_fmu_state_snapshot_restores_the_trajectory(quadrotor_fmu):
+    from bench.blocks.fmu import FMUBlock
+
+    b = FMUBlock("plant", quadrotor_fmu)
+    b.initialize(0.0)
+    i = b.input_index("tau_x_cmd")
+    b.u[i] = 0.01
+    for k in range(100):
+        b.step(k * 1e-3, 1e-3)
+    snap = b.get_state()
+    for k in range(100, 200):
+        b.step(k * 1e-3, 1e-3)
+    y1 = b.y.copy()
+    b.set_state(snap)
+    for k in range(100, 200):
+        b.step(k * 1e-3, 1e-3)
+    assert np.array_equal(b.y, y1) and y1[b.output_index("phi")] > 0
+    b.terminate()
