@@ -115,7 +115,7 @@ def system_from_dict(data: Any, *, source: str, base_dir: str | Path | None = No
         spec = SystemFile.model_validate(data)
     except ValidationError as exc:
         spec = None
-        problems += format_errors(exc, source=source, data=data, model=SystemFile)
+        problems += format_errors(_ItemsOwnErrors(exc), source=source, data=data, model=SystemFile)
 
     def at(line) -> str:
         return f"{source}:{line}" if line else source
@@ -145,28 +145,42 @@ def system_from_dict(data: Any, *, source: str, base_dir: str | Path | None = No
             continue
         system.add(block, rate_hz=bspec.rate_hz if step_ok else None, where=at(bline))
 
+    covered: set[str] = set()  # inputs wired to a block that failed to build
     conns = data.get("connections")
     if isinstance(conns, list):
         for i, item in enumerate(conns):
             cline = conns.lines[i] if isinstance(conns, LocList) else lines.get("connections")
             pair = _parse_connection(item)
             if pair is None:
-                if spec is not None:  # the schema accepted it, so it is a string without '->'
-                    problems.append(f"{at(cline)}: connections[{i}]: expected 'src.port -> "
-                                    f"dst.port' or [src, dst], got {item!r}")
+                problems.append(f"{at(cline)}: connections[{i}]: expected 'src.port -> "
+                                f"dst.port' or a [src, dst] pair, got {item!r}")
                 continue
             src, dst = pair
             if src.partition(".")[0] in failed or dst.partition(".")[0] in failed:
-                continue  # that block's own problem is reported; do not add 'unknown block'
+                # that block's own problem is reported; still check the end that did build
+                problems += _check_half(system, src, dst, failed, covered, where=at(cline))
+                continue
             system.connect(src, dst, where=at(cline))
 
     try:
         system.validate()
     except ValidationErrors as exc:
-        problems += [p for p in exc.problems if not _about_failed(p, failed)]
+        problems += [p for p in exc.problems if not _about_failed(p, failed, covered)]
     if problems:
         raise ValidationErrors(problems, what=source)
     return system
+
+
+class _ItemsOwnErrors:
+    """A pydantic error list without per-connection errors: the str-or-pair union would give
+    two confusing lines per bad item; the connection parser reports each one in one line."""
+
+    def __init__(self, exc: ValidationError):
+        self._errors = [e for e in exc.errors()
+                        if not (len(e["loc"]) >= 2 and e["loc"][0] == "connections")]
+
+    def errors(self):
+        return self._errors
 
 
 def _valid(step) -> bool:
@@ -182,9 +196,29 @@ def _parse_connection(item) -> tuple[str, str] | None:
     return None
 
 
-def _about_failed(problem: str, failed: set[str]) -> bool:
+def _about_failed(problem: str, failed: set[str], covered: set[str]) -> bool:
     """Whether a System.validate problem only restates that a failed block is missing."""
-    return any(f"unknown block {name!r}" in problem for name in failed)
+    return (any(f"unknown block {name!r}" in problem for name in failed)
+            or any(f"input {addr} [" in problem and problem.endswith("is not connected")
+                   for addr in covered))
+
+
+def _check_half(system: System, src: str, dst: str, failed: set[str], covered: set[str], *,
+                where: str) -> list[str]:
+    """Check the built end of a connection whose other block failed to build."""
+    problems = []
+    for addr, side in ((src, "output"), (dst, "input")):
+        block, _, port = addr.partition(".")
+        b = system.blocks.get(block)
+        if block in failed or b is None:
+            continue
+        names = [p.name for p in (b.outputs if side == "output" else b.inputs)]
+        if port not in names:
+            problems.append(f"{where}: connection {src} -> {dst}: block {block!r} has no {side} "
+                            f"{port!r}{nearest(port, names)}; {side}s: {', '.join(names) or 'none'}")
+        elif side == "input":
+            covered.add(addr)
+    return problems
 
 
 def _build_block(name: str, spec: BlockSpec, raw, *, where: str, source: str,
