@@ -109,12 +109,17 @@ class Replay:
     record : Record
     window_s : float
         Length of the free-response windows [s] (ours: 1 s, mismatch_methods.md).
+    base : dict, optional
+        Effects already in the model (kept in every candidate).
     """
 
-    def __init__(self, model: linear.LinearModel, record: Record, *, window_s: float = 1.0):
+    def __init__(self, model: linear.LinearModel, record: Record, *, window_s: float = 1.0,
+                 base: dict[str, float] | None = None):
         if model.n_outputs != record.Y.shape[0]:
             raise DataError(f"model has {model.n_outputs} outputs, record gives {record.Y.shape[0]}")
         self.model = model
+        #: effects that are part of the nominal model (an augmented card being re-checked)
+        self.base = dict(base or {})
         self.rec = record
         self.h = record.h
         L = int(round(window_s / record.h))
@@ -149,7 +154,10 @@ class Replay:
 
     # -- model pieces ------------------------------------------------------------------------
     def plant(self, damping: float) -> linear.LinearModel:
-        return linear.with_damping(self.model, damping) if damping else self.model
+        m = linear.with_damping(self.model, damping) if damping else self.model
+        if "sensor_lag" in self.base:  # an augmented card's sensor lag: part of the plant states
+            m = linear.with_sensor_lag(m, self.base["sensor_lag"])
+        return m
 
     def _q(self, damping: float) -> np.ndarray:
         key = round(float(damping), 12)
@@ -184,6 +192,7 @@ class Replay:
 
     def forced(self, effects: dict[str, float]) -> np.ndarray:
         """Forced response of the augmented model from a zero state, shape (p, n)."""
+        effects = {**self.base, **effects} if self.base else effects
         u = self.input_after(effects)
         d = self._dtf(effects.get("input_delay", 0.0), effects.get("actuator_lag", np.inf),
                       effects.get("viscous_damping", 0.0))
@@ -196,6 +205,7 @@ class Replay:
 
     def residual(self, effects: dict[str, float]) -> np.ndarray:
         """Weighted residual after the free initial response of each window, (nw, p*L)."""
+        effects = {**self.base, **effects} if self.base else effects
         damping = effects.get("viscous_damping", 0.0)
         F = self.forced(effects)
         E = self._project(self.Yw - self._windows(F), damping)
@@ -216,6 +226,8 @@ class Replay:
     def _friction_regressor(self, rate: np.ndarray, damping: float) -> np.ndarray:
         """Response of the output to sign(rate) injected as angular acceleration."""
         path = linear.plant_accel_path(self.model, damping)
+        if "sensor_lag" in self.base:
+            path = linear.with_sensor_lag(path, self.base["sensor_lag"])
         d = linear.discrete_tf(path, self.h, 0.0)
         s = np.sign(rate)
         s = np.concatenate([s, np.zeros(self.rec.n - s.size)])

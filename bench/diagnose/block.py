@@ -1,0 +1,143 @@
+"""A model card as a bench Block: nominal linear model plus its effects, stepped at the master step.
+
+Per step (ZOH input over ``h``): the sample-level input effects in physical order (bias,
+gain, quantisation, deadzone, backlash, saturation, rate limit), then the fractional input
+delay, actuator lag, plant (with viscous damping), sensor lag -- all exact ZOH -- and Coulomb
+friction as an added angular acceleration held over the step with the sign of the rate at the
+step start.  The same discretisation as the diagnosis (:mod:`bench.diagnose.linear`), so a
+written card reproduces the fit it came from.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bench.cosim.block import Block, Port
+from bench.diagnose import linear
+from bench.diagnose.effects import CATALOGUE
+
+_STATIC = ("input_bias", "gain_error", "quantization", "deadzone", "backlash", "saturation",
+           "rate_limit")
+
+
+class CardBlock(Block):
+    """Simulate a transfer_function / state_space model card.
+
+    Parameters
+    ----------
+    name : str
+    card : ModelCard
+    """
+
+    def __init__(self, name: str, card, *, period_ticks: int = 1):
+        self.card = card
+        self.inputs = (Port(card.input, "*"),)
+        self.outputs = tuple(Port(o, "*") for o in card.outputs)
+        super().__init__(name, period_ticks=period_ticks)
+        self.eff = card.effect_values
+        m = card.linear_model()
+        self.order = m.order
+        c = self.eff.get("viscous_damping", 0.0)
+        m = linear.with_damping(m, c) if c else m
+        m = linear.with_actuator_lag(m, self.eff.get("actuator_lag", np.inf))
+        m = linear.with_sensor_lag(m, self.eff.get("sensor_lag", np.inf))
+        self.model = m
+        self.feedthrough = bool(np.any(m.D != 0)) and not self.eff.get("input_delay", 0.0)
+        self.friction = self.eff.get("coulomb_friction", 0.0)
+        if self.friction:
+            base = card.linear_model()
+            path = linear.plant_accel_path(base, c)
+            self.fpath = linear.with_sensor_lag(path, self.eff.get("sensor_lag", np.inf))
+        self._h = None
+
+    def _setup(self, h: float) -> None:
+        self._h = h
+        d = self.eff.get("input_delay", 0.0)
+        self.Phi, self.G0, self.G1, self.m, self.f = linear.discretize(self.model, h, d)
+        self.x = np.zeros(self.model.n_states)
+        self.line = np.zeros(self.m + 2)  # delayed samples: line[-1] newest
+        self.line_init = False
+        if self.friction:
+            self.fPhi, self.fG, _, _, _ = linear.discretize(self.fpath, h, 0.0)
+            self.fx = np.zeros(self.fpath.n_states)
+        self.back = None
+        self.rl = None
+        self.y_prev = None
+
+    def initialize(self, t0: float) -> None:
+        self._h = None
+        self.y[:] = 0.0
+
+    def _static(self, v: float, h: float) -> float:
+        e = self.eff
+        if "input_bias" in e:
+            v = v + e["input_bias"]
+        if "gain_error" in e:
+            v = v * e["gain_error"]
+        if e.get("quantization", 0.0) > 0:
+            v = float(np.round(v / e["quantization"]) * e["quantization"])
+        if "deadzone" in e:
+            v = float(np.sign(v) * max(abs(v) - e["deadzone"], 0.0))
+        if e.get("backlash", 0.0) > 0:
+            half = 0.5 * e["backlash"]
+            if self.back is None:
+                self.back = v
+            self.back = min(max(self.back, v - half), v + half)
+            v = self.back
+        if "saturation" in e:
+            v = min(max(v, -e["saturation"]), e["saturation"])
+        if "rate_limit" in e:
+            if self.rl is None:
+                self.rl = v
+            lim = e["rate_limit"] * h
+            start = self.rl
+            d = v - start
+            self.rl = start + min(max(d, -lim), lim)
+            # the ZOH-equivalent mean of the ramp over the step (see effects.rate_limit_mean)
+            v = start + np.sign(d) * 0.5 * lim if abs(d) > lim else v - d * abs(d) / (2 * lim)
+        return v
+
+    def output(self, t: float) -> None:
+        if self._h is None:
+            return
+        y = self.model.C @ self.x
+        if self.friction:
+            y = y + self.fpath.C @ self.fx
+        if self.feedthrough:
+            y = y + self.model.D[:, 0] * self._static_peek()
+        self.y[:] = y
+
+    def _static_peek(self) -> float:
+        return float(self.line[-1]) if self.line_init else 0.0
+
+    def step(self, t: float, h: float) -> None:
+        if self._h is None or abs(self._h - h) > 1e-15:
+            self._setup(h)
+        v = self._static(float(self.u[0]), h)
+        if not self.line_init:
+            self.line[:] = v
+            self.line_init = True
+        self.line[:-1] = self.line[1:]
+        self.line[-1] = v
+        new = self.line[-1 - self.m]
+        old = self.line[-2 - self.m]
+        y_now = self.model.C[0] @ self.x
+        self.x = self.Phi @ self.x + self.G0[:, 0] * new + self.G1[:, 0] * old
+        if self.friction:
+            y_now = y_now + self.fpath.C[0] @ self.fx
+            if self.order >= 2:
+                rate = 0.0 if self.y_prev is None else (y_now - self.y_prev) / h
+            else:
+                rate = y_now
+            self.fx = self.fPhi @ self.fx + self.fG[:, 0] * (-self.friction * np.sign(rate))
+        self.y_prev = y_now
+        y = self.model.C @ self.x
+        if self.friction:
+            y = y + self.fpath.C @ self.fx
+        self.y[:] = y
+
+    def describe(self) -> dict:
+        d = super().describe()
+        d["card"] = self.card.name
+        d["effects"] = {k: {CATALOGUE[k].key: v} for k, v in self.eff.items()}
+        return d

@@ -1,0 +1,216 @@
+"""Model cards: the plant model a diagnosis starts from (and an augmented one it writes).
+
+A card is YAML (``bench schema model`` writes its JSON Schema from :class:`ModelCard`)::
+
+    kind: transfer_function        # or state_space | fmu | python
+    name: roll_axis
+    input: u                       # record column / port of the command
+    output: roll                   # record column / port of the measurement
+    num: [2687.0]                  # continuous time, descending powers of s (paper eq. 28)
+    den: [1.0, 15.36, 0.0, 0.0]
+    effects:                       # an augmented card (written by `bench diagnose -o`)
+      - name: input_delay
+        parameters: {delay_s: 0.06}
+
+``state_space`` takes ``A, B, C, D`` (single input; ``output`` may list one name per row of C).
+``fmu`` names an FMU file (relative to the card) and ``python`` a registered plant kind
+(``bench.blocks.registry``), each with ``parameters`` and the ``input``/``output`` variables.
+
+:func:`card_block` turns a card into a bench :class:`~bench.cosim.block.Block`, so test cases
+can use a card as their plant.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
+
+from bench.errors import ConfigError
+
+EffectName = Literal["input_delay", "actuator_lag", "saturation", "rate_limit", "deadzone",
+                     "input_bias", "gain_error", "viscous_damping", "sensor_lag",
+                     "coulomb_friction", "backlash", "quantization"]
+
+
+class EffectSpec(BaseModel):
+    """One effect of an augmented card (issue 9 names and parameter keys)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: EffectName
+    parameters: dict[str, float] = Field(description="exactly the effect's parameter key")
+    delta_bic: float | None = Field(None, description="support found by the diagnosis (info)")
+
+    @model_validator(mode="after")
+    def _keys(self):
+        from bench.diagnose.effects import CATALOGUE
+
+        key = CATALOGUE[self.name].key
+        if set(self.parameters) != {key}:
+            raise ValueError(f"effect {self.name!r} takes parameters {{{key}}}, "
+                             f"got {{{', '.join(self.parameters)}}}")
+        v = self.parameters[key]
+        if self.name in ("input_delay", "deadzone", "backlash", "quantization",
+                         "viscous_damping", "coulomb_friction") and v < 0:
+            raise ValueError(f"effect {self.name!r}: {key} must be >= 0, got {v}")
+        if self.name in ("actuator_lag", "sensor_lag", "saturation", "rate_limit", "gain_error") \
+                and not v > 0:
+            raise ValueError(f"effect {self.name!r}: {key} must be > 0, got {v}")
+        return self
+
+    @property
+    def value(self) -> float:
+        return next(iter(self.parameters.values()))
+
+
+class ModelCard(BaseModel):
+    """A plant model card (transfer function, state space, FMU or Python plant)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    kind: Literal["transfer_function", "state_space", "fmu", "python"]
+    name: str = "model"
+    description: str = ""
+    input: str = Field(description="input signal: record column (or TOPIC:FIELD) and port name")
+    output: str | list[str] = Field(description="output signal(s), one per row of C")
+    num: list[float] | None = Field(None, description="transfer_function: numerator, descending s")
+    den: list[float] | None = Field(None, description="transfer_function: denominator, descending s")
+    A: list[list[float]] | None = None
+    B: list[list[float]] | list[float] | None = None
+    C: list[list[float]] | list[float] | None = None
+    D: list[list[float]] | list[float] | float | None = None
+    output_order: int | None = Field(None, ge=0, le=2, description=(
+        "integrations between angular acceleration and the output (2: angle, 1: rate); "
+        "default: the number of poles at s = 0, at most 2"))
+    fmu: str | None = Field(None, description="fmu: path of the .fmu (relative to the card)")
+    plant: str | None = Field(None, description="python: registered plant kind, e.g. quadrotor")
+    parameters: dict[str, Any] = Field(default_factory=dict, description="fmu/python parameters")
+    step_s: float | None = Field(None, gt=0, description="fmu/python: simulation step [s]")
+    effects: list[EffectSpec] = Field(default_factory=list)
+    source: str | None = Field(None, description="provenance (written by bench diagnose)")
+
+    _path: Path | None = PrivateAttr(None)
+
+    @field_validator("B", "C")
+    @classmethod
+    def _matrix(cls, v):
+        if v is not None and v and not isinstance(v[0], list):
+            return [v]
+        return v
+
+    @model_validator(mode="after")
+    def _per_kind(self):
+        need = {"transfer_function": ("num", "den"), "state_space": ("A", "B", "C"),
+                "fmu": ("fmu",), "python": ("plant",)}[self.kind]
+        missing = [k for k in need if getattr(self, k) is None]
+        if missing:
+            raise ValueError(f"kind {self.kind!r} needs {', '.join(missing)}")
+        if self.kind == "transfer_function":
+            if not any(self.den):
+                raise ValueError("den must have a non-zero coefficient")
+            if isinstance(self.output, list) and len(self.output) != 1:
+                raise ValueError("a transfer function has one output")
+        if self.kind == "state_space":
+            n = len(self.A)
+            if any(len(r) != n for r in self.A):
+                raise ValueError(f"A must be square, got rows of {[len(r) for r in self.A]}")
+            B = self.B
+            if len(B) != n:  # a row vector written for a single input
+                if len(B) == 1 and len(B[0]) == n:
+                    self.B = [[b] for b in B[0]]
+                else:
+                    raise ValueError(f"B must have {n} rows (one input), got {len(B)}")
+            if any(len(r) != 1 for r in self.B):
+                raise ValueError("B must have one column (single input)")
+            if any(len(r) != n for r in self.C):
+                raise ValueError(f"C rows must have {n} entries")
+            if len(self.C) != len(self.outputs):
+                raise ValueError(f"C has {len(self.C)} rows but {len(self.outputs)} output names")
+        names = [e.name for e in self.effects]
+        if len(set(names)) != len(names):
+            raise ValueError("each effect may appear once")
+        return self
+
+    @property
+    def outputs(self) -> list[str]:
+        return list(self.output) if isinstance(self.output, list) else [self.output]
+
+    @property
+    def effect_values(self) -> dict[str, float]:
+        return {e.name: e.value for e in self.effects}
+
+    def linear_model(self):
+        """The nominal continuous model (without ``effects``) for tf/ss cards."""
+        from bench.diagnose import linear
+
+        if self.kind == "transfer_function":
+            return linear.from_tf(self.num, self.den, order=self.output_order)
+        if self.kind == "state_space":
+            import numpy as np
+
+            p = len(self.C)
+            D = self.D if self.D is not None else [[0.0]] * p
+            D = np.reshape(np.asarray(D, float), (p, 1)) if np.size(D) == p else np.zeros((p, 1))
+            return linear.from_ss(self.A, self.B, self.C, D, order=self.output_order)
+        raise ConfigError(f"model card {self.name!r}: kind {self.kind!r} has no linear form")
+
+    def to_yaml_dict(self) -> dict:
+        d = self.model_dump(exclude_none=True, exclude_defaults=False)
+        if not d.get("effects"):
+            d.pop("effects", None)
+        if not d.get("parameters"):
+            d.pop("parameters", None)
+        if not d.get("description"):
+            d.pop("description", None)
+        for e in d.get("effects", []):
+            if e.get("delta_bic") is None:
+                e.pop("delta_bic", None)
+        return d
+
+
+def load_card(path: str | Path) -> ModelCard:
+    """Read and validate a model card YAML (every problem with its file:line)."""
+    from bench.yamlio import load_yaml, validate
+
+    p = Path(path)
+    data = load_yaml(p)
+    card = validate(ModelCard, data, source=str(p))
+    card._path = p
+    return card
+
+
+def write_card(card: ModelCard, path: str | Path) -> Path:
+    """Write ``card`` as YAML (round-trips through :func:`load_card`)."""
+    import yaml
+
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(yaml.safe_dump(card.to_yaml_dict(), sort_keys=False, default_flow_style=None),
+                 encoding="utf-8")
+    return p
+
+
+def card_block(name: str, card_or_path: ModelCard | str | Path):
+    """A bench Block that simulates the card (with its effects) at the master step.
+
+    transfer_function / state_space cards become a :class:`bench.diagnose.block.CardBlock`;
+    fmu / python cards build the named plant block (effects on those are not supported yet).
+    """
+    card = card_or_path if isinstance(card_or_path, ModelCard) else load_card(card_or_path)
+    if card.kind in ("transfer_function", "state_space"):
+        from bench.diagnose.block import CardBlock
+
+        return CardBlock(name, card)
+    if card.effects:
+        raise ConfigError(f"model card {card.name!r}: effects on {card.kind} cards cannot be "
+                          f"simulated as a block yet; use a transfer_function/state_space card")
+    from bench.blocks.registry import make_block
+
+    params = dict(card.parameters)
+    if card.kind == "fmu":
+        base = card._path.parent if card._path else Path(".")
+        params.setdefault("path", str((base / card.fmu).resolve()))
+        return make_block("fmu", name, params)
+    return make_block(card.plant, name, params)

@@ -1,0 +1,93 @@
+"""``bench diagnose``: find the physics a model leaves out (issue 9 interface, stable).
+
+Exit 0 when the diagnosis completed (whatever it found), 2 on error.
+"""
+
+from __future__ import annotations
+
+import json
+
+import click
+
+
+@click.command("diagnose")
+@click.option("--model", "model_path", type=click.Path(dir_okay=False), help="Model card YAML.")
+@click.option("--case", "case_path", type=click.Path(dir_okay=False),
+              help="Test case YAML: its plant (and modelled delay) is the model.")
+@click.option("--data", "data_path", required=True, type=click.Path(dir_okay=False),
+              help="Record: CSV (time + columns) or MCAP (signals as TOPIC:FIELD).")
+@click.option("--input", "input_name", help="Record signal of the input (default: the card's input).")
+@click.option("--output", "output_names", multiple=True,
+              help="Record signal(s) of the output(s) (default: the card's output).")
+@click.option("--json", "as_json", is_flag=True, help="Print the result as JSON on stdout.")
+@click.option("-o", "out_card", type=click.Path(dir_okay=False),
+              help="Write the augmented model card here.")
+@click.option("--report", "report_dir", type=click.Path(file_okay=False),
+              help="Write plots and an HTML report into this folder.")
+@click.option("--window-s", default=1.0, show_default=True, type=float,
+              help="Free-response window length [s].")
+@click.option("--effects", "effects", default=None,
+              help="Comma-separated subset of the catalogue to search.")
+def diagnose(model_path, case_path, data_path, input_name, output_names, as_json, out_card,
+             report_dir, window_s, effects):
+    """Replay the record's input through the model, locate the mismatch, name the missing
+    physics, and show the fit improve.
+
+    \b
+    bench diagnose --model roll.yaml --data flight.csv --json -o roll_aug.yaml --report rep/
+    bench diagnose --case testcases/roll_lqg.yaml --data logs/roll_lqg.mcap
+    """
+    from bench.diagnose.cards import load_card, write_card
+    from bench.diagnose.core import diagnose as run
+    from bench.errors import ConfigError
+    from bench.signals import load_signals
+
+    if bool(model_path) == bool(case_path):
+        raise ConfigError("bench diagnose: give exactly one of --model CARD.yaml or --case CASE.yaml")
+    if window_s <= 0:
+        raise ConfigError(f"--window-s: expected a positive number of seconds, got {window_s}")
+    if case_path:
+        from bench.diagnose.case import card_from_case
+
+        card, sig_in, sig_out = card_from_case(case_path)
+    else:
+        card = load_card(model_path)
+        sig_in, sig_out = card.input, card.outputs
+    sig_in = input_name or sig_in
+    sig_out = list(output_names) or list(sig_out)
+    signals = load_signals(data_path, [sig_in, *sig_out] if data_path.lower().endswith(".mcap")
+                           else None)
+    names = [e.strip() for e in effects.split(",") if e.strip()] if effects else None
+    d = run(card, signals, input_name=sig_in, output_names=sig_out, window_s=window_s,
+            effects=names)
+    doc = d.to_json()
+    if out_card:
+        write_card(d.augmented_card(), out_card)
+    if report_dir:
+        from bench.diagnose.report import write_report
+
+        write_report(d, report_dir)
+    _table(doc)
+    if as_json:
+        click.echo(json.dumps(doc, indent=2))
+
+
+def _table(doc: dict) -> None:
+    """Human summary on stderr."""
+    e = click.echo
+    e(f"verdict: {doc['verdict']}", err=True)
+    for eff in doc["effects"]:
+        (k, v), = eff["parameters"].items()
+        e(f"  {eff['name']:<18} {k} = {v:<12g} ΔBIC {eff['delta_bic']:.1f}", err=True)
+    for alt in doc["alternatives"]:
+        names = " + ".join(f"{x['name']}({next(iter(x['parameters'].values())):g})" for x in alt["effects"])
+        e(f"  tied: {names}  (BIC gap {alt['bic_gap']:.1f})", err=True)
+    e(f"NRMSE held-out {doc['nrmse_before']:.4f} -> {doc['nrmse_after']:.4f}  "
+      f"(fit {doc['fit_percent_before']:.1f} % -> {doc['fit_percent_after']:.1f} %)", err=True)
+    e(f"flagged windows: {len(doc['windows'])}, coherent bands: {len(doc['bands'])}, "
+      f"run time {doc['runtime_s']:.2f} s", err=True)
+    e("candidates (best first):", err=True)
+    for c in doc["candidates"][:8]:
+        label = " + ".join(c["effects"]) or "(nominal)"
+        e(f"  {label:<36} ΔBIC {c['delta_bic']:>10.1f}{'' if c['valid'] else '  (not significant)'}",
+          err=True)

@@ -1,0 +1,189 @@
+"""One diagnosis: replay, locate, explain, and the result the CLI prints.
+
+:func:`diagnose` is the library entry point of ``bench diagnose``; :class:`Diagnosis` holds
+everything the JSON output, the augmented card and the report need.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from bench.diagnose import locate
+from bench.diagnose.cards import EffectSpec, ModelCard
+from bench.diagnose.effects import CATALOGUE
+from bench.diagnose.replay import Record, Replay, noise_sigma, prepare_record
+from bench.diagnose.select import EQUIVALENT, THRESHOLD, Candidate, Explanation, explain
+from bench.errors import ConfigError
+
+
+@dataclass
+class Diagnosis:
+    """Result of :func:`diagnose` (see :meth:`to_json` for the stable output)."""
+
+    card: ModelCard
+    record: Record
+    replay: Replay
+    explanation: Explanation
+    windows: list[dict]
+    bands: list[dict]
+    checks_before: dict
+    checks_after: dict
+    nrmse_before: float
+    nrmse_after: float
+    runtime_s: float
+    cpu_s: float = 0.0
+
+    @property
+    def verdict(self) -> str:
+        return self.explanation.verdict
+
+    def effect_dicts(self, cand: Candidate) -> list[dict]:
+        ex = self.explanation
+        out = []
+        for name in cand.names:
+            k = CATALOGUE[name].key
+            ev = {
+                "summary": _summary(name, cand, ex),
+                "heldout_gain_chi2": _round(ex.heldout.get("gain_chi2", {}).get(name))
+                if cand is ex.best else None,
+                "equivalent": EQUIVALENT.get(name, []),
+                "jointly_fitted_with": [n for n in cand.names if n != name],
+            }
+            out.append({"name": name, "parameters": {k: _round(cand.params[name], 9)},
+                        "delta_bic": _round(cand.member_delta_bic.get(name, cand.delta_bic)),
+                        "evidence": ev})
+        return out
+
+    def to_json(self) -> dict:
+        """The ``--json`` document (schema: docs/schemas/diagnose_output.schema.json)."""
+        ex = self.explanation
+        best = ex.best
+        alts = [{"effects": self.effect_dicts(c), "delta_bic": _round(c.delta_bic),
+                 "bic_gap": _round(c.bic - best.bic)} for c in ex.alternatives]
+        table = sorted(ex.candidates, key=lambda c: c.bic)
+        return {
+            "verdict": ex.verdict,
+            "effects": self.effect_dicts(best) if best.names else [],
+            "alternatives": alts,
+            "nrmse_before": _round(self.nrmse_before, 6),
+            "nrmse_after": _round(self.nrmse_after, 6),
+            "fit_percent_before": _round(100.0 * (1.0 - self.nrmse_before), 3),
+            "fit_percent_after": _round(100.0 * (1.0 - self.nrmse_after), 3),
+            "windows": self.windows,
+            "bands": self.bands,
+            "runtime_s": _round(self.runtime_s, 3),
+            "cpu_s": _round(self.cpu_s, 3),
+            "candidates": [{"effects": list(c.names),
+                            "parameters": {n: _round(v, 9) for n, v in c.params.items()},
+                            "delta_bic": _round(c.delta_bic), "valid": c.valid} for c in table],
+            "residual_checks": {"before": self.checks_before, "after": self.checks_after},
+            "dropped_on_heldout": ex.dropped,
+            "model": {"name": self.card.name, "kind": self.card.kind,
+                      "input": self.record.input_name, "outputs": self.record.output_names},
+            "record": {"samples": int(self.record.n), "step_s": self.record.h,
+                       "duration_s": float(self.record.t[-1] - self.record.t[0] + self.record.h),
+                       "noise_sigma": [float(s) for s in self.replay.sigma]},
+            "settings": {"window_s": self.replay.L * self.record.h, "bic_threshold": THRESHOLD,
+                         "evaluations": ex.n_eval},
+        }
+
+    def augmented_card(self) -> ModelCard:
+        """The input card with the found effects appended (the best candidate if tied)."""
+        card = self.card.model_copy(deep=True)
+        best = self.explanation.best
+        for name in best.names:
+            card.effects.append(EffectSpec(name=name,
+                                           parameters={CATALOGUE[name].key: float(best.params[name])},
+                                           delta_bic=float(best.member_delta_bic.get(name, best.delta_bic))))
+        card.source = (f"bench diagnose: {self.verdict} on {self.record.n} samples "
+                       f"({self.record.input_name} -> {', '.join(self.record.output_names)})")
+        return card
+
+
+def _round(v, nd: int = 3):
+    if v is None:
+        return None
+    v = float(v)
+    if not np.isfinite(v):
+        return None
+    return round(v, nd)
+
+
+def _summary(name: str, cand: Candidate, ex: Explanation) -> str:
+    k = CATALOGUE[name]
+    v = cand.params[name]
+    val = f"{v * 1e3:.1f} ms" if name == "input_delay" else f"{v:.4g} {k.unit}"
+    d = cand.member_delta_bic.get(name, cand.delta_bic)
+    s = f"{k.description}: {k.key} = {val}; BIC drops by {d:.1f} when it is added"
+    if len(cand.names) > 1:
+        s += f" (fitted jointly with {', '.join(n for n in cand.names if n != name)})"
+    return s
+
+
+def diagnose(card: ModelCard, signals, *, input_name: str | None = None,
+             output_names: list[str] | None = None, window_s: float = 1.0,
+             effects: list[str] | None = None) -> Diagnosis:
+    """Diagnose ``card`` against a record.
+
+    Parameters
+    ----------
+    card : ModelCard
+        transfer_function or state_space card (its own ``effects`` are kept as part of the
+        nominal model and not searched again).
+    signals : bench.signals.Signals
+        The record.
+    input_name, output_names : optional
+        Record signals overriding the card's ``input`` / ``output``.
+    window_s : float
+        Free-response window [s].
+    effects : list of str, optional
+        Restrict the catalogue.
+    """
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    if card.kind not in ("transfer_function", "state_space"):
+        raise ConfigError(f"model card {card.name!r}: diagnosis of {card.kind} cards is not "
+                          f"implemented yet; linearise it into a transfer_function or "
+                          f"state_space card")
+    model = card.linear_model()
+    outs = output_names or card.outputs
+    if len(outs) != model.n_outputs:
+        raise ConfigError(f"model card {card.name!r} has {model.n_outputs} output(s), "
+                          f"got {len(outs)} record signal(s): {', '.join(outs)}")
+    rec = prepare_record(signals, input_name or card.input, list(outs))
+    base = card.effect_values
+    names = [n for n in (effects or CATALOGUE) if n not in base]
+    if effects:
+        for n in effects:
+            if n not in CATALOGUE:
+                from bench.cosim.system import nearest
+
+                raise ConfigError(f"unknown effect {n!r}{nearest(n, CATALOGUE)}; "
+                                  f"known: {', '.join(CATALOGUE)}")
+    r = Replay(model, rec, window_s=window_s, base=base)
+    ex = explain(r, names=names)
+    res0 = r.residual_series({})
+    yhat0 = r.prediction({})
+    res1 = r.residual_series(ex.best.params) if ex.best.names else res0
+    tt = rec.t[:r.n_used]
+    uu = rec.u[:r.n_used]
+    wins: list[dict] = []
+    bands: list[dict] = []
+    for i, name in enumerate(rec.output_names):
+        wins += locate.windows(tt, res0[i], noise_sigma(rec.Y[i]), uu, name, h=rec.h)
+        for b in locate.bands(uu, res0[i], yhat0[i], h=rec.h):
+            b["signal"] = name
+            bands.append(b)
+    checks0 = locate.residual_checks(res0[0], uu)
+    checks1 = locate.residual_checks(res1[0], uu)
+    # NRMSE on held-out blocks: each fold scored with parameters fitted on the other fold
+    # ||y - mean(y)|| per output over the used samples, weighted like the residual
+    Yu = rec.Y[:, :r.n_used]
+    denom = float(np.sum(((Yu - Yu.mean(axis=1, keepdims=True)) * r.w[:, None]) ** 2))
+    nr0 = float(np.sqrt(ex.heldout["sse_before"] / denom))
+    nr1 = float(np.sqrt(ex.heldout["sse_after"] / denom))
+    return Diagnosis(card, rec, r, ex, wins, bands, checks0, checks1, nr0, nr1,
+                     time.perf_counter() - t0, time.process_time() - c0)
