@@ -195,13 +195,18 @@ class ChunkWriter:
         index_offsets = {}
         parts = []
         pos = index_start
-        for cid in np.unique(channel_ids).tolist():
-            sel = channel_ids == cid
+        # group the messages by channel (stable: each index stays in file order)
+        by_cid = np.argsort(channel_ids, kind="stable")
+        sorted_cids = channel_ids[by_cid]
+        bounds = [0, *(np.flatnonzero(np.diff(sorted_cids)) + 1).tolist(), n]
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            cid = int(sorted_cids[a])
+            sel = by_cid[a:b]
             rec = _message_index(cid, log_times[sel], offsets[sel])
             index_offsets[cid] = pos
             pos += len(rec)
             parts.append(rec)
-            self.counts[cid] += int(sel.sum())
+            self.counts[cid] += b - a
         self._fh.write(b"".join(parts))
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=t0, message_end_time=t1, chunk_start_offset=chunk_offset,

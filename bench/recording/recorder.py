@@ -21,6 +21,7 @@ wall clock when the tick's outputs were seen; ``t_ns`` in the message stays the 
 from __future__ import annotations
 
 import operator
+import struct
 import subprocess
 import time
 from pathlib import Path
@@ -31,7 +32,7 @@ import orjson
 from bench.cosim.master import Observer
 from bench.errors import ConfigError, DataError
 from bench.recording import schemas as S
-from bench.recording.mcapfile import MSG_HEAD_SIZE, ChunkWriter, pack_messages
+from bench.recording.mcapfile import MSG_HEAD_SIZE, ChunkWriter
 
 PROFILE = ""  # JSON messages with jsonschema schemas need no MCAP profile
 _NUM = orjson.OPT_SERIALIZE_NUMPY
@@ -44,7 +45,8 @@ _MEDIA_TYPES = {".yaml": "application/yaml", ".yml": "application/yaml", ".json"
 class _SignalChannel:
     """One signal topic: which columns of ``Y``, how often, and its message template."""
 
-    __slots__ = ("topic", "cid", "cols", "every", "template", "fields", "seq", "order")
+    __slots__ = ("topic", "cid", "cols", "every", "template", "record_template", "fixed_len", "fields",
+                 "seq", "order")
 
     def __init__(self, topic, cid, cols, every, fields, order):
         self.topic, self.cid, self.every, self.fields, self.order = topic, cid, every, fields, order
@@ -53,7 +55,47 @@ class _SignalChannel:
         for f in fields:
             parts.append(b"," + orjson.dumps(f).replace(b"%", b"%%") + b":%b")
         self.template = b"".join(parts) + b"}"
+        self.record_template = b"%b" + self.template  # header, then the JSON payload
+        # payload bytes that do not come from tokens (each %b placeholder is filled by one)
+        self.fixed_len = len(self.template % ((b"",) * (len(fields) + 2)))
         self.seq = 0
+
+
+#: MCAP message record header (opcode, record length, channel, sequence, log time, publish time)
+_HEAD_DTYPE = np.dtype([("op", "u1"), ("len", "<u8"), ("ch", "<u2"), ("seq", "<u4"), ("lt", "<u8"),
+                        ("pt", "<u8")])
+_MSG_HEAD = struct.Struct("<BQHIQQ")
+
+
+def _headers(cid: int, seq: np.ndarray, log_time: np.ndarray, payload_len: np.ndarray) -> list[bytes]:
+    """The 31-byte record headers of m messages of one channel, packed by numpy."""
+    h = np.empty(len(seq), dtype=_HEAD_DTYPE)
+    h["op"] = 0x05
+    h["len"] = payload_len + 22
+    h["ch"] = cid
+    h["seq"] = seq
+    h["lt"] = log_time
+    h["pt"] = log_time
+    return h.view(f"V{_HEAD_DTYPE.itemsize}").tolist()
+
+
+class _ChunkParts:
+    """Records of one chunk being assembled, with their channel, log time, sort order and size."""
+
+    def __init__(self):
+        self.records: list[bytes] = []
+        self.sizes, self.cids, self.times, self.orders = [], [], [], []
+
+    def add(self, records, sizes, cid, times, order) -> None:
+        self.records += records
+        self.sizes.append(np.asarray(sizes, dtype=np.int64))
+        self.cids.append(np.full(len(records), cid, dtype=np.int64))
+        self.times.append(np.asarray(times, dtype=np.int64))
+        self.orders.append(np.full(len(records), order, dtype=np.int64))
+
+    def arrays(self):
+        return (np.concatenate(self.cids), np.concatenate(self.times), np.concatenate(self.orders),
+                np.concatenate(self.sizes))
 
 
 def _tokens(values: np.ndarray) -> list[bytes]:
@@ -242,11 +284,7 @@ class Recorder(Observer):
     def _flush(self) -> None:
         """Encode the buffered ticks and pending messages as one chunk and write it."""
         n, self._n = self._n, 0
-        cids: list[np.ndarray] = []
-        seqs: list[np.ndarray] = []
-        times: list[np.ndarray] = []
-        orders: list[np.ndarray] = []
-        payloads: list[bytes] = []
+        parts = _ChunkParts()
         if n:
             ticks = self._ticks[:n]
             rows = self._rows[:n]
@@ -261,47 +299,48 @@ class Recorder(Observer):
                 tns = self._tick_ns(tk)
                 vals = rows[:, ch.cols] if sel is None else rows[np.ix_(sel, ch.cols)]
                 columns = [_tokens(tk), _tokens(tns)] + [_tokens(c) for c in vals.T]
-                tpl = ch.template
-                payloads += [tpl % r for r in zip(*columns)]
-                cids.append(np.full(m, ch.cid, dtype=np.int64))
-                seqs.append(np.arange(ch.seq, ch.seq + m, dtype=np.int64))
+                # payload length = fixed template text + the tokens; known before formatting,
+                # so the binary record header is built for all m messages at once by numpy and
+                # formatted in the same pass as the JSON (one bytes object per record)
+                size = np.full(m, ch.fixed_len, dtype=np.int64)
+                for col in columns:
+                    size += np.fromiter(map(len, col), dtype=np.int64, count=m)
+                seq = np.arange(ch.seq, ch.seq + m, dtype=np.int64)
                 ch.seq += m
-                times.append(tns if walls is None else (walls if sel is None else walls[sel]))
-                orders.append(np.full(m, ch.order, dtype=np.int64))
-        if self._pending and times and min(p[0] for p in self._pending) < int(times[0][0]) \
+                lt = tns if walls is None else (walls if sel is None else walls[sel])
+                heads = _headers(ch.cid, seq, lt, size)
+                tpl = ch.record_template
+                parts.add([tpl % r for r in zip(heads, *columns)], size + MSG_HEAD_SIZE,
+                          ch.cid, lt, ch.order)
+        if self._pending and parts.times and min(p[0] for p in self._pending) < int(parts.times[0][0]) \
                 and self._walls is None:
             # events posted after the fact (the case runner's step events) go in a chunk of
             # their own, so the signal chunks stay bounded in simulated time
-            self._write(cids, seqs, times, orders, payloads)
-            cids, seqs, times, orders, payloads = [], [], [], [], []
+            self._write(parts)
+            parts = _ChunkParts()
         if self._pending:
-            lt, od, cd, pl = zip(*self._pending)
-            self._pending, self._pending_bytes = [], 0
-            pend_cids = np.asarray(cd, dtype=np.int64)
-            pend_seq = np.empty(len(cd), dtype=np.int64)
-            for j, cid in enumerate(cd):
-                pend_seq[j] = self._seq[cid]
-                self._seq[cid] += 1
-            cids.append(pend_cids)
-            seqs.append(pend_seq)
-            times.append(np.asarray(lt, dtype=np.int64))
-            orders.append(np.asarray(od, dtype=np.int64))
-            payloads += pl
-        self._write(cids, seqs, times, orders, payloads)
+            pending, self._pending, self._pending_bytes = self._pending, [], 0
+            for lt, order, cid, payload in pending:
+                seq = self._seq[cid]
+                self._seq[cid] = seq + 1
+                rec = _MSG_HEAD.pack(0x05, 22 + len(payload), cid, seq, lt, lt) + payload
+                parts.add([rec], np.array([len(rec)]), cid, np.array([lt]), order)
+        self._write(parts)
 
-    def _write(self, cids, seqs, times, orders, payloads) -> None:
-        if not payloads:
+    def _write(self, parts: "_ChunkParts") -> None:
+        if not parts.records:
             return
-        cid_a, seq_a = np.concatenate(cids), np.concatenate(seqs)
-        time_a, order_a = np.concatenate(times), np.concatenate(orders)
+        cid_a, time_a, order_a, size_a = parts.arrays()
+        records = parts.records
         # log-time order inside the chunk, ties in topic order: readers that go by file order
         # (and the CSV export) see messages as they happened
         perm = np.lexsort((order_a, time_a))
-        if len(payloads) > 1:
-            payloads = list(operator.itemgetter(*perm.tolist())(payloads))
-        cid_a, seq_a, time_a = cid_a[perm], seq_a[perm], time_a[perm]
-        records, offsets = pack_messages(cid_a.tolist(), seq_a.tolist(), time_a.tolist(), payloads)
-        self._w.write_chunk(cid_a, time_a, records, offsets)
+        if len(records) > 1:
+            records = operator.itemgetter(*perm.tolist())(records)
+            cid_a, time_a, size_a = cid_a[perm], time_a[perm], size_a[perm]
+        offsets = np.zeros(len(size_a), dtype=np.int64)
+        np.cumsum(size_a[:-1], out=offsets[1:])
+        self._w.write_chunk(cid_a, time_a, b"".join(records), offsets)
 
     # -- everything else -----------------------------------------------------------------------
     def _t_ns(self, t_s: float) -> int:
