@@ -149,13 +149,16 @@ def open_fmu(path: str | os.PathLike) -> FMUArchive:
         if not xml.is_file():
             raise FMUError(f"{path}: not an FMU: the archive has no modelDescription.xml")
         try:
+            declared = ET.parse(xml).getroot().get("fmiVersion")
+        except ET.ParseError as exc:
+            raise FMUError(f"{path}: modelDescription.xml is not well-formed XML: {exc}") from None
+        version = {"2.0": 2, "3.0": 3}.get(declared)
+        if version is None:
+            raise FMUError(f"{path}: FMI version {declared!r} is not supported (expected 2.0 or 3.0)")
+        try:
             md = read_model_description(str(xml), validate=False)
         except Exception as exc:  # fmpy raises plain Exceptions for malformed descriptions
             raise FMUError(f"{path}: unreadable modelDescription.xml: {exc}") from None
-        version = {"2.0": 2, "3.0": 3}.get(md.fmiVersion)
-        if version is None:
-            raise FMUError(f"{path}: FMI version {md.fmiVersion!r} is not supported "
-                           "(expected 2.0 or 3.0)")
         archive = FMUArchive(path, directory, md, version, _dependencies(xml, md, version))
     except BaseException:
         shutil.rmtree(directory, ignore_errors=True)

@@ -6,7 +6,8 @@ other names of a listed output), whatever its type; Booleans as
 ``true``/``false``, Strings as text, Binary as lowercase hex, Float32 in its shortest float32
 form, other numbers in their shortest round-trip form (integral values without ``.0``).  Time is
 ``k * h`` on the master's integer clock.  The run ends at the stop time or where the FMU asks to
-terminate (the row at that time is written when the FMU's outputs there are valid).
+terminate (the row at that time is written when the FMU's outputs there are valid).  A NaN/Inf
+numeric output stops the run with an error (exit 2); the rows up to it are written.
 """
 
 from __future__ import annotations
@@ -78,7 +79,9 @@ def run_fmu(path, *, step_size: float | None = None, stop_time: float | None = N
     from bench.blocks.fmu import FMUBlock
     from bench.cosim.system import System
 
-    block = FMUBlock("fmu", path, start=start, inputs=None, outputs=[])
+    # numeric outputs stay ports so the master's non-finite check applies; the CSV reads every
+    # output in its own type
+    block = FMUBlock("fmu", path, start=start)
     md = block.archive.md
     de = md.defaultExperiment
     step_size = step_size if step_size is not None else (de.stepSize if de else None)
