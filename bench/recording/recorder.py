@@ -98,11 +98,17 @@ class _ChunkParts:
                 np.concatenate(self.sizes))
 
 
-def _tokens(values: np.ndarray) -> list[bytes]:
-    """JSON tokens of a 1-D array (one orjson call for the whole column)."""
-    if values.size == 0:
-        return []
-    return orjson.dumps(np.ascontiguousarray(values), option=_NUM)[1:-1].split(b",")
+def _tokens(values: np.ndarray) -> tuple[list[bytes], np.ndarray]:
+    """JSON tokens of a 1-D array and their lengths (one orjson call for the whole column).
+
+    The lengths come from the comma positions in the encoded column, so no per-token ``len``.
+    """
+    raw = orjson.dumps(np.ascontiguousarray(values), option=_NUM)[1:-1]
+    commas = np.flatnonzero(np.frombuffer(raw, dtype=np.uint8) == 0x2C)
+    bounds = np.empty(commas.size + 2, dtype=np.int64)
+    bounds[0], bounds[-1] = -1, len(raw)
+    bounds[1:-1] = commas
+    return raw.split(b","), np.diff(bounds) - 1
 
 
 def _git_revision() -> str:
@@ -298,13 +304,14 @@ class Recorder(Observer):
                     continue
                 tns = self._tick_ns(tk)
                 vals = rows[:, ch.cols] if sel is None else rows[np.ix_(sel, ch.cols)]
-                columns = [_tokens(tk), _tokens(tns)] + [_tokens(c) for c in vals.T]
+                encoded = [_tokens(tk), _tokens(tns)] + [_tokens(c) for c in vals.T]
+                columns = [tokens for tokens, _ in encoded]
                 # payload length = fixed template text + the tokens; known before formatting,
                 # so the binary record header is built for all m messages at once by numpy and
                 # formatted in the same pass as the JSON (one bytes object per record)
                 size = np.full(m, ch.fixed_len, dtype=np.int64)
-                for col in columns:
-                    size += np.fromiter(map(len, col), dtype=np.int64, count=m)
+                for _, lengths in encoded:
+                    size += lengths
                 seq = np.arange(ch.seq, ch.seq + m, dtype=np.int64)
                 ch.seq += m
                 lt = tns if walls is None else (walls if sel is None else walls[sel])
