@@ -120,18 +120,19 @@ def estimate_delay(t, u, y, *, integrators: int = 0, max_delay_s: float = 0.5,
     tau_step = taus[1] - taus[0] if len(taus) > 1 else h
 
     lo_w, hi_w = np.log(ws[0]), np.log(ws[-1])
+    scale = max(float(grid[i, j]), 1e-300)  # relative cost, so fatol is relative
 
     def cost(p):
         # keep the simplex inside the searched box with a finite penalty (Nelder-Mead has no bounds)
         tau, logw = float(np.clip(p[0], 0, max_delay_s)), float(np.clip(p[1], lo_w, hi_w))
         out = abs(p[0] - tau) / tau_step + abs(p[1] - logw)
-        return solve(tau, np.exp(logw))[0] * (1 + out)
+        return solve(tau, np.exp(logw))[0] * (1 + out) / scale
 
     sol = minimize(cost, x0=[taus[i], np.log(ws[j])], method="Nelder-Mead",
                    options={"initial_simplex": [[taus[i], np.log(ws[j])],
                                                 [taus[i] + tau_step, np.log(ws[j])],
                                                 [taus[i], np.log(ws[j]) + 0.3]],
-                            "xatol": 1e-5, "fatol": 1e-12, "maxiter": 400})
+                            "xatol": 1e-4, "fatol": 1e-9, "maxiter": 300})
     tau = float(np.clip(sol.x[0], 0, max_delay_s))
     w = float(np.exp(np.clip(sol.x[1], lo_w, hi_w)))
     _, coef, yhat = solve(tau, w)
