@@ -161,3 +161,21 @@ def test_a_failing_run_still_leaves_a_complete_log(tmp_path):
     assert log.complete
     assert log.events()[-1]["kind"] == "run_aborted"
     assert log.info().end_s == pytest.approx(0.3, abs=0.002)
+
+
+def test_wall_clock_log_time_keeps_tick_time_in_messages(tmp_path):
+    import time
+
+    before = time.time_ns()
+    with Recorder(tmp_path / "w.mcap", wall_clock=True) as rec:
+        Master(roll_loop()).run(0.2, observers=[rec])
+        rec.event(0.1, "fault", what="test")
+    after = time.time_ns()
+    log = Log(tmp_path / "w.mcap")
+    lt, msgs = log.messages("/plant/attitude")
+    assert before <= lt[0] <= lt[-1] <= after and np.all(np.diff(lt) >= 0)
+    assert [m["t_ns"] for m in msgs[:3]] == [0, 1_000_000, 2_000_000]
+    t, _ = log.series("/plant/attitude:phi")  # signals are read on the tick time
+    assert t[-1] == pytest.approx(0.2)
+    ev_lt, ev = log.messages("/bench/events")
+    assert ev[0]["t_ns"] == 100_000_000 and before <= ev_lt[0] <= after
