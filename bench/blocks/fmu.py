@@ -282,19 +282,19 @@ class _Group:
     direct: bool = False  # ports are a contiguous float64 run: pass u/y memory itself
 
 
-def _groups(variables, ports_idx, table, version) -> list[_Group]:
-    by_type: dict[str, list[int]] = {}
-    for i, v in zip(ports_idx, variables):
+def _groups(variables, table, version) -> list[_Group]:
+    """Group the port variables (port i = variables[i]) by the C type of their get/set call."""
+    by_suffix: dict[str, tuple[type, list[int]]] = {}
+    for i, v in enumerate(variables):
         ctype, suffix = table[v.type]
-        by_type.setdefault(suffix, []).append(i)
-    groups = []
+        by_suffix.setdefault(suffix, (ctype, []))[1].append(i)
     vr_t = ctypes.c_uint32 if version == 3 else ctypes.c_uint
-    for suffix, idx in by_type.items():
-        ctype = next(table[v.type][0] for v in variables if table[v.type][1] == suffix)
-        vrs = (vr_t * len(idx))(*[variables[ports_idx.index(i)].valueReference for i in idx])
-        idx = np.asarray(idx, dtype=np.intp)
-        direct = ctype is ctypes.c_double and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size))
-        groups.append(_Group(ctype, suffix, vrs, (ctype * len(idx))(), idx, direct))
+    groups = []
+    for suffix, (ctype, idx) in by_suffix.items():
+        vrs = (vr_t * len(idx))(*[variables[i].valueReference for i in idx])
+        ports = np.asarray(idx, dtype=np.intp)
+        direct = ctype is ctypes.c_double and np.array_equal(ports, np.arange(idx[0], idx[0] + len(idx)))
+        groups.append(_Group(ctype, suffix, vrs, (ctype * len(idx))(), ports, direct))
     return groups
 
 
@@ -427,8 +427,8 @@ class FMUBlock(Block):
         self.fmu = None  # the fmpy instance while running
         self.messages: deque[str] = deque(maxlen=20)
         self._states: list = []
-        self._in_groups = _groups(self._in_vars, list(range(len(self._in_vars))), self._table, self.version)
-        self._out_groups = _groups(self._out_vars, list(range(len(self._out_vars))), self._table, self.version)
+        self._in_groups = _groups(self._in_vars, self._table, self.version)
+        self._out_groups = _groups(self._out_vars, self._table, self.version)
 
     # -- life cycle ------------------------------------------------------------------------
     def initialize(self, t0: float) -> None:
