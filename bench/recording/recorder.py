@@ -205,9 +205,12 @@ class Recorder(Observer):
 
     # -- setup ---------------------------------------------------------------------------------
     def _attach(self, name: str, content) -> None:
-        if isinstance(content, str) and "\n" not in content and len(content) < 4096 \
-                and Path(content).is_file():
-            content = Path(content)
+        if isinstance(content, str) and "\n" not in content and len(content) < 4096:
+            try:
+                if Path(content).is_file():
+                    content = Path(content)
+            except OSError:  # a long one-line text is not a file name
+                pass
         if isinstance(content, Path):
             try:
                 data = content.read_bytes()
