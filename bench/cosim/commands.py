@@ -44,6 +44,40 @@ class _Progress:
         self.bar.stop()
 
 
+class _CsvRows:
+    """Observer streaming every tick to CSV in blocks of rows (memory stays flat on long runs)."""
+
+    def __init__(self, fh, block_rows: int = 10_000):
+        import numpy as np
+
+        self.fh, self.n, self.np = fh, block_rows, np
+        self.rows = None
+        self.i = 0
+
+    def start(self, master) -> None:
+        import csv
+
+        self.writer = csv.writer(self.fh, lineterminator="\n")
+        self.writer.writerow(["time", *master.names])
+        self.rows = self.np.empty((self.n, 1 + len(master.names)))
+
+    def tick(self, k, t, Y) -> None:
+        row = self.rows[self.i]
+        row[0] = t
+        row[1:] = Y
+        self.i += 1
+        if self.i == self.n:
+            self.flush()
+
+    def flush(self) -> None:
+        if self.rows is not None and self.i:
+            self.writer.writerows([repr(v) for v in r] for r in self.rows[:self.i].tolist())
+        self.i = 0
+
+    def finish(self, result) -> None:
+        self.flush()
+
+
 @click.command("sim")
 @click.argument("system_file", metavar="SYSTEM.yaml", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", type=click.Path(dir_okay=False, writable=True),
@@ -76,11 +110,15 @@ def sim(system_file, output, stop_time, as_json, no_progress):
     observers = []
     if not no_progress and n_ticks >= PROGRESS_MIN_TICKS and sys.stderr.isatty():
         observers.append(_Progress(n_ticks, f"sim {system_file}"))
-    result = master.run(T, observers=observers)
     if output:
-        result.write_csv(output)
+        try:
+            fh = open(output, "w", newline="", encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"-o {output}: cannot write: {exc.strerror}") from None
+        with fh:
+            result = master.run(T, history=False, observers=[_CsvRows(fh), *observers])
     else:
-        result.write_csv(sys.stdout)
+        result = master.run(T, history=False, observers=[_CsvRows(sys.stdout), *observers])
     summary = {
         "system": str(system_file),
         "output": output,

@@ -59,6 +59,8 @@ def test_sim_errors_are_one_line_each_and_exit_2(tmp_path, capsys):
     assert main(["sim", str(nostop)]) == 2
     assert "--stop-time" in capsys.readouterr().err
     assert main(["sim", str(EXAMPLE), "--json"]) == 2
+    assert main(["sim", str(EXAMPLE), "-o", str(tmp_path / "no" / "dir.csv")]) == 2
+    assert "cannot write" in capsys.readouterr().err
 
 
 def test_console_script_help_starts_without_numpy():
