@@ -174,9 +174,10 @@ def main(argv=None) -> int:
     over = (best["bench"] - best["bare"]) / n * 1e6
     print(f"bench overhead above the bare loop: {over:.2f} us/step; "
           f"bench/fmpy = {best['bench'] / best['fmpy']:.3f} (target <= 0.5)")
-    print(f"final outputs  bench {np.array2string(finals['bench'], precision=9)}  "
-          f"fmpy {np.array2string(finals['fmpy'], precision=9)}  "
-          f"bare {np.array2string(finals['bare'], precision=9)}")
+    d_fmpy = float(np.max(np.abs(finals["bench"] - finals["fmpy"]))) if finals["fmpy"].size else 0.0
+    d_bare = float(np.max(np.abs(finals["bench"][:finals["bare"].size] - finals["bare"]))) \
+        if finals["bare"].size else 0.0
+    print(f"final outputs: max |bench - fmpy| = {d_fmpy:.3g}, max |bench - bare| = {d_bare:.3g}")
     return 0
 
 
