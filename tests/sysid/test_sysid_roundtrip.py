@@ -1,10 +1,7 @@
-"""Round trip through the bench's own plant: records made by the Python quadrotor plant
-(bench.plants.quadrotor, eq. 8 motor lags) with changed parameters, played through the
-co-simulation master -> bench identify -> parameter file -> the plant again -> the same records
-within the noise.
-
-The C FMU (fmus/quadrotor) was not in the tree when this was written; the Python plant implements
-the same equations (its tests compare the two).
+"""Round trip through the bench's own plant: records made by the quadrotor plant FMU
+(fmus/quadrotor, built here; eq. 8 motor lags) with changed parameters, played through the
+co-simulation master -> bench identify -> parameter file -> the plant again (the FMU with
+``fmu_start(file)`` and the Python plant with ``params=file``) -> the same records within the noise.
 """
 
 import json
@@ -12,11 +9,15 @@ import json
 import numpy as np
 import pytest
 
+from pathlib import Path
+
 from bench.blocks.delay import Delay
+from bench.blocks.fmu import FMUBlock
 from bench.blocks.sources import Table
 from bench.cli import main
 from bench.cosim.master import Master
 from bench.cosim.system import System
+from bench.plants.fmu_description import fmu_start
 from bench.plants.quadrotor import QuadrotorBlock
 from bench.vehicle import load_vehicle
 
@@ -26,15 +27,30 @@ SIGMA = 0.1  # load-cell noise [N]
 TRUE = {"thrust_gain_n": 7.6, "motor_cutoff_rad_s": 22.0, "delay_s": {"altitude": 0.042}}
 
 
-def fly(command_csv, stop_s, *, params=None, overrides=None, delay_s=0.0):
-    """M_cmd from ``command_csv`` -> transport delay -> all four motors; thrust of motor 1."""
+@pytest.fixture(scope="module")
+def plant_fmu(tmp_path_factory):
+    from bench.blocks.fmu_build import build_fmu
+
+    src = Path(__file__).resolve().parents[2] / "fmus" / "quadrotor"
+    return build_fmu(src, fmi_version=2, out=tmp_path_factory.mktemp("fmu") / "quadrotor.fmu")
+
+
+def fly(command_csv, stop_s, vehicle, *, fmu=None, delay_s=0.0):
+    """M_cmd from ``command_csv`` -> transport delay -> all four motors; thrust of motor 1.
+
+    ``vehicle``: VehicleParams; the plant is the FMU at ``fmu``, or the Python plant when None.
+    """
     cmd = Table("cmd", path=str(command_csv), column="m_cmd", interpolation="zoh")
     first = float(np.loadtxt(command_csv, delimiter=",", skiprows=1, max_rows=1)[1])
     system = System(step_s=STEP)
     system.add(cmd)
     system.add(Delay("lag", delay_s=delay_s, initial=first, interpolate=True))
-    system.add(QuadrotorBlock("plant", params=params, overrides=overrides, rig="altitude",
-                              input_mode="motors", thrust0=0.0))
+    if fmu is None:
+        system.add(QuadrotorBlock("plant", params=vehicle, rig="altitude", input_mode="motors",
+                                  thrust0=0.0))
+    else:
+        system.add(FMUBlock("plant", fmu, start=fmu_start(vehicle, rig="altitude", input_mode="motors",
+                                                          thrust0=[0.0] * 4)))
     system.connect("cmd.y", "lag.u")
     for i in range(1, 5):
         system.connect("lag.y", f"plant.m{i}_cmd")
@@ -56,8 +72,9 @@ def _identify(capsys, *argv):
 
 
 @pytest.mark.slow
-def test_plant_records_identify_and_reproduce(tmp_path, capsys):
+def test_plant_records_identify_and_reproduce(tmp_path, capsys, plant_fmu):
     rng = np.random.default_rng(21)
+    truth = load_vehicle(overrides=TRUE)
     # excitation files written by the bench itself (Table 2 signals, shortened to 20 s)
     chirp_csv, square_csv = tmp_path / "chirp.csv", tmp_path / "square.csv"
     assert main(["excite", "chirp", "--duration", "20", "-o", str(chirp_csv)]) == 0
@@ -71,7 +88,7 @@ def test_plant_records_identify_and_reproduce(tmp_path, capsys):
     records = {}
     for name, csv, stop, delay in (("chirp", chirp_csv, 20.0, 0.0), ("square", square_csv, 20.0, 0.0),
                                    ("step", step_csv, 3.0, TRUE["delay_s"]["altitude"])):
-        tt, u, thrust = fly(csv, stop, overrides=TRUE, delay_s=delay)
+        tt, u, thrust = fly(csv, stop, truth, fmu=plant_fmu, delay_s=delay)
         y = thrust + rng.normal(0.0, SIGMA, thrust.shape)
         records[name] = (tt, u, y, _csv(tmp_path / f"{name}_rec.csv", time=tt, m_cmd=u, thrust=y))
 
@@ -88,16 +105,18 @@ def test_plant_records_identify_and_reproduce(tmp_path, capsys):
     assert identified.delay_s.altitude == pytest.approx(delay["delay_s"], rel=1e-5)
     assert identified.motor_cutoff_rad_s == pytest.approx(motor["cutoff_rad_s"], rel=1e-5)
 
-    # the plant with the identified file reproduces every record within the noise; the paper's
-    # vehicle does not (so this check can fail)
+    # the plant (FMU and Python) with the identified file reproduces every record within the
+    # noise; the paper's vehicle does not (so this check can fail)
+    paper_vehicle = load_vehicle()
     for name, (tt, u, y, _) in records.items():
         d = identified.delay_s.altitude if name == "step" else 0.0
-        _, _, replay = fly(records[name][3], tt[-1], params=p2, delay_s=d)
-        _, _, paper = fly(records[name][3], tt[-1], delay_s=d)
-        settled = tt > 0.3  # thrust0 = 0 at start in both: the first 0.3 s is the same spin-up
-        rms = float(np.sqrt(np.mean((y - replay)[settled] ** 2)))
+        settled = tt > 0.3  # thrust0 = 0 at start in all: the first 0.3 s is the same spin-up
+        for fmu in (plant_fmu, None):
+            _, _, replay = fly(records[name][3], tt[-1], identified, fmu=fmu, delay_s=d)
+            rms = float(np.sqrt(np.mean((y - replay)[settled] ** 2)))
+            assert rms < 1.05 * SIGMA, (name, fmu, rms)
+        _, _, paper = fly(records[name][3], tt[-1], paper_vehicle, fmu=plant_fmu, delay_s=d)
         rms_paper = float(np.sqrt(np.mean((y - paper)[settled] ** 2)))
-        assert rms < 1.05 * SIGMA, (name, rms)
         assert rms_paper > 2 * SIGMA, (name, rms_paper)
 
 
@@ -109,7 +128,8 @@ def test_identify_from_a_bench_mcap_log(tmp_path, capsys):
     assert main(["excite", "chirp", "--duration", "8", "-o", str(exc)]) == 0
     system = System(step_s=STEP)
     system.add(Table("cmd", path=str(exc), column="m_cmd", interpolation="zoh"))
-    system.add(QuadrotorBlock("plant", overrides=TRUE, rig="altitude", input_mode="motors"))
+    system.add(QuadrotorBlock("plant", params=load_vehicle(overrides=TRUE), rig="altitude",
+                              input_mode="motors"))
     for i in range(1, 5):
         system.connect("cmd.y", f"plant.m{i}_cmd")
     log = tmp_path / "run.mcap"
