@@ -162,3 +162,41 @@ class PD:
             ft = self.hover * (1.0 + 0.3 * (h_r - height) + 0.3 * vz) / (math.cos(phi) * math.cos(th))
             self.u = np.array([ft, tx, ty, tz])
         return self.u
+
+
+#: messages the FMUs logged through :func:`fmi2_callbacks` (FMI 2) or :func:`fmi3_logger`
+FMU_LOG: list[str] = []
+_KEEP: list = []  # ctypes callbacks must outlive every FMU that may call them: never freed
+
+
+def _log2(env, instance, status, category, message):
+    FMU_LOG.append(message.decode("utf-8", "replace"))
+
+
+def _log3(env, status, category, message):
+    FMU_LOG.append(message.decode("utf-8", "replace"))
+
+
+def fmi2_callbacks():
+    """FMI 2 callbacks whose logger appends to :data:`FMU_LOG`.
+
+    fmpy formats the variadic FMI 2 log call in a native proxy that keeps *one* process-wide
+    Python logger (fmpy.logging.addLoggerProxy): whoever registered last receives every message,
+    and a registered logger that is garbage-collected crashes the next FMU that logs.  So the
+    Python logger here lives for the whole process, and is registered again before each use.
+    """
+    from ctypes import byref
+
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+    from fmpy.logging import addLoggerProxy
+
+    if not _KEEP:
+        _KEEP.extend([fmi2CallbackLoggerTYPE(_log2), fmi2CallbackAllocateMemoryTYPE(calloc),
+                      fmi2CallbackFreeMemoryTYPE(free)])
+    cb = fmi2CallbackFunctions()
+    cb.logger, cb.allocateMemory, cb.freeMemory = _KEEP[0], _KEEP[1], _KEEP[2]
+    addLoggerProxy(byref(cb))
+    _KEEP.append(cb)
+    return cb

@@ -213,10 +213,11 @@ def test_bad_parameters_from_yaml_name_the_block():
     ("ixx_kg_m2", -0.1, "ixx_kg_m2 must be > 0"),
     ("rig", 7.0, "rig must be 0 (free)"),
 ])
-def test_fmu_refuses_bad_parameters(quadrotor_fmu, name, value, message, capsys):
+def test_fmu_refuses_bad_parameters(quadrotor_fmu, name, value, message):
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
     from fmpy.fmi3 import FMU3Slave
+    from plants_support import FMU_LOG, _log3, fmi2_callbacks
 
     md = read_model_description(str(quadrotor_fmu))
     v2 = md.fmiVersion.startswith("2")
@@ -224,16 +225,18 @@ def test_fmu_refuses_bad_parameters(quadrotor_fmu, name, value, message, capsys)
                                            unzipDirectory=extract(str(quadrotor_fmu)),
                                            instanceName="q")
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu.instantiate()  # fmpy's default logger prints the FMU's messages
+    FMU_LOG.clear()
     if v2:
+        fmu.instantiate(callbacks=fmi2_callbacks())
         fmu.setupExperiment(startTime=0.0)
         fmu.setReal([vr[name]], [value])
     else:
+        fmu.instantiate(logMessage=_log3)
         fmu.setFloat64([vr[name]], [value])
     fmu.enterInitializationMode()
     with pytest.raises(Exception):
         fmu.exitInitializationMode()
-    assert f"invalid parameters: {message}" in capsys.readouterr().out
+    assert any(f"invalid parameters: {message}" in m for m in FMU_LOG), FMU_LOG
     fmu.freeInstance()
 
 
