@@ -1,0 +1,144 @@
+"""Schema of controller files (``controllers/*.yaml``), for ``bench design`` and the loader.
+
+One file describes one controller of one axis, optionally with its estimator.  ``type`` selects
+the section that must be present:
+
+=========  =================  ====================================================
+type       section            block built
+=========  =================  ====================================================
+pid        ``pid``            :class:`bench.control.pid.CascadePID`
+leadlag    ``compensator``    :class:`bench.control.compensator.CascadeCompensator`
+lqr        ``lq``             :class:`bench.control.lq.LQServo` on measured states
+lqg        ``lq`` (+          :class:`bench.control.lq.LQServo` on Kalman estimates
+           ``estimator``)     (position: :class:`bench.control.lq.PositionLQG`)
+=========  =================  ====================================================
+
+``source: paper`` marks values taken from the paper (with ``reference``: table/equation);
+``source: ours`` marks values the paper does not give (DESIGN.md: label what is ours).
+The JSON Schema is written by ``bench schema controller``.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
+
+Axis = Literal["roll", "pitch", "yaw", "altitude", "position"]
+Source = Literal["paper", "ours"]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class PIDGains(_Strict):
+    """Gains of one PID loop (Tables 6-7)."""
+
+    kp: float = 0.0
+    ki: float = Field(0.0, description="integral gain [1/s]")
+    kd: float = Field(0.0, description="derivative gain [s]")
+
+
+class PIDSection(_Strict):
+    """Cascade PID (Fig. 7): inner loop on the rate, outer loop on the angle."""
+
+    inner: PIDGains
+    outer: PIDGains
+    derivative_cutoff_hz: float = Field(20.0, gt=0, description="derivative filter cut-off (ours)")
+    rate_limit: float | None = Field(None, gt=0, description="limit of the rate reference [rad/s]")
+
+
+class ZPK(_Strict):
+    """C(s) = gain * prod(s - z) / prod(s - p); zeros and poles in rad/s (real, as printed)."""
+
+    gain: float
+    zeros: list[float] = Field(default_factory=list)
+    poles: list[float] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _proper(self):
+        if len(self.zeros) > len(self.poles):
+            raise ValueError(f"improper transfer function: {len(self.zeros)} zeros, "
+                             f"{len(self.poles)} poles")
+        return self
+
+
+class CompensatorSection(_Strict):
+    """Cascade lead-lag compensators (eq. 32-35), discretised at ``rate_hz`` by ``method``."""
+
+    inner: ZPK
+    outer: ZPK
+    method: Literal["tustin", "zoh", "matched"] = "tustin"
+    rate_limit: float | None = Field(None, gt=0, description="limit of the rate reference")
+
+
+class LQSection(_Strict):
+    """LQ servo weights (Tables 8-10): state weights then the integral weight."""
+
+    Q: list[float] = Field(description="diagonal of Q, states then integrator (as printed)")
+    R: float | list[list[float]] = Field(description="input weight (must be positive definite)")
+    integrator: bool = True
+    predict_delay: bool = Field(False, description="predict across the plant delay (ours)")
+
+
+class EstimatorSection(_Strict):
+    """Kalman filter (eq. 22-25, Tables 3-4; position: ours)."""
+
+    Q: float = Field(description="process noise variance w")
+    R: list[float] = Field(min_length=1, max_length=2, description="measurement variances")
+    rate_hz: float = Field(100.0, gt=0)
+    source: Source = "paper"
+    reference: str | None = None
+
+
+class Limits(_Strict):
+    """Output limits: ``cmd`` (normalised, +-0.5, Sec. 3.3.1) or ``angle`` (position, 0.17 rad)."""
+
+    cmd: float = Field(0.5, gt=0)
+    angle_rad: float = Field(0.17, gt=0, description="position loop tilt limit (Sec. 3.4.1)")
+
+
+class ControllerFile(_Strict):
+    """A controller definition (``controllers/*.yaml``)."""
+
+    name: str
+    axis: Axis
+    type: Literal["pid", "leadlag", "lqr", "lqg"]
+    design_model: Literal["motor", "rigid", "double_integrator", "none"] = Field(
+        "motor", description="design model: motor (eq. 28-31), rigid (eq. 14-17 without the "
+        "motor), double_integrator (eq. 18-19)")
+    rate_hz: float = Field(100.0, gt=0, description="controller rate [Hz] (ours: 100 Hz)")
+    source: Source
+    reference: str | None = Field(None, description="table/equation the values come from")
+    notes: str | None = None
+    vehicle: str | None = Field(None, description="vehicle parameter file (default: the paper's)")
+    delay_s: float | None = Field(None, ge=0, description="plant delay the design assumes "
+                                  "(default: the vehicle's delay for the axis)")
+    limits: Limits = Field(default_factory=Limits)
+    pid: PIDSection | None = None
+    compensator: CompensatorSection | None = None
+    lq: LQSection | None = None
+    estimator: EstimatorSection | None = None
+    #: the file this was read from (set by the loader, for messages)
+    _path: str | None = PrivateAttr(None)
+
+    @model_validator(mode="after")
+    def _sections(self):
+        need = {"pid": "pid", "leadlag": "compensator", "lqr": "lq", "lqg": "lq"}[self.type]
+        if getattr(self, need) is None:
+            raise ValueError(f"type {self.type!r} needs a {need!r} section")
+        for other in ("pid", "compensator", "lq"):
+            if other != need and getattr(self, other) is not None:
+                raise ValueError(f"type {self.type!r} does not use a {other!r} section")
+        if self.type == "lqg" and self.estimator is None:
+            raise ValueError("type 'lqg' needs an 'estimator' section")
+        if self.axis == "position" and (self.type != "lqg" or self.design_model != "double_integrator"):
+            raise ValueError("axis 'position' is an lqg on design_model 'double_integrator'")
+        if self.axis != "position" and self.design_model == "double_integrator":
+            raise ValueError(f"design_model 'double_integrator' is for axis 'position', not {self.axis!r}")
+        if self.type in ("lqr", "lqg") and self.design_model == "none":
+            raise ValueError(f"type {self.type!r} needs a design model (motor or rigid)")
+        if self.type == "lqg" and self.axis != "position" and self.design_model != "motor":
+            raise ValueError("an attitude/altitude lqg estimates the motor state: design_model 'motor'")
+        return self

@@ -1,0 +1,315 @@
+"""Design models and synthesis: LQR servo gains, Kalman gains, margins, Padé delay.
+
+Every model here is built from :class:`bench.vehicle.VehicleParams` through
+``VehicleParams.axis_gain`` (eq. 28-31), so identification results flow straight into design.
+
+Design models (Hong et al. 2023):
+
+* ``motor`` -- angle, rate, motor-driven acceleration: K / (s^2 (s + omega_m)) (eq. 28-31), the
+  Kalman model of eq. (22)-(25): A = [[0,1,0],[0,0,1],[0,0,-omega_m]], B = G = [0,0,K].
+* ``rigid`` -- angle, rate only, the motor taken as instantaneous: (K/omega_m) / s^2 (eq. 14-17).
+* ``double_integrator`` -- the position outer loop, x/theta = -g/s^2, y/phi = g/s^2 (eq. 18-19);
+  the design uses the gain ``g`` (the sign is applied by the position block).
+
+LQ servo (Fig. 8): the integral of the tracking error ``xi' = r - y`` is appended to the state, and
+``u = -K [x; xi]`` with K from :func:`control.lqr`.  Weights are ordered as the paper prints them
+(state weights first, the integral weight last).
+
+Altitude sign (ours, documented in README): the paper's z points down with gain -313.5; we design
+and estimate in *height* = -z (positive up) with gain +313.5.  The Kalman and LQ poles are the
+same either way (the noise variances and quadratic weights do not see the sign).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bench.errors import ConfigError
+
+#: design model names and their state order
+DESIGN_MODELS = {
+    "motor": ("angle", "rate", "accel"),
+    "rigid": ("angle", "rate"),
+    "double_integrator": ("position", "velocity"),
+}
+
+
+def plant_gain(vehicle, axis: str) -> float:
+    """Numerator K of K / (s^2 (s + omega_m)) for ``axis`` in the bench's sign convention.
+
+    roll/pitch/yaw as eq. (28)-(30); altitude in *height* (up), so +4 b_T omega_m / m (eq. 31 with
+    the sign flipped, see the module docstring).
+    """
+    k = vehicle.axis_gain(axis)
+    return -k if axis == "altitude" else k
+
+
+def axis_model(vehicle, axis: str, design_model: str = "motor"):
+    """State-space (A, B, C) of one axis for design.
+
+    Parameters
+    ----------
+    vehicle : VehicleParams
+    axis : {"roll", "pitch", "yaw", "altitude", "position"}
+    design_model : {"motor", "rigid", "double_integrator"}
+
+    Returns
+    -------
+    A : ndarray (n, n)
+    B : ndarray (n, 1)
+        Input: the normalised command [1] (position: the tilt angle command [rad]).
+    C : ndarray (1, n)
+        The tracked output (angle [rad], height [m], position [m]).
+    """
+    if design_model == "double_integrator":
+        g = vehicle.gravity_m_s2
+        return np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [g]]), np.array([[1.0, 0.0]])
+    if axis == "position":
+        raise ConfigError(f"axis position: expected design_model double_integrator, got {design_model!r}")
+    k = plant_gain(vehicle, axis)
+    w = vehicle.motor_cutoff_rad_s
+    if design_model == "motor":
+        A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -w]])
+        return A, np.array([[0.0], [0.0], [k]]), np.array([[1.0, 0.0, 0.0]])
+    if design_model == "rigid":
+        return (np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [k / w]]),
+                np.array([[1.0, 0.0]]))
+    raise ConfigError(f"design_model: expected one of {', '.join(DESIGN_MODELS)}, got {design_model!r}")
+
+
+def servo_model(A, B, C, integrator: bool = True):
+    """Augment (A, B) with the integral of the tracking error, xi' = r - C x (Fig. 8)."""
+    if not integrator:
+        return np.asarray(A, float), np.asarray(B, float)
+    n = A.shape[0]
+    Aa = np.zeros((n + 1, n + 1))
+    Aa[:n, :n] = A
+    Aa[n, :n] = -C[0]
+    Ba = np.vstack([B, [[0.0]]])
+    return Aa, Ba
+
+
+def _check_rank(M, n, what: str, where: str):
+    if np.linalg.matrix_rank(M, tol=1e-9 * max(1.0, np.abs(M).max())) < n:
+        raise ConfigError(f"{where}{what}")
+
+
+def lqr_gain(A, B, Q, R, *, where: str = ""):
+    """LQR gain with python-control, after checking the problem is well posed.
+
+    Parameters
+    ----------
+    A, B : ndarray
+        Augmented design model.
+    Q : sequence of float or ndarray
+        State weights (a diagonal given as a list, or a full matrix).
+    R : float or ndarray
+        Input weight; must be positive definite.
+    where : str
+        Prefix for error messages (``file:line: ``).
+
+    Returns
+    -------
+    K : ndarray (1, n)
+    poles : ndarray (n,)
+        eig(A - B K).
+
+    Raises
+    ------
+    ConfigError
+        Q of the wrong size or not positive semidefinite, R not positive definite, (A, B) not
+        controllable.
+    """
+    import control
+
+    n = A.shape[0]
+    Qm = np.diag(np.asarray(Q, float)) if np.ndim(Q) == 1 else np.atleast_2d(np.asarray(Q, float))
+    Rm = np.atleast_2d(np.asarray(R, float))
+    if Qm.shape != (n, n):
+        raise ConfigError(f"{where}Q: expected {n} weights for this design model "
+                          f"(states + integrator), got {Qm.shape[0]}")
+    if np.linalg.eigvalsh((Qm + Qm.T) / 2).min() < -1e-12:
+        raise ConfigError(f"{where}Q: expected positive semidefinite weights, got {Q}")
+    if Rm.shape != (B.shape[1], B.shape[1]) or np.linalg.eigvalsh((Rm + Rm.T) / 2).min() <= 0:
+        raise ConfigError(f"{where}R: expected a positive definite input weight, got {R}")
+    _check_rank(control.ctrb(A, B), n, "design model is not controllable (check the plant gain "
+                "and the integrator): LQR has no stabilising solution", where)
+    K, _, poles = control.lqr(A, B, Qm, Rm)
+    return np.asarray(K), np.asarray(poles)
+
+
+def kalman_gain(A, G, C, Qw, Rv, *, where: str = ""):
+    """Continuous steady-state Kalman gain (eq. 22-25) with python-control's ``lqe``.
+
+    Returns
+    -------
+    L : ndarray (n, p)
+    poles : ndarray (n,)
+        eig(A - L C), the Kalman poles of Tables 3-4.
+    """
+    import control
+
+    Qm = np.atleast_2d(np.asarray(Qw, float))
+    Rm = np.diag(np.asarray(Rv, float)) if np.ndim(Rv) == 1 else np.atleast_2d(np.asarray(Rv, float))
+    if np.linalg.eigvalsh((Rm + Rm.T) / 2).min() <= 0:
+        raise ConfigError(f"{where}estimator R: expected positive measurement variances, got {Rv}")
+    if np.linalg.eigvalsh((Qm + Qm.T) / 2).min() < 0:
+        raise ConfigError(f"{where}estimator Q: expected a non-negative process variance, got {Qw}")
+    _check_rank(control.obsv(A, C), A.shape[0], "estimator model is not observable from the "
+                "measured outputs", where)
+    L, _, poles = control.lqe(A, G, C, Qm, Rm)
+    return np.asarray(L), np.asarray(poles)
+
+
+def discrete_kalman(A, B, G, C, Qw, Rv, h: float):
+    """Discrete steady-state Kalman filter on the ZOH (c2d) model at step ``h`` [s].
+
+    The noise intensities are those of the continuous design: Qd = integral of
+    e^{A tau} G Qw G' e^{A' tau} over one step (Van Loan), Rd = Rv / h.  With this choice the
+    discrete filter's poles map (z = e^{s h}) onto the continuous Kalman poles of Tables 3-4 at
+    any estimator rate, so the filter bandwidth the paper designed does not depend on the rate.
+
+    Returns
+    -------
+    Ad, Bd : ndarray
+        Discrete model.
+    M : ndarray (n, p)
+        Measurement-update gain (x+ = x- + M (y - C x-)).
+    """
+    from scipy.linalg import expm, solve_discrete_are
+
+    n = A.shape[0]
+    Qc = G @ np.atleast_2d(Qw) @ G.T
+    # Van Loan: expm of [[-A, Qc], [0, A']] h gives Phi and Qd together
+    V = np.zeros((2 * n, 2 * n))
+    V[:n, :n], V[:n, n:], V[n:, n:] = -A, Qc, A.T
+    E = expm(V * h)
+    Ad = E[n:, n:].T
+    Qd = Ad @ E[:n, n:]
+    Qd = (Qd + Qd.T) / 2
+    M_ = np.zeros((n + 1, n + 1))
+    M_[:n, :n], M_[:n, n:] = A, B
+    Bd = expm(M_ * h)[:n, n:]
+    Rd = (np.diag(np.asarray(Rv, float)) if np.ndim(Rv) == 1 else np.atleast_2d(Rv)) / h
+    P = solve_discrete_are(Ad.T, C.T, Qd, Rd)  # a-priori covariance
+    M = P @ C.T @ np.linalg.inv(C @ P @ C.T + Rd)
+    return Ad, Bd, M
+
+
+def pade_ss(delay_s: float, order: int = 2):
+    """State-space (A, B, C, D) of the ``order`` Padé approximation of a delay (Sec. 3.3.4)."""
+    import control
+
+    if delay_s <= 0:
+        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
+    num, den = control.pade(delay_s, order)
+    s = control.ss(control.tf(num, den))
+    return (np.asarray(s.A), np.asarray(s.B), np.asarray(s.C), np.asarray(s.D))
+
+
+@dataclass
+class Loop:
+    """A SISO loop broken at the controller output (states: everything in the loop).
+
+    ``v`` is the command entering the actuator path, ``w`` what the controller produces from the
+    loop's signals (reference zero); the loop closes with ``v = w``.  ``L(s) = -w/v``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray   # input v
+    Cw: np.ndarray  # output w
+    Dw: np.ndarray = field(default_factory=lambda: np.zeros((1, 1)))
+
+    def closed_loop_poles(self) -> np.ndarray:
+        # v = w = Cw x + Dw v  ->  v = (1 - Dw)^-1 Cw x
+        gain = np.linalg.solve(np.eye(1) - self.Dw, self.Cw)
+        return np.linalg.eigvals(self.A + self.B @ gain)
+
+    def margins(self) -> dict:
+        """Gain margin [dB], phase margin [deg] and their crossover frequencies [rad/s]."""
+        import control
+
+        L = control.ss(self.A, self.B, -self.Cw, -self.Dw)
+        with np.errstate(all="ignore"):
+            gm, pm, _, wpc, wgc, _ = control.stability_margins(L)
+
+        def num(x):
+            return None if x is None or not np.isfinite(x) else float(x)
+
+        return {"gain_margin_db": num(20 * np.log10(gm)) if gm and np.isfinite(gm) and gm > 0 else None,
+                "phase_margin_deg": num(pm), "phase_crossover_rad_s": num(wpc),
+                "gain_crossover_rad_s": num(wgc)}
+
+
+def lq_loop(A, B, C_meas, K, *, integrator: bool, estimator=None, delay_s: float = 0.0,
+            estimator_delayed: bool = True) -> Loop:
+    """Loop of an LQ servo around plant (A, B), optionally through a Kalman estimator and a delay.
+
+    Parameters
+    ----------
+    A, B : ndarray
+        Plant (design) model; its first state is the tracked output.
+    C_meas : ndarray (p, n)
+        Measured outputs (ignored without an estimator: full state feedback).
+    K : ndarray (1, n [+1])
+        LQ gain on [x; xi].
+    estimator : (A_e, B_e, C_e, L) or None
+        Continuous Kalman estimator (its model may equal the plant's).
+    delay_s : float
+        Transport delay between the controller and the plant (2nd-order Padé).
+    estimator_delayed : bool
+        Whether the estimator is fed the delayed command (what the plant receives, our choice) or
+        the controller's output.
+    """
+    n = A.shape[0]
+    Ap, Bp, Cp, Dp = pade_ss(delay_s)
+    nd = Ap.shape[0]
+    Kx, Ki = K[:, :n], K[:, n:] if integrator else np.zeros((1, 0))
+    ni = 1 if integrator else 0
+    ne = 0 if estimator is None else estimator[0].shape[0]
+    N = nd + n + ne + ni
+    Am = np.zeros((N, N))
+    Bv = np.zeros((N, 1))
+    idx_d, idx_x = slice(0, nd), slice(nd, nd + n)
+    idx_e, idx_i = slice(nd + n, nd + n + ne), slice(nd + n + ne, N)
+    # delay: xd' = Ap xd + Bp v ; u_plant = Cp xd + Dp v
+    Am[idx_d, idx_d] = Ap
+    Bv[idx_d] = Bp
+    Am[idx_x, idx_x] = A
+    Am[idx_x, idx_d] = B @ Cp
+    Bv[idx_x] = B @ Dp
+    Cw = np.zeros((1, N))
+    Dw = np.zeros((1, 1))
+    if estimator is None:
+        Cw[:, idx_x] = -Kx
+    else:
+        Ae, Be, Ce, Le = estimator
+        Am[idx_e, idx_e] = Ae - Le @ Ce
+        Am[idx_e, idx_x] = Le @ C_meas
+        if estimator_delayed:
+            Am[idx_e, idx_d] = Be @ Cp
+            Bv[idx_e] = Be @ Dp
+        else:
+            # the estimator sees w = controller output, itself -Kx xhat - Ki xi
+            Am[idx_e, idx_e] += -Be @ Kx
+            if ni:
+                Am[idx_e, idx_i] += -Be @ Ki
+        Cw[:, idx_e] = -Kx
+    if ni:
+        Am[idx_i, idx_x] = -np.eye(1, n)  # xi' = 0 - angle
+        Cw[:, idx_i] = -Ki
+    return Loop(Am, Bv, Cw, Dw)
+
+
+def tf_loop(controller_tf, plant_tf, delay_s: float = 0.0) -> Loop:
+    """Loop of a feedback controller C(s) (from the output, with the minus sign) around G(s)."""
+    import control
+
+    G = plant_tf
+    if delay_s > 0:
+        num, den = control.pade(delay_s, 2)
+        G = control.tf(num, den) * G
+    L = control.ss(control.minreal(controller_tf * G, verbose=False))
+    return Loop(np.asarray(L.A), np.asarray(L.B), -np.asarray(L.C), -np.asarray(L.D))

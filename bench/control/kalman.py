@@ -1,0 +1,129 @@
+"""Kalman estimator blocks: attitude (eq. 22-24, Table 3) and altitude (eq. 25, Table 4).
+
+Model: angle (height), rate (climb rate), motor-driven acceleration,
+A = [[0,1,0],[0,0,1],[0,0,-omega_m]], B = G = [0,0,K] (K from eq. 28-31; altitude in height-up
+with +4 b_T omega_m / m).  Attitude measures angle and rate, C = [[1,0,0],[0,1,0]]; altitude
+measures height (rangefinder) and acceleration (accelerometer), C_Z = [[1,0,0],[0,0,1]].
+
+Discretisation: a discrete steady-state filter on the ZOH (c2d) model at the estimator rate, with
+the continuous design's noise intensities (Qd by Van Loan, Rd = R / h), so its poles map onto the
+paper's continuous Kalman poles at any rate (:func:`bench.control.design.discrete_kalman`).
+
+Timing: ``output(t_k)`` corrects the prior with the measurements at ``t_k`` and outputs the
+filtered estimate x[k|k] (feedthrough from the measurements); ``step(t_k, h)`` predicts
+x[k+1|k] = Ad x[k|k] + Bd cmd(t_k).  The ``cmd`` input is read only in ``step``
+(``step_only_inputs``), so a controller fed by this estimator does not form an algebraic loop.
+
+Which command (our decision): connect ``cmd`` to the command the plant *actually receives* --
+with a transport delay, the delay block's output.  Fed the undelayed controller output instead,
+the filter predicts the effect of each command 60 ms early; with the 60 ms delay the roll LQG
+then misses the Table 5 spec (shown in tests/control/test_control_estimator.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bench.control.base import RateBlock
+from bench.cosim.block import Port
+from bench.errors import ConfigError
+
+
+def estimator_model(vehicle, axis: str):
+    """(A, B, C) of the Kalman model of ``axis`` (eq. 22-25, bench sign convention)."""
+    from bench.control.design import axis_model
+
+    A, B, _ = axis_model(vehicle, axis, "motor")
+    if axis == "altitude":
+        C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    else:
+        C = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    return A, B, C
+
+
+class KalmanEstimator(RateBlock):
+    """Steady-state discrete Kalman filter for one attitude axis or altitude.
+
+    Parameters
+    ----------
+    name : str
+    axis : {"roll", "pitch", "yaw", "altitude"}
+    Q : float
+        Process noise variance w (Tables 3-4: 1e-2 attitude, 3e-3 altitude).
+    R : sequence of 2 floats
+        Measurement variances (angle [rad^2], rate [rad^2/s^2]; or height [m^2], acc [m^2/s^4]).
+    vehicle : str or dict, optional
+        Vehicle file path or overrides (default: the paper's vehicle).
+    x0 : sequence of 3 floats
+        Initial estimate.
+    rate_hz, step_s : see :class:`~bench.control.base.RateBlock`.
+
+    Ports
+    -----
+    attitude: inputs cmd [1], angle [rad], rate [rad/s]; outputs angle, rate, accel [rad/s2].
+    altitude: inputs cmd [1] (absolute f_tCMD; the hover command is subtracted), height [m],
+    acc [m/s2] (vertical acceleration, up, gravity removed); outputs height, climb_rate, accel.
+    """
+
+    step_only_inputs = ("cmd",)
+
+    def __init__(self, name: str, *, axis: str = "roll", Q: float = 1e-2,
+                 R=(2.5e-4, 5e-2), vehicle=None, x0=(0.0, 0.0, 0.0), rate_hz: float = 100.0,
+                 step_s: float | None = None):
+        from bench.control.design import discrete_kalman, kalman_gain
+        from bench.vehicle import VehicleParams, load_vehicle
+
+        if axis == "altitude":
+            self.inputs = (Port("cmd", "1", "f_tCMD received by the plant"), Port("height", "m"),
+                           Port("acc", "m/s2"))
+            self.outputs = (Port("height", "m"), Port("climb_rate", "m/s"), Port("accel", "m/s2"))
+        elif axis in ("roll", "pitch", "yaw"):
+            self.inputs = (Port("cmd", "1", "torque command received by the plant"),
+                           Port("angle", "rad"), Port("rate", "rad/s"))
+            self.outputs = (Port("angle", "rad"), Port("rate", "rad/s"), Port("accel", "rad/s2"))
+        else:
+            raise ConfigError(f"axis: expected roll, pitch, yaw or altitude, got {axis!r}")
+        super().__init__(name, rate_hz=rate_hz, step_s=step_s)
+        if isinstance(vehicle, VehicleParams):
+            veh = vehicle
+        elif isinstance(vehicle, dict):
+            veh = load_vehicle(None, vehicle)
+        else:
+            veh = load_vehicle(vehicle)
+        R = np.asarray(R, float).ravel()
+        if R.size != 2:
+            raise ConfigError(f"R: expected 2 measurement variances, got {R.size}")
+        A, B, C = estimator_model(veh, axis)
+        # continuous design: checks observability / positive R; its poles are Tables 3-4
+        self.L_cont, self.poles = kalman_gain(A, B, C, Q, R)
+        self.Ad, self.Bd, self.M = discrete_kalman(A, B, B, C, Q, R, self.h)
+        self.C = C
+        self.Bd = self.Bd[:, 0].copy()
+        self.axis = axis
+        self.offset = veh.hover_command if axis == "altitude" else 0.0
+        self.x0 = np.asarray(x0, float).reshape(3)
+        self.prior = self.x0.copy()
+        self.post = self.x0.copy()
+        self._meas = np.zeros(2)
+
+    def discrete_poles(self) -> np.ndarray:
+        """Filter poles mapped to the s-plane, log(eig(Ad - Ad M C)) / h [rad/s]."""
+        z = np.linalg.eigvals(self.Ad @ (np.eye(3) - self.M @ self.C))
+        return np.log(z.astype(complex)) / self.h
+
+    def initialize(self, t0: float) -> None:
+        self.prior[:] = self.x0
+
+    def output(self, t: float) -> None:
+        self._meas[0], self._meas[1] = self.u[1], self.u[2]
+        self.post[:] = self.prior + self.M @ (self._meas - self.C @ self.prior)
+        self.y[:] = self.post
+
+    def update(self) -> None:
+        self.prior[:] = self.Ad @ self.post + self.Bd * (self.u[0] - self.offset)
+
+    def get_state(self):
+        return self.prior.copy()
+
+    def set_state(self, state) -> None:
+        self.prior[:] = state

@@ -1,0 +1,228 @@
+"""Controller files -> designs -> blocks.
+
+Public API (used by test cases and ``bench design``):
+
+* :func:`load_controller` ``(path) -> ControllerFile`` -- validated, every error with file:line;
+* :func:`synthesize` ``(cfg) -> Design`` -- design model, gains, poles, estimator;
+* :func:`controller_block` ``(name, file, **overrides) -> Block`` (registry kind ``controller``);
+* :func:`estimator_block` ``(name, file) -> Block | None`` (the file's ``estimator:`` section;
+  ``None`` when it has none, and for position, whose estimator is inside the block).
+
+Overrides replace top-level keys of the file (``rate_hz``, ``delay_s``, ``limits`` ...) and are
+validated like the file; ``step_s`` (the master step [s]) is not a file key: with it, a rate
+that is not a whole number of master steps is reported at construction, naming the file and
+the ``rate_hz`` line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bench.control.config import ControllerFile
+from bench.cosim.system import period_ticks_for
+from bench.errors import ConfigError
+
+#: position estimator defaults (ours: the paper gives no position noise values)
+POSITION_ESTIMATOR = {"Q": 1e-2, "R": [1e-2]}
+
+
+@dataclass
+class Design:
+    """Result of :func:`synthesize` (continuous design; the blocks discretise it)."""
+
+    cfg: ControllerFile
+    vehicle: object
+    delay_s: float
+    A: np.ndarray | None = None          # design model (without integrator)
+    B: np.ndarray | None = None
+    C: np.ndarray | None = None
+    Aa: np.ndarray | None = None         # augmented (servo) model
+    Ba: np.ndarray | None = None
+    K: np.ndarray | None = None          # LQ gain on [x; xi]
+    poles: np.ndarray | None = None      # eig(Aa - Ba K)
+    est_A: np.ndarray | None = None      # Kalman model and gain
+    est_B: np.ndarray | None = None
+    est_C: np.ndarray | None = None
+    est_L: np.ndarray | None = None
+    est_poles: np.ndarray | None = None
+    controller_tf: object = None         # PID/compensator: u = -C(s) y (r = 0)
+    plant_tf: object = None
+    extra: dict = field(default_factory=dict)
+
+
+def _where(path, cfg_data, key) -> str:
+    line = getattr(cfg_data, "lines", {}).get(key) if cfg_data is not None else None
+    return f"{path}:{line}: " if line else f"{path}: "
+
+
+def _read(path, overrides: dict | None = None):
+    from bench.yamlio import load_yaml, validate
+
+    p = Path(path)
+    data = load_yaml(p)
+    merged = data
+    if overrides:
+        if not isinstance(data, dict):
+            raise ConfigError(f"{p}: expected a mapping of keys, got {type(data).__name__}")
+        merged = {**data, **overrides}
+    cfg = validate(ControllerFile, merged, source=str(p), lines_from=data)
+    return cfg, data
+
+
+def load_controller(path, **overrides) -> ControllerFile:
+    """Read and validate a controller file (errors: one line each, with file:line)."""
+    cfg, data = _read(path, overrides)
+    cfg._path = str(path)
+    # a design that cannot be synthesised is a bad file too: check it now, with the line
+    synthesize(cfg, where_data=data)
+    return cfg
+
+
+def synthesize(cfg: ControllerFile, *, where_data=None) -> Design:
+    """Design the controller of ``cfg`` (python-control ``lqr``/``lqe``; TFs for PID/lead-lag).
+
+    Raises
+    ------
+    ConfigError
+        Non-positive-definite R, wrong number of weights, uncontrollable or unobservable design
+        model, delay not a whole number of controller periods (with ``predict_delay``).
+    """
+    import control
+
+    from bench.control import design as d
+    from bench.control.kalman import estimator_model
+    from bench.vehicle import load_vehicle
+
+    path = getattr(cfg, "_path", "<controller>")
+    veh = load_vehicle(cfg.vehicle)
+    delay = cfg.delay_s if cfg.delay_s is not None else (
+        0.0 if cfg.axis == "position" else getattr(veh.delay_s, cfg.axis))
+    out = Design(cfg=cfg, vehicle=veh, delay_s=float(delay))
+    if cfg.type in ("lqr", "lqg"):
+        w = _where(path, where_data, "lq")
+        A, B, C = d.axis_model(veh, cfg.axis, cfg.design_model)
+        Aa, Ba = d.servo_model(A, B, C, cfg.lq.integrator)
+        K, poles = d.lqr_gain(Aa, Ba, cfg.lq.Q, cfg.lq.R, where=w)
+        out.A, out.B, out.C, out.Aa, out.Ba, out.K, out.poles = A, B, C, Aa, Ba, K, poles
+        if cfg.lq.predict_delay:
+            n = out.delay_s * cfg.rate_hz
+            if abs(n - round(n)) > 1e-9 or round(n) < 1:
+                raise ConfigError(f"{w}predict_delay: the delay {out.delay_s:g} s is not a whole "
+                                  f"(>= 1) number of controller periods (1/{cfg.rate_hz:g} s)")
+            out.extra["predict_steps"] = int(round(n))
+    elif cfg.type == "pid":
+        from bench.control.pid import pid_tf
+
+        out.controller_tf = pid_tf(cfg.pid.inner.model_dump(), cfg.pid.outer.model_dump(),
+                                   cfg.pid.derivative_cutoff_hz)
+    elif cfg.type == "leadlag":
+        from bench.control.compensator import zpk_tf
+
+        out.controller_tf = zpk_tf(cfg.compensator.inner.model_dump()) * (
+            zpk_tf(cfg.compensator.outer.model_dump()) + control.tf("s"))
+    if cfg.axis != "position":
+        k = d.plant_gain(veh, cfg.axis)
+        w_m = veh.motor_cutoff_rad_s
+        out.plant_tf = control.tf([k], [1, w_m, 0, 0])
+    if cfg.estimator is not None or cfg.axis == "position":
+        w = _where(path, where_data, "estimator")
+        est = cfg.estimator
+        if cfg.axis == "position":
+            Ae, Be, Ce = out.A, out.B, out.C
+            Q = est.Q if est else POSITION_ESTIMATOR["Q"]
+            R = est.R if est else POSITION_ESTIMATOR["R"]
+        else:
+            Ae, Be, Ce = estimator_model(veh, cfg.axis)
+            Q, R = est.Q, est.R
+            if len(R) != Ce.shape[0]:
+                raise ConfigError(f"{w}estimator R: expected {Ce.shape[0]} variances, got {len(R)}")
+        L, ep = d.kalman_gain(Ae, Be, Ce, Q, R, where=w)
+        out.est_A, out.est_B, out.est_C, out.est_L, out.est_poles = Ae, Be, Ce, L, ep
+        out.extra["est_Q"], out.extra["est_R"] = Q, R
+    return out
+
+
+def _build(name: str, cfg: ControllerFile, design: Design, step_s: float | None):
+    from bench.control import design as d
+
+    limit = cfg.limits.cmd
+    hover = design.vehicle.hover_command if cfg.axis == "altitude" else 0.0
+    common = {"rate_hz": cfg.rate_hz, "step_s": step_s}
+    if cfg.type == "pid":
+        from bench.control.pid import CascadePID
+
+        kw = {"rate_limit": cfg.pid.rate_limit} if cfg.pid.rate_limit else {}
+        if cfg.axis == "altitude":
+            raise ConfigError("type pid: the paper's PID is for attitude axes only")
+        return CascadePID(name, inner=cfg.pid.inner.model_dump(), outer=cfg.pid.outer.model_dump(),
+                          limit=limit, derivative_cutoff_hz=cfg.pid.derivative_cutoff_hz,
+                          **kw, **common)
+    if cfg.type == "leadlag":
+        from bench.control.compensator import CascadeCompensator
+
+        kw = {"rate_limit": cfg.compensator.rate_limit} if cfg.compensator.rate_limit else {}
+        return CascadeCompensator(name, inner=cfg.compensator.inner.model_dump(),
+                                  outer=cfg.compensator.outer.model_dump(), axis=cfg.axis,
+                                  limit=limit, offset=hover, method=cfg.compensator.method,
+                                  **kw, **common)
+    if cfg.axis == "position":
+        from bench.control.lq import PositionLQG
+
+        Q, R = design.extra["est_Q"], design.extra["est_R"]
+        h = 1.0 / cfg.rate_hz
+        Ad, Bd, M = d.discrete_kalman(design.A, design.B, design.B, design.C, Q, R, h)
+        return PositionLQG(name, gains=design.K.ravel(), kalman_gain=M.ravel(), Ad=Ad,
+                           Bd=Bd.ravel(), limit=cfg.limits.angle_rad, **common)
+    from bench.control.lq import LQServo
+
+    n_pred = design.extra.get("predict_steps", 0)
+    return LQServo(name, gains=design.K.ravel(), axis=cfg.axis, limit=limit, offset=hover,
+                   predict_steps=n_pred, model_A=design.A if n_pred else None,
+                   model_B=design.B if n_pred else None, **common)
+
+
+def _check_rate(path, data, rate_hz: float, step_s: float | None, key="rate_hz"):
+    if step_s is not None and period_ticks_for(rate_hz, step_s) is None:
+        raise ConfigError(f"{_where(path, data, key)}rate_hz: {rate_hz:g} Hz is not a whole number "
+                          f"of {step_s:g} s master steps (period {1 / rate_hz:g} s)")
+
+
+def controller_block(name: str, file, step_s: float | None = None, **overrides):
+    """Build the controller block of a controller file.
+
+    Parameters
+    ----------
+    name : str
+        Block name.
+    file : str or Path
+        Controller YAML.
+    step_s : float, optional
+        Master step [s]: checks the rate is a whole number of steps and sets ``period_ticks``.
+    **overrides
+        Top-level keys of the file to replace (validated like the file).
+    """
+    cfg, data = _read(file, overrides)
+    cfg._path = str(file)
+    _check_rate(file, data, cfg.rate_hz, step_s)
+    design = synthesize(cfg, where_data=data)
+    block = _build(name, cfg, design, step_s)
+    block.design = design
+    return block
+
+
+def estimator_block(name: str, file, step_s: float | None = None):
+    """The Kalman estimator block of a controller file's ``estimator:`` section, or ``None``."""
+    from bench.control.kalman import KalmanEstimator
+
+    cfg, data = _read(file)
+    cfg._path = str(file)
+    if cfg.estimator is None or cfg.axis == "position":
+        return None
+    est_data = data.get("estimator") if isinstance(data, dict) else None
+    _check_rate(file, est_data, cfg.estimator.rate_hz, step_s)
+    synthesize(cfg, where_data=data)  # observability / R checks with the file's lines
+    return KalmanEstimator(name, axis=cfg.axis, Q=cfg.estimator.Q, R=cfg.estimator.R,
+                           vehicle=cfg.vehicle, rate_hz=cfg.estimator.rate_hz, step_s=step_s)
