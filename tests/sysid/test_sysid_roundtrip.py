@@ -142,3 +142,27 @@ def test_identify_from_a_bench_mcap_log(tmp_path, capsys):
     assert res["cutoff_rad_s"] == pytest.approx(22.0, rel=1e-4)
     assert res["gain"] == pytest.approx(7.6, rel=1e-4)
     assert res["fit_percent"] > 99.9
+
+
+@pytest.mark.parametrize("delay, over", [(0.06, None),
+                                         (0.035, {"ixx_kg_m2": 0.041, "motor_cutoff_rad_s": 24.5})],
+                         ids=["paper", "other"])
+@pytest.mark.parametrize("every", [1, 10], ids=["1kHz", "100Hz"])
+def test_roll_delay_on_the_roll_rig(delay, over, every):
+    """Fig. 22: roll-torque command step -> delay -> plant on the roll rig; the roll angle as the
+    BNO055 reports it (1/16 degree steps, 100 Hz fusion), fitted with 2 integrators."""
+    from bench.blocks.sources import Step
+    from bench.sysid.delay import estimate_delay
+
+    system = System(step_s=STEP)
+    system.add(Step("cmd", time_s=0.5, initial=0.0, final=0.02))
+    system.add(Delay("lag", delay_s=delay))
+    system.add(QuadrotorBlock("plant", rig="roll", overrides=over))
+    system.connect("cmd.y", "lag.u")
+    system.connect("lag.y", "plant.tau_x_cmd")
+    r = Master(system).run(1.0)
+    lsb = np.radians(1 / 16)
+    phi = np.round(r["plant.phi"] / lsb) * lsb
+    fit = estimate_delay(r.time[::every], r["cmd.y"][::every], phi[::every], integrators=2,
+                         max_delay_s=0.3)
+    assert fit.delay_s == pytest.approx(delay, abs=0.005)
