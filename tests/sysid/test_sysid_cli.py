@@ -73,6 +73,7 @@ def test_thrust_and_drag_json(tmp_path, capsys):
     assert code == 0, err
     res = json.loads(out)
     assert set(res) == {"k_t", "b_t", "b_omega", "consistency_percent", "r2"}
+    assert (tmp_path / "t.png").stat().st_size > 1000
     v = load_vehicle(tmp_path / "t.yaml")
     assert v.thrust_coeff == pytest.approx(res["k_t"], rel=1e-5)
     assert v.thrust_gain_n == pytest.approx(res["b_t"], rel=1e-5)
@@ -111,6 +112,14 @@ def test_motor_with_validation_json(tmp_path, capsys):
     v = load_vehicle(tmp_path / "m.yaml")
     assert v.motor_cutoff_rad_s == pytest.approx(res["cutoff_rad_s"], rel=1e-5)
     assert v.thrust_gain_n == pytest.approx(res["gain"], rel=1e-5)
+    assert (tmp_path / "m.png").stat().st_size > 1000
+    # a torque record writes b_d instead (eq. 27: same cut-off as the thrust)
+    code, out, err = _run(capsys, "identify", "motor", "--data", data, "--quantity", "torque",
+                          "--params", str(tmp_path / "q.yaml"))
+    assert code == 0 and out == "", err
+    q = load_vehicle(tmp_path / "q.yaml")
+    assert q.drag_gain_nm == pytest.approx(res["gain"], rel=1e-5) and q.thrust_gain_n == 9.134
+    assert "cutoff_rad_s" in err  # the human summary goes to stderr
 
 
 def test_delay_json_and_axis(tmp_path, capsys):
