@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 
+from bench.blocks.params import number
 from bench.cosim.block import Block, Port
 from bench.errors import ConfigError
 
@@ -43,15 +44,10 @@ class Delay(Block):
 
     def __init__(self, name: str, *, delay_s: float, initial: float = 0.0,
                  interpolate: bool = False, period_ticks: int = 1):
-        try:
-            d = float(delay_s)
-        except (TypeError, ValueError):
-            raise ConfigError(f"delay_s: expected a number of seconds, got {delay_s!r}") from None
-        if not math.isfinite(d) or d < 0:
-            raise ConfigError(f"delay_s: expected a finite delay >= 0 s, got {delay_s!r}")
+        d = number("delay_s", delay_s, nonneg=True)
         super().__init__(name, period_ticks=period_ticks)
         self.delay_s = d
-        self.initial = float(initial)
+        self.initial = number("initial", initial)
         self.interpolate = bool(interpolate)
         # settled in bind() once the period is known; zero delay is the only feedthrough case
         self.feedthrough = d == 0.0

@@ -6,6 +6,7 @@ ufunc call overhead would dominate.
 
 from __future__ import annotations
 
+from bench.blocks.params import number
 from bench.cosim.block import Block, Port
 from bench.errors import ConfigError
 
@@ -28,7 +29,7 @@ class Gain(Block):
 
     def __init__(self, name: str, *, k: float, period_ticks: int = 1):
         super().__init__(name, period_ticks=period_ticks)
-        self.k = float(k)
+        self.k = number("k", k)
 
     def output(self, t: float) -> None:
         self.y[0] = self.k * self.u[0]

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from bench.blocks.params import number, whole
 from bench.cosim.block import Block, Port
 from bench.errors import ConfigError
 
@@ -48,17 +49,11 @@ class Noise(Block):
             raise ConfigError("expected exactly one of variance (the paper's R values) and sigma, "
                               + ("got both" if variance is not None else "got neither"))
         value, what = (variance, "variance") if variance is not None else (sigma, "sigma")
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            raise ConfigError(f"{what}: expected a number >= 0, got {value!r}") from None
-        if not math.isfinite(v) or v < 0:
-            raise ConfigError(f"{what}: expected a finite number >= 0, got {value!r}")
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ConfigError(f"seed: expected a whole number >= 0, got {seed!r}")
+        v = number(what, value, nonneg=True)
+        seed = whole("seed", seed, low=0)
         super().__init__(name, period_ticks=period_ticks)
         self.sigma = math.sqrt(v) if what == "variance" else v
-        self.mean = float(mean)
+        self.mean = number("mean", mean)
         self.seed = seed
         self._rng = np.random.default_rng(seed)
         self._chunk: list[float] = []

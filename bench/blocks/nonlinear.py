@@ -2,20 +2,9 @@
 
 from __future__ import annotations
 
-import math
-
+from bench.blocks.params import number
 from bench.cosim.block import Block, Port
 from bench.errors import ConfigError
-
-
-def _finite(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name}: expected a number, got {value!r}") from None
-    if math.isnan(v):
-        raise ConfigError(f"{name}: expected a number, got NaN")
-    return v
 
 
 class Saturation(Block):
@@ -37,7 +26,8 @@ class Saturation(Block):
     stateless = True
 
     def __init__(self, name: str, *, lower: float, upper: float, period_ticks: int = 1):
-        lo, hi = _finite("lower", lower), _finite("upper", upper)
+        lo = number("lower", lower, allow_inf=True)
+        hi = number("upper", upper, allow_inf=True)
         if lo > hi:
             raise ConfigError(f"expected lower <= upper, got lower = {lo:g} > upper = {hi:g}")
         super().__init__(name, period_ticks=period_ticks)
@@ -83,13 +73,11 @@ class RateLimiter(Block):
 
     def __init__(self, name: str, *, rate_per_s: float, falling_per_s: float | None = None,
                  initial: float | None = None, period_ticks: int = 1):
-        rise = _finite("rate_per_s", rate_per_s)
-        fall = rise if falling_per_s is None else _finite("falling_per_s", falling_per_s)
-        if rise <= 0 or fall <= 0:
-            raise ConfigError(f"rate_per_s and falling_per_s: expected > 0, got {rise:g} and {fall:g}")
+        rise = number("rate_per_s", rate_per_s, positive=True)
+        fall = rise if falling_per_s is None else number("falling_per_s", falling_per_s, positive=True)
         super().__init__(name, period_ticks=period_ticks)
         self.rise, self.fall = rise, fall
-        self.initial = None if initial is None else _finite("initial", initial)
+        self.initial = None if initial is None else number("initial", initial)
         self._prev = 0.0
         self._up = self._down = 0.0
         self._started = False

@@ -29,25 +29,13 @@ from pathlib import Path
 import numpy as np
 
 from bench.cosim.block import Block, Port
+from bench.blocks.params import number as _num
+from bench.blocks.params import whole
 from bench.errors import ConfigError, DataError
 
 #: tolerance on switching instants [s]
 TIME_TOL = 1e-9
 _TWO_PI = 2.0 * math.pi
-
-
-def _num(name: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name}: expected a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ConfigError(f"{name}: expected a finite number, got {value!r}")
-    if positive and v <= 0:
-        raise ConfigError(f"{name}: expected a number > 0, got {value!r}")
-    if nonneg and v < 0:
-        raise ConfigError(f"{name}: expected a number >= 0, got {value!r}")
-    return v
 
 
 # -- vectorised signal functions (also used by bench excite) ------------------------------------
@@ -238,10 +226,7 @@ class PRBS(Source):
         from scipy.signal import max_len_seq
 
         super().__init__(name, unit=unit, period_ticks=period_ticks)
-        if isinstance(order, bool) or not isinstance(order, int) or not 2 <= order <= 32:
-            raise ConfigError(f"order: expected a whole number 2..32, got {order!r}")
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ConfigError(f"seed: expected a whole number >= 0, got {seed!r}")
+        order, seed = whole("order", order, low=2, high=32), whole("seed", seed, low=0)
         self.amplitude, self.mean = _num("amplitude", amplitude), _num("mean", mean)
         self.bit_s = _num("bit_s", bit_s, positive=True)
         self.start = _num("start_s", start_s)

@@ -122,7 +122,7 @@ def test_block_error_points_at_the_parameter_line(tmp_path):
         """)
     with pytest.raises(ValidationErrors) as exc:
         load_system(p)
-    assert exc.value.problems == [f"{p}:7: block 'n' (noise): variance: expected a finite number "
+    assert exc.value.problems == [f"{p}:7: block 'n' (noise): variance: expected a number "
                                   f">= 0, got -2.0"]
 
 

@@ -1,0 +1,43 @@
+"""Checking block parameters: one clear line naming the parameter, what was expected and got.
+
+The system YAML loader points a message that starts with ``<parameter>:`` at that parameter's
+line, so every check here starts its message with the parameter name.
+"""
+
+from __future__ import annotations
+
+import math
+
+from bench.errors import ConfigError
+
+
+def number(name: str, value, *, positive: bool = False, nonneg: bool = False,
+           allow_inf: bool = False) -> float:
+    """``value`` as a float, or :class:`ConfigError` ``"name: expected ..., got ..."``."""
+    if isinstance(value, bool):
+        raise ConfigError(f"{name}: expected a number, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name}: expected a number, got {value!r}") from None
+    if math.isnan(v) or (math.isinf(v) and not allow_inf):
+        raise ConfigError(f"{name}: expected a finite number, got {value!r}")
+    if positive and not v > 0:
+        raise ConfigError(f"{name}: expected a number > 0, got {value!r}")
+    if nonneg and not v >= 0:
+        raise ConfigError(f"{name}: expected a number >= 0, got {value!r}")
+    return v
+
+
+def whole(name: str, value, *, low: int | None = None, high: int | None = None) -> int:
+    """``value`` as an int within ``[low, high]``, or :class:`ConfigError`."""
+    ok = isinstance(value, int) and not isinstance(value, bool)
+    if ok and low is not None and value < low:
+        ok = False
+    if ok and high is not None and value > high:
+        ok = False
+    if not ok:
+        rng = (f" {low}..{high}" if low is not None and high is not None
+               else f" >= {low}" if low is not None else "")
+        raise ConfigError(f"{name}: expected a whole number{rng}, got {value!r}")
+    return int(value)
