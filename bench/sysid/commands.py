@@ -299,14 +299,14 @@ def _excite_command(kind: str):
 
     mean0, amp0 = TABLE2[kind]
 
+    @click.option("--mean", type=float, default=mean0, show_default=True, help="Mean (M_cmd).")
+    @click.option("--amplitude", type=float, default=amp0, show_default=True, help="Amplitude (M_cmd).")
+    @click.option("--f0", type=float, default=0.0, show_default=True, help="Start frequency [Hz].")
+    @click.option("--f1", type=float, default=10.0, show_default=True, help="End frequency [Hz].")
+    @click.option("--duration", type=float, default=60.0, show_default=True, help="Length [s].")
+    @click.option("--rate", type=float, default=1000.0, show_default=True, help="Sample rate [Hz].")
     @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
                   help="Output file: .csv (time,m_cmd,m_star_cmd) or .mcap (/excite/command).")
-    @click.option("--rate", type=float, default=1000.0, show_default=True, help="Sample rate [Hz].")
-    @click.option("--duration", type=float, default=60.0, show_default=True, help="Length [s].")
-    @click.option("--f1", type=float, default=10.0, show_default=True, help="End frequency [Hz].")
-    @click.option("--f0", type=float, default=0.0, show_default=True, help="Start frequency [Hz].")
-    @click.option("--amplitude", type=float, default=amp0, show_default=True, help="Amplitude (M_cmd).")
-    @click.option("--mean", type=float, default=mean0, show_default=True, help="Mean (M_cmd).")
     def cmd(mean, amplitude, f0, f1, duration, rate, output):
         from bench.sysid.excite import excitation, write_excitation
 

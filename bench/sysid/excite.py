@@ -16,8 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from bench.errors import ConfigError, DataError
 
 #: Table 2 defaults per kind: (mean, amplitude)
@@ -35,7 +33,7 @@ class Excitation:
     @property
     def m_star_cmd(self) -> np.ndarray:
         """ESC command √M_cmd (eq. 7)."""
-        return np.sqrt(self.m_cmd)
+        return self.m_cmd ** 0.5
 
 
 def excitation(kind: str, *, mean: float | None = None, amplitude: float | None = None,
@@ -60,6 +58,7 @@ def excitation(kind: str, *, mean: float | None = None, amplitude: float | None 
     ConfigError
         Unknown kind, non-positive duration/rate, f1 at or above Nyquist, or a command leaving [0, 1].
     """
+    import numpy as np
     from scipy.signal import chirp
 
     if kind not in TABLE2:
@@ -92,6 +91,8 @@ def write_excitation(exc: Excitation, path: str | Path) -> Path:
     DataError
         Unknown extension or an unwritable path.
     """
+    import numpy as np
+
     p = Path(path)
     suffix = p.suffix.lower()
     try:
