@@ -220,46 +220,50 @@ def discretize(model: LinearModel, h: float, delay_s: float = 0.0):
 
 @dataclass(frozen=True)
 class DiscreteTF:
-    """Per-output ``lfilter`` coefficients acting on the input shifted by ``m`` samples."""
+    """Per-output ``lfilter`` coefficients: ``b0`` on ``u[k-m]``, ``b1`` on ``u[k-m-1]``."""
 
-    b: np.ndarray  # (p, nb)
+    b0: np.ndarray  # (p, nb)
+    b1: np.ndarray | None  # (p, nb) or None without a fractional part
     a: np.ndarray  # (na,)
     m: int
 
     def simulate(self, u: np.ndarray) -> np.ndarray:
-        """Forced response (zero initial state; input before t0 held at ``u[0]``), shape (p, n)."""
+        """Forced response from a zero state at the first sample, the input before it held at
+        ``u[0]`` (it only matters through the delay line), shape (p, n)."""
+        n = len(u)
         if self.m:
-            us = np.concatenate([np.full(self.m, u[0]), u[:-self.m]]) if len(u) > self.m else \
-                np.full(len(u), u[0])
+            us = np.concatenate([np.full(min(self.m, n), u[0]), u[:max(n - self.m, 0)]])
         else:
             us = u
-        return np.vstack([signal.lfilter(bi, self.a, us) for bi in self.b])
+        y = np.vstack([signal.lfilter(bi, self.a, us) for bi in self.b0])
+        if self.b1 is not None:
+            uo = np.concatenate([us[:1], us[:-1]])
+            y += np.vstack([signal.lfilter(bi, self.a, uo) for bi in self.b1])
+        return y
 
 
 def discrete_tf(model: LinearModel, h: float, delay_s: float = 0.0) -> DiscreteTF:
-    """lfilter coefficients of :func:`discretize` (old and new sample folded into one FIR part)."""
+    """lfilter coefficients of :func:`discretize`."""
     Phi, G0, G1, m, f = discretize(model, h, delay_s)
     p = model.n_outputs
     n = model.n_states
     if n == 0:
-        return DiscreteTF(model.D.copy(), np.array([1.0]), m)
+        return DiscreteTF(model.D.copy(), None, np.array([1.0]), m)
     Bd = np.hstack([G0, G1])
     # y[k] = C x[k] + D u_delayed(k h): with f > 0 the delayed input at the sample is the older one
     Dd = np.hstack([model.D, np.zeros_like(model.D)]) if f == 0.0 else \
         np.hstack([np.zeros_like(model.D), model.D])
-    b = []
+    b0, b1 = [], []
     a = None
     for i in range(p):
         with warnings.catch_warnings():  # tiny leading numerator terms are expected (ZOH zeros)
             warnings.simplefilter("ignore", signal.BadCoefficients)
             num0, den = signal.ss2tf(Phi, Bd, model.C[i:i + 1], Dd[i:i + 1], input=0)
             num1, _ = signal.ss2tf(Phi, Bd, model.C[i:i + 1], Dd[i:i + 1], input=1)
-        num0 = np.atleast_2d(num0)[0]
-        num1 = np.atleast_2d(num1)[0]
-        bi = np.concatenate([num0, [0.0]]) + np.concatenate([[0.0], num1])
-        b.append(bi)
+        b0.append(np.atleast_2d(num0)[0])
+        b1.append(np.atleast_2d(num1)[0])
         a = den
-    return DiscreteTF(np.vstack(b), np.asarray(a), m)
+    return DiscreteTF(np.vstack(b0), np.vstack(b1) if f > 0.0 else None, np.asarray(a), m)
 
 
 @lru_cache(maxsize=4096)

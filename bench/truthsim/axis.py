@@ -84,9 +84,12 @@ class TruthSpec:
 
 def _reference(spec: TruthSpec, t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     r = np.zeros_like(t)
-    if spec.reference == "slow":
+    if spec.reference in ("slow", "slow_smooth"):
         f = rng.uniform(0.15, 0.3)
-        return 0.2 * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
+        r = 0.2 * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
+        if spec.reference == "slow_smooth":  # raised-cosine fade-in: no step at t = 0
+            r *= 0.5 - 0.5 * np.cos(np.pi * np.clip(t / 3.0, 0.0, 1.0))
+        return r
     big = spec.reference == "steps"
     tk, level = 0.5, 0.0
     while tk < t[-1]:

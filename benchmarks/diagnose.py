@@ -1,0 +1,106 @@
+"""Diagnosis on the concealed truth-simulator set: per-category accuracy and run time.
+
+    .venv/bin/python benchmarks/diagnose.py            # all 41 records (~3-6 min on one core)
+    .venv/bin/python benchmarks/diagnose.py -v         # plus one line per record
+    .venv/bin/python benchmarks/diagnose.py --only clean
+
+Prints, per category: right effect set, false alarms, parameter errors (delay in ms, others in
+% of the truth), held-out NRMSE before/after, run time (wall and CPU).  Never asserts: the
+figures are what they are (targets: right set >= 95 %, no false alarm on clean, delay +-5 ms,
+others within 10 %, a 40 s / 200 Hz record with the full catalogue <= 10 s on one core).
+The set (bench/truthsim/concealed.py) was frozen before any tuning on it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from collections import defaultdict
+
+from bench.diagnose.cards import ModelCard
+from bench.diagnose.core import diagnose
+from bench.signals import Signals
+from bench.truthsim import simulate
+from bench.truthsim.concealed import SET
+
+CARD = ModelCard(kind="transfer_function", name="roll_axis", input="u", output="roll",
+                 num=[2687.0], den=[1.0, 15.36, 0.0, 0.0])
+
+
+def score(item, doc) -> dict:
+    truth = dict(item.spec.effects)
+    found = {e["name"]: next(iter(e["parameters"].values())) for e in doc["effects"]}
+    alts = {x["name"] for a in doc["alternatives"] for x in a["effects"]}
+    v = doc["verdict"]
+    if item.expect == "clean":
+        right = v == "no_missing_physics"
+    elif item.expect == "tie":
+        right = v == "indistinguishable" and set(truth) <= set(found) | alts
+    else:
+        right = v == "mismatch" and set(found) == set(truth)
+    false = [n for n in found if n not in truth] if item.expect != "tie" else []
+    errs = {}
+    for n, val in truth.items():
+        if n in found and found[n] is not None:
+            errs[n] = abs(found[n] - val) * 1e3 if n == "input_delay" else 100 * abs(found[n] - val) / abs(val)
+    return {"right": right, "false": false, "errs": errs, "found": found, "alts": sorted(alts)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-v", "--verbose", action="store_true")
+    ap.add_argument("--only", help="one category")
+    args = ap.parse_args(argv)
+    rows = defaultdict(list)
+    for item in SET:
+        if args.only and item.spec.category != args.only:
+            continue
+        data = simulate(item.spec)
+        sig = Signals(item.spec.name, {k: (data["time"], v) for k, v in data.items() if k != "time"})
+        t0 = time.perf_counter()
+        d = diagnose(CARD, sig)
+        doc = d.to_json()
+        s = score(item, doc)
+        s.update(doc=doc, item=item, wall=time.perf_counter() - t0)
+        rows[item.spec.category].append(s)
+        if args.verbose:
+            print(f"{item.spec.name:<16} truth {item.spec.effects} -> {doc['verdict']} "
+                  f"{ {k: round(v, 4) for k, v in s['found'].items()} } alts {s['alts']} "
+                  f"{'OK' if s['right'] else 'MISS'} err {({k: round(v, 1) for k, v in s['errs'].items()})} "
+                  f"nrmse {doc['nrmse_before']:.3f}->{doc['nrmse_after']:.3f} cpu {doc['cpu_s']:.2f}s",
+                  file=sys.stderr, flush=True)
+    print(f"{'category':<12} {'n':>3} {'right':>7} {'false':>6} {'delay err ms':>14} "
+          f"{'other err %':>13} {'NRMSE before':>13} {'after':>7} {'cpu s mean/max':>15} {'wall s max':>10}")
+    tot_n = tot_r = 0
+    for cat in ("closed_loop", "heavy_noise", "burst", "two_effects", "mimic", "clean"):
+        rs = rows.get(cat)
+        if not rs:
+            continue
+        n = len(rs)
+        right = sum(r["right"] for r in rs)
+        tot_n += n
+        tot_r += right
+        false = sum(len(r["false"]) for r in rs) if cat != "clean" else sum(not r["right"] for r in rs)
+        de = [v for r in rs for k, v in r["errs"].items() if k == "input_delay"]
+        oe = [v for r in rs for k, v in r["errs"].items() if k != "input_delay"]
+        nb = statistics.mean(r["doc"]["nrmse_before"] for r in rs)
+        na = statistics.mean(r["doc"]["nrmse_after"] for r in rs)
+        cpu = [r["doc"]["cpu_s"] for r in rs]
+        wall = [r["wall"] for r in rs]
+        fmt = lambda xs: f"{max(xs):.1f} max" if xs else "-"  # noqa: E731
+        print(f"{cat:<12} {n:>3} {right:>3}/{n:<3} {false:>6} {fmt(de):>14} {fmt(oe):>13} "
+              f"{nb:>13.4f} {na:>7.4f} {statistics.mean(cpu):>7.2f}/{max(cpu):<7.2f} {max(wall):>10.2f}")
+    if tot_n:
+        print(f"{'all':<12} {tot_n:>3} {tot_r:>3}/{tot_n:<3} ({100 * tot_r / tot_n:.1f} % right effect set)")
+    forty = [r["doc"]["cpu_s"] for rs in rows.values() for r in rs
+             if abs(r["doc"]["record"]["duration_s"] - 40.0) < 1e-6]
+    if forty:
+        print(f"40 s / 200 Hz records, full catalogue: CPU {statistics.median(forty):.2f} s median, "
+              f"{max(forty):.2f} s max (target <= 10 s on one core)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

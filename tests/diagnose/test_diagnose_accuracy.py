@@ -1,0 +1,62 @@
+"""Deterministic accuracy on records that are NOT in the concealed benchmark set."""
+
+import pytest
+
+from bench.diagnose.core import diagnose
+from bench.truthsim import TruthSpec
+
+
+def test_60ms_delay_found_within_5ms(roll_card, record):
+    sig = record(TruthSpec("a", "test", 4201, {"input_delay": 0.06}, duration_s=30.0))
+    doc = diagnose(roll_card, sig).to_json()
+    assert doc["verdict"] == "mismatch"
+    assert [e["name"] for e in doc["effects"]] == ["input_delay"]
+    assert abs(doc["effects"][0]["parameters"]["delay_s"] - 0.06) <= 0.005
+    assert doc["effects"][0]["delta_bic"] > 10
+    assert doc["nrmse_after"] < 0.5 * doc["nrmse_before"]
+    assert doc["windows"], "a delay this size must exceed the noise floor somewhere"
+
+
+def test_clean_record_gives_no_missing_physics(roll_card, record):
+    sig = record(TruthSpec("b", "test", 4202, {}, noise="paper", duration_s=30.0))
+    doc = diagnose(roll_card, sig).to_json()
+    assert doc["verdict"] == "no_missing_physics"
+    assert doc["effects"] == [] and doc["alternatives"] == []
+    assert doc["nrmse_after"] == doc["nrmse_before"]
+    assert doc["residual_checks"]["before"]["autocorr_outside"] <= 3
+
+
+def test_lag_vs_delay_low_excitation_is_indistinguishable(roll_card, record):
+    # a slow sine, a filtered feedback (little command noise) and the paper's R on the log:
+    # nothing but the sine's initial step excites above ~10 rad/s.  (Seed 4203's larger initial
+    # step does separate them -- correctly reported as a delay -- so this is not every seed.)
+    spec = TruthSpec("c", "test", 4207, {"input_delay": 0.06}, noise="paper", reference="slow",
+                     feedback_noise="low", duration_s=40.0)
+    doc = diagnose(roll_card, record(spec)).to_json()
+    assert doc["verdict"] == "indistinguishable"
+    names = {e["name"] for e in doc["effects"]} | {x["name"] for a in doc["alternatives"]
+                                                   for x in a["effects"]}
+    assert {"input_delay", "actuator_lag"} <= names
+    assert all(a["bic_gap"] >= 0 for a in doc["alternatives"])
+
+
+@pytest.mark.slow
+def test_delay_and_lag_fitted_jointly(roll_card, record):
+    # the notes' trap: a delay-only fit reports ~109 ms here
+    spec = TruthSpec("d", "test", 4204, {"input_delay": 0.06, "actuator_lag": 15.0}, duration_s=30.0)
+    doc = diagnose(roll_card, record(spec)).to_json()
+    assert doc["verdict"] == "mismatch"
+    found = {e["name"]: next(iter(e["parameters"].values())) for e in doc["effects"]}
+    assert set(found) == {"input_delay", "actuator_lag"}
+    assert abs(found["input_delay"] - 0.06) <= 0.005
+    assert abs(found["actuator_lag"] - 15.0) <= 1.5
+    single = [c for c in doc["candidates"] if c["effects"] == ["input_delay"]][0]
+    assert single["parameters"]["input_delay"] > 0.08  # what a delay-only fit would have said
+
+
+def test_bias_compensated_by_the_integrator_is_not_absorbed(roll_card, record):
+    # the PI loop hides the bias in its command; a too-rich window basis would absorb it
+    sig = record(TruthSpec("e", "test", 4205, {"input_bias": 0.01}, duration_s=20.0))
+    doc = diagnose(roll_card, sig, effects=["input_bias", "gain_error", "input_delay"]).to_json()
+    assert [e["name"] for e in doc["effects"]] == ["input_bias"]
+    assert abs(doc["effects"][0]["parameters"]["bias"] - 0.01) <= 0.001

@@ -1,0 +1,99 @@
+"""bench diagnose end to end: JSON against the committed schema, augmented card, report, errors."""
+
+import json
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+
+from bench.cli import main
+from bench.diagnose.cards import card_block, load_card
+
+SCHEMA = json.loads((Path(__file__).parents[2] / "docs/schemas/diagnose_output.schema.json").read_text())
+
+
+def _run(capsys, *args):
+    code = main(list(args))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_json_output_matches_schema_and_card_is_written(tmp_path, capsys, card_file, delay_csv):
+    aug = tmp_path / "aug.yaml"
+    rep = tmp_path / "rep"
+    code, out, err = _run(capsys, "diagnose", "--model", str(card_file), "--data", str(delay_csv),
+                          "--json", "-o", str(aug), "--report", str(rep),
+                          "--effects", "input_delay,actuator_lag,gain_error")
+    assert code == 0, err
+    doc = json.loads(out)  # stdout is JSON only
+    jsonschema.validate(doc, SCHEMA)
+    assert doc["verdict"] == "mismatch"
+    assert "verdict: mismatch" in err  # the human table goes to stderr
+    card = load_card(aug)
+    assert [e.name for e in card.effects] == ["input_delay"]
+    assert abs(card.effects[0].parameters["delay_s"] - 0.06) < 0.005
+    assert (rep / "index.html").read_text().count("data:image/png;base64") == 3
+    assert (rep / "candidates.csv").exists()
+
+
+def test_augmented_card_as_a_plant_reproduces_the_replay(tmp_path, card_file, delay_csv):
+    """The written card, stepped as a bench Block on the master, equals the diagnosis' replay."""
+    from bench.cosim.master import simulate
+    from bench.cosim.system import System
+    from bench.blocks.sources import Table
+    from bench.diagnose import linear
+    from bench.diagnose.replay import Replay, prepare_record
+    from bench.signals import read_csv
+
+    aug = tmp_path / "aug.yaml"
+    text = card_file.read_text() + ("effects:\n- name: input_delay\n  parameters: {delay_s: 0.0375}\n"
+                                    "- name: actuator_lag\n  parameters: {cutoff_rad_s: 12.0}\n"
+                                    "- name: saturation\n  parameters: {limit: 0.02}\n")
+    aug.write_text(text)
+    card = load_card(aug)
+    block = card_block("plant", aug)
+    assert [p.name for p in block.inputs] == ["u"] and [p.name for p in block.outputs] == ["roll"]
+    sysm = System(step_s=0.005)
+    sysm.add(Table("src", path=str(delay_csv), column="u", interpolation="zoh"))
+    sysm.add(block)
+    sysm.connect("src.y", "plant.u")
+    res = simulate(sysm, 5.0)
+    y_block = res["plant.roll"]
+    sig = read_csv(delay_csv)
+    rec = prepare_record(sig, "u", ["roll"])
+    r = Replay(linear.from_tf(card.num, card.den), rec)
+    y_replay = r.forced(card.effect_values)[0][:y_block.size]
+    assert np.max(np.abs(y_block - y_replay)) < 1e-9 * max(1.0, np.max(np.abs(y_replay)))
+
+
+def test_missing_column_is_one_line_exit_2(capsys, card_file, delay_csv):
+    code, out, err = _run(capsys, "diagnose", "--model", str(card_file), "--data", str(delay_csv),
+                          "--output", "rol")
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and "no signal 'rol'" in err and "did you mean 'roll'" in err
+
+
+def test_bad_effect_key_names_file_and_line(tmp_path, capsys, card_file, delay_csv):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(card_file.read_text() + "effects:\n- name: input_delay\n  parameters: {delay: 0.06}\n")
+    code, _, err = _run(capsys, "diagnose", "--model", str(bad), "--data", str(delay_csv))
+    assert code == 2
+    assert f"{bad}:" in err and "delay_s" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("args, msg", [
+    ((), "exactly one of --model"),
+    (("--effects", "input_dealy"), "did you mean 'input_delay'"),
+])
+def test_usage_errors(capsys, card_file, delay_csv, args, msg):
+    base = ["diagnose", "--data", str(delay_csv)] + ([] if not args else ["--model", str(card_file)])
+    code, _, err = _run(capsys, *base, *args)
+    assert code == 2 and msg in err
+
+
+def test_model_card_schema_class_is_exposed():
+    from bench.diagnose.cards import ModelCard
+
+    s = ModelCard.model_json_schema()
+    assert set(s["properties"]["kind"]["enum"]) == {"transfer_function", "state_space", "fmu", "python"}
