@@ -22,7 +22,7 @@ import numpy as np
 
 from bench.cosim.block import Block, StopSimulation
 from bench.cosim.system import System
-from bench.errors import NonFiniteError, SimulationError
+from bench.errors import BenchError, NonFiniteError, SimulationError
 
 
 #: longest hyperperiod [ticks] tabulated in advance (beyond it, due blocks are found per tick)
@@ -259,57 +259,69 @@ class Master:
             for ob in observers:
                 ob.start(self)
             wall0 = _time.perf_counter()
-            while True:
-                kk = k0 + k
-                t = kk * h  # never accumulated (FMUs check currentCommunicationPoint)
-                if pacer is not None:
-                    pacer(kk, t)
-                due, stepping = sched[kk % L] if sched is not None else due_at(kk)
-                # output pass, Gauss-Seidel order (tuple unpacking: the cheapest field access)
-                for _, n, i0, idx, u, output, _, _, _ in due:
-                    if n == 1:
-                        u[0] = buf[i0]
-                    elif n:
-                        take(idx, out=u)
-                    output(t)
-                if not isfinite(ydot(ones)):
-                    self._raise_nonfinite(t)
-                if hist is not None:
-                    hist[k] = Y
-                for ob in observers:
-                    ob.tick(kk, t, Y)
-                if k == N:
-                    break
-                try:
-                    for e in stepping:  # step pass: each due block advances by its own step
-                        _, _, _, idx, u, _, step, hb, regather = e
-                        if regather:
+            blk = e = None  # the block being called, to name it if it fails with a plain bug
+            try:
+                while True:
+                    kk = k0 + k
+                    t = kk * h  # never accumulated (FMUs check currentCommunicationPoint)
+                    if pacer is not None:
+                        pacer(kk, t)
+                    due, stepping = sched[kk % L] if sched is not None else due_at(kk)
+                    # output pass, Gauss-Seidel order (tuple unpacking: the cheapest field access)
+                    for blk, n, i0, idx, u, output, _, _, _ in due:
+                        if n == 1:
+                            u[0] = buf[i0]
+                        elif n:
                             take(idx, out=u)
-                        step(t, hb)
-                except StopSimulation as stop:
-                    stopped_by, reason = e.block.name, stop.reason
-                    valid = stop.final_outputs_valid
-                    # the others still advance to t + h, so the final outputs are consistent
-                    for e2 in stepping[stepping.index(e) + 1:]:
-                        try:
-                            if e2.regather:
-                                take(e2.idx, out=e2.u)
-                            e2.step(t, e2.h)
-                        except StopSimulation:
-                            pass
-                    if valid:
-                        k += 1
-                        kk = k0 + k
-                        t = kk * h
-                        self._output_pass((sched[kk % L] if sched is not None else due_at(kk))[0], t)
-                        if not isfinite(ydot(ones)):
-                            self._raise_nonfinite(t)
-                        if hist is not None:
-                            hist[k] = Y
-                        for ob in observers:
-                            ob.tick(kk, t, Y)
-                    break
-                k += 1
+                        output(t)
+                    blk = None
+                    if not isfinite(ydot(ones)):
+                        self._raise_nonfinite(t)
+                    if hist is not None:
+                        hist[k] = Y
+                    for ob in observers:
+                        ob.tick(kk, t, Y)
+                    if k == N:
+                        break
+                    try:
+                        for e in stepping:  # step pass: each due block advances by its own step
+                            _, _, _, idx, u, _, step, hb, regather = e
+                            if regather:
+                                take(idx, out=u)
+                            step(t, hb)
+                        e = None
+                    except StopSimulation as stop:
+                        stopped_by, reason = e.block.name, stop.reason
+                        valid = stop.final_outputs_valid
+                        # the others still advance to t + h, so the final outputs are consistent
+                        for e in stepping[stepping.index(e) + 1:]:
+                            try:
+                                if e.regather:
+                                    take(e.idx, out=e.u)
+                                e.step(t, e.h)
+                            except StopSimulation:
+                                pass
+                        e = None
+                        if valid:
+                            k += 1
+                            kk = k0 + k
+                            t = kk * h
+                            self._output_pass((sched[kk % L] if sched is not None else due_at(kk))[0], t)
+                            if not isfinite(ydot(ones)):
+                                self._raise_nonfinite(t)
+                            if hist is not None:
+                                hist[k] = Y
+                            for ob in observers:
+                                ob.tick(kk, t, Y)
+                        break
+                    k += 1
+            except BenchError:
+                raise
+            except Exception as exc:  # a bug in a block: say which block, when, and what
+                what = (f"block {blk.name!r} output" if blk is not None
+                        else f"block {e.block.name!r} step" if e is not None else "an observer")
+                raise SimulationError(f"t = {(k0 + k) * h:.6g} s: {what} failed: "
+                                      f"{type(exc).__name__}: {exc}") from exc
             wall = _time.perf_counter() - wall0
             n = k + 1
             time_arr = (k0 + np.arange(n)) * h if history else np.empty(0)

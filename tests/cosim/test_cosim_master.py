@@ -324,3 +324,25 @@ def test_result_lookup_names_the_signals():
     r = Master(build([Clock()], [])).run(0.01)
     with pytest.raises(KeyError, match="clock.t"):
         r["clock.x"]
+
+
+@pytest.mark.parametrize("where", ["output", "step"])
+def test_a_bug_in_a_block_is_one_line_naming_block_time_and_phase(where):
+    class Buggy(Block):
+        outputs = ports("y")
+
+        def output(self, t):
+            if where == "output" and t >= 0.0021:
+                raise ZeroDivisionError("division by zero")
+
+        def step(self, t, h):
+            if where == "step" and t >= 0.0021:
+                {}["missing"]
+
+    with pytest.raises(SimulationError) as exc:
+        Master(build([Step("s"), Buggy("bug")], [])).run(1.0)
+    msg = str(exc.value)
+    expected = {"output": "t = 0.003 s: block 'bug' output failed: ZeroDivisionError",
+                "step": "t = 0.003 s: block 'bug' step failed: KeyError"}[where]
+    assert msg.startswith(expected), msg
+    assert isinstance(exc.value.__cause__, (ZeroDivisionError, KeyError))
