@@ -2,13 +2,20 @@
 
 Time is ``t = k * h`` for integer ``k`` (never accumulated: summing floats drifts and breaks FMUs
 that check ``currentCommunicationPoint``).  Every block output lives in one float64 buffer ``Y``;
-``block.y`` is a view into it, and a block's inputs are gathered with one ``numpy.take`` from
-precomputed indices, so the stepping loop does no name lookups and no allocation.
+``block.y`` is a view into it.  A block's inputs are copied in from precomputed buffer indices
+(one scalar copy, or one ``ndarray.take``), or, for blocks that declare ``input_views`` and whose
+sources sit side by side, ``block.u`` *is* a view into the buffer and nothing is copied.  The
+stepping loop does no name lookups and no allocation; the schedule of due blocks is tabulated
+over one hyperperiod.
 
 One tick (see :mod:`bench.cosim.block` for the block side):
-output pass in Gauss-Seidel order → observers see ``Y`` at ``t`` → step pass → ``k += 1``.
-A block with ``period_ticks = p`` is due when ``k % p == 0`` and steps by ``p * h``; its outputs
-are held in between (zero-order hold).
+output pass in Gauss-Seidel order → NaN/Inf check → observers see ``Y`` at ``t`` → step pass →
+``k += 1``.  A block with ``period_ticks = p`` is due when ``k % p == 0`` and steps by ``p * h``;
+its outputs are held in between (zero-order hold).  Every step integrates the inputs *at t*: a
+block that reads a source placed after it in the order gathers its inputs again before stepping.
+Blocks marked ``stateless`` are not stepped.
+
+A system is run by one master at a time (the master rebinds the blocks' ``y`` and some ``u``).
 """
 
 from __future__ import annotations
