@@ -11,8 +11,9 @@ Semantics of one master tick ``k`` at ``t = k*h`` (see :mod:`bench.cosim.master`
    their outputs at ``t`` were produced by the previous :meth:`Block.step`.
 2. observers (recorder, in-memory history) see every output at ``t``;
 3. *step pass*: each due block's :meth:`Block.step` (``t, h_block``) advances its state to
-   ``t + h_block`` with its inputs held (zero-order hold), where
-   ``h_block = period_ticks * h``.  Between updates a block's outputs are held.
+   ``t + h_block`` with its inputs at ``t`` held (zero-order hold), where
+   ``h_block = period_ticks * h``.  Between updates a block's outputs are held.  Blocks with
+   :attr:`stateless` set are not stepped.
 
 Must implement: :attr:`inputs`, :attr:`outputs` (tuples of :class:`Port`), :meth:`step`.
 May implement: :meth:`bind`, :meth:`initialize`, :meth:`output`, :meth:`terminate`,
@@ -24,8 +25,10 @@ its period, a delay that must be a whole number of periods) can prepare and repo
 may also settle :attr:`feedthrough` (a zero delay is feedthrough, a positive one is not).
 
 ``u`` and ``y`` are float64 arrays owned by the master once the system is built (``y`` is a
-view into the master's signal buffer): write into them in place (``self.y[0] = ...``), never
-rebind them, and allocate nothing per step.
+view into the master's signal buffer): write ``y`` in place (``self.y[0] = ...``), never rebind
+either during a run, never write ``u``, and allocate nothing per step.  ``bind`` may still
+replace ``u`` (the master reads ``block.u`` after validation).  A block that sets
+:attr:`input_views` lets the master make ``u`` a view into the signal buffer.
 """
 
 from __future__ import annotations
