@@ -10,8 +10,8 @@ sensors:
   rate_hz: 100
   seed: 1
   noise:
-    angle: {variance: 2.5e-4}    # Table 3 R(1,1)
-    rate: {variance: 5.0e-2}     # Table 3 R(2,2)
+    angle: {variance: 2.5e-4}    # encoder-vs-IMU error variance, Fig. 25 (= Table 3 R(1,1))
+    rate: {sigma: 5.236e-3}      # gyro noise, BNO055 datasheet (Sec. 3.2.1); R(2,2) is a tuning value
 stimulus: {kind: step, amplitude_deg: 10, time_s: 1.0}
 duration_s: 6.0
 specs: pitch

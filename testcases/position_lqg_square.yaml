@@ -17,7 +17,7 @@ sensors:
   seed: 4
   noise:
     angle: {variance: 2.5e-4}
-    rate: {variance: 5.0e-2}
+    rate: {sigma: 5.236e-3}      # gyro, datasheet (Sec. 3.2.1)
     height: {variance: 3.385e-5}
     acc: {variance: 0.505}
     x: {sigma: 0.02}             # ours

@@ -14,7 +14,7 @@ sensors:
   seed: 1
   noise:
     angle: {variance: 2.5e-4}
-    rate: {variance: 5.0e-2}
+    rate: {sigma: 5.236e-3}      # gyro, datasheet (Sec. 3.2.1)
 stimulus: {kind: step, amplitude_deg: 10, time_s: 1.0}
 duration_s: 6.0
 specs: roll

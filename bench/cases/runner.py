@@ -181,8 +181,7 @@ def evaluate(case: Case, case_file, built, res, row_name: str, row: SpecRow) -> 
         y_addr, u_addr, u_ref = built.measured["ref" if ev.signal == "ref" else ev.signal]
         y, u = res[y_addr], res[u_addr]
         m = step_metrics(res.time, y, t0=ev.t0, r0=ev.r0, r1=ev.r1, t_end=ev.t_end, u=u, u_ref=u_ref,
-                         u_limit=row.command_limit,
-                         abs_tol=0.0)
+                         u_limit=row.command_limit, abs_tol=row.settling_abs_tol)
         d = m.as_dict()
         d["signal"] = y_addr
         events.append(d)
@@ -219,7 +218,8 @@ def _run_variants(case: Case, case_file, main_res, built) -> dict:
         for ev in vb.events:
             ya, ua, u_ref = vb.measured["ref" if ev.signal == "ref" else ev.signal]
             m = step_metrics(vr.time, vr[ya], t0=ev.t0, r0=ev.r0, r1=ev.r1, t_end=ev.t_end,
-                             u=vr[ua], u_ref=u_ref, u_limit=row.command_limit if row else None)
+                             u=vr[ua], u_ref=u_ref, u_limit=row.command_limit if row else None,
+                             abs_tol=row.settling_abs_tol if row else 0.0)
             ev_metrics.append(m.as_dict())
         out[var.name] = {"nrmse_vs_main": nrmse, "peak_abs_response": float(np.max(np.abs(y))),
                          "events": ev_metrics}

@@ -53,6 +53,8 @@ class SpecRow(BaseModel):
     saturation_fraction: Bound | None = None
     saturation_longest_s: Bound | None = None
     command_limit: float | None = Field(None, gt=0)
+    settling_abs_tol: float = Field(0.0, ge=0, description="absolute floor of the settling band "
+                                                           "[unit of the response]")
 
     def bounds(self) -> dict[str, Bound]:
         return {m: getattr(self, m) for m in METRICS if getattr(self, m) is not None}
