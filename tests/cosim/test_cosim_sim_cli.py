@@ -68,3 +68,18 @@ def test_console_script_help_starts_without_numpy():
             "print('numpy' in sys.modules, rc)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip().splitlines()[-1] == "False 0"
+
+
+def test_progress_observer_runs_alongside_the_csv_writer(tmp_path):
+    import io
+
+    from bench.cosim.commands import _CsvRows, _Progress
+    from bench.cosim.master import Master
+    from bench.cosim.yaml_system import load_system
+
+    buf = io.StringIO()
+    rows = _CsvRows(buf, block_rows=7)  # a block size that does not divide the run: last flush
+    r = Master(load_system(EXAMPLE)).run(0.05, history=False,
+                                         observers=[rows, _Progress(50, "test")])
+    lines = buf.getvalue().splitlines()
+    assert r.ticks == 50 and len(lines) == 52 and lines[-1].startswith("0.05,")

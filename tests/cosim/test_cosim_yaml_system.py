@@ -161,3 +161,34 @@ def test_not_a_mapping_and_missing_file(tmp_path):
 def test_schema_is_exported_for_editors():
     schema = SystemFile.model_json_schema()
     assert {"step_s", "blocks", "connections"} <= set(schema["properties"])
+
+
+class Decay:
+    """A model object for the python_plant kind: dx/dt = -a x + u, y = x."""
+
+    inputs = (("u", "1"),)
+    outputs = (("y", "1"),)
+
+    def __init__(self, a=1.0):
+        self.a = a
+        self.x0 = (1.0,)
+
+    def f(self, t, x, u):
+        return -self.a * x + u
+
+    def g(self, t, x, u):
+        return x
+
+
+def test_python_plant_kind_from_yaml(tmp_path):
+    p = write(tmp_path, f"""
+        step_s: 0.01
+        blocks:
+          zero: {{kind: constant, params: {{value: 0.0}}}}
+          p:
+            kind: python_plant
+            params: {{model: "{__name__}:Decay", model_params: {{a: 2.0}}, substeps: 2}}
+        connections: [zero.y -> p.u]
+        """)
+    r = Master(load_system(p)).run(1.0)
+    np.testing.assert_allclose(r["p.y"], np.exp(-2.0 * r.time), rtol=1e-8)
