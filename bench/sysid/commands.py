@@ -250,7 +250,8 @@ def motor(data, input_col, output_col, validate_path, quantity, params_out, base
         if val:
             recs.append((f"validation: {validate_path} (fit {val.fit_percent:.1f} %)", tv, yv,
                          val.simulated))
-        plot_dynamic(recs, plot, title=f"ω_m = {fit.cutoff_rad_s:.3f} rad/s, b = {fit.gain:.4g}")
+        plot_dynamic(recs, plot, title=f"ω_m = {fit.cutoff_rad_s:.3f} rad/s, b = {fit.gain:.4g}",
+                     zoom_s=2.0)
     if params_out:
         gain_key = "drag_gain_nm" if quantity == "torque" else "thrust_gain_n"
         _write({"motor_cutoff_rad_s": fit.cutoff_rad_s, gain_key: fit.gain}, params_out, kind="motor",

@@ -76,13 +76,26 @@ def plot_static(fit, path) -> None:
     _save(plt, fig, path)
 
 
-def plot_dynamic(records, path, *, title: str) -> None:
-    """Measured and simulated output of one or more records: ``[(label, t, y, yhat), ...]``."""
-    plt, fig, axes = _figure(len(records), 1, size=(9.0, 3.0 * len(records)))
-    for ax, (label, t, y, yhat) in zip(axes, records):
+def plot_dynamic(records, path, *, title: str, zoom_s: float | None = None) -> None:
+    """Measured and simulated output of one or more records: ``[(label, t, y, yhat), ...]``.
+
+    ``zoom_s``: add a panel of that many seconds around 43/60 of each record (the paper's Fig. 20
+    zooms in at 43 s of 60).
+    """
+    cols = 2 if zoom_s else 1
+    plt, fig, axes = _figure(len(records), cols, size=(12.0 if zoom_s else 9.0, 3.0 * len(records)))
+    for r, (label, t, y, yhat) in enumerate(records):
+        ax = axes[r * cols]
         ax.plot(t, y, lw=0.6, label="measured")
         ax.plot(t, yhat, lw=1.0, label="model")
         ax.set(xlabel="time [s]", title=label)
         ax.legend(loc="upper right")
+        if zoom_s:
+            mid = t[0] + (t[-1] - t[0]) * 43 / 60
+            sel = np.abs(t - mid) <= zoom_s / 2
+            z = axes[r * cols + 1]
+            z.plot(t[sel], y[sel], lw=0.8)
+            z.plot(t[sel], yhat[sel], lw=1.2)
+            z.set(xlabel="time [s]", title=f"zoom at {mid:.1f} s")
     fig.suptitle(title)
     _save(plt, fig, path)
