@@ -228,19 +228,36 @@ class Loop:
         return np.linalg.eigvals(self.A + self.B @ gain)
 
     def margins(self) -> dict:
-        """Gain margin [dB], phase margin [deg] and their crossover frequencies [rad/s]."""
+        """Margins of L(s) = -w/v over every crossover (python-control, ``returnall``).
+
+        Loops with three integrators (LQ servo, PID with I) are conditionally stable: besides
+        the usual gain margin (how much the gain may *rise*, ``gain_margin_db`` > 0) they have a
+        lower one (how much it may *fall*, ``gain_margin_low_db`` < 0).  The phase margin is the
+        smallest over all gain crossovers.  ``None`` = no such crossover (infinite margin).
+        """
         import control
 
         L = control.ss(self.A, self.B, -self.Cw, -self.Dw)
         with np.errstate(all="ignore"):
-            gm, pm, _, wpc, wgc, _ = control.stability_margins(L)
-
-        def num(x):
-            return None if x is None or not np.isfinite(x) else float(x)
-
-        return {"gain_margin_db": num(20 * np.log10(gm)) if gm and np.isfinite(gm) and gm > 0 else None,
-                "phase_margin_deg": num(pm), "phase_crossover_rad_s": num(wpc),
-                "gain_crossover_rad_s": num(wgc)}
+            gm, pm, _, wpc, wgc, _ = control.stability_margins(L, returnall=True)
+        gm, pm = np.atleast_1d(gm).astype(float), np.atleast_1d(pm).astype(float)
+        wpc, wgc = np.atleast_1d(wpc).astype(float), np.atleast_1d(wgc).astype(float)
+        ok = np.isfinite(gm) & (gm > 0)
+        up = [(g, w) for g, w in zip(gm[ok], wpc[ok]) if g > 1]
+        low = [(g, w) for g, w in zip(gm[ok], wpc[ok]) if g < 1]
+        out = {"gain_margin_db": None, "phase_crossover_rad_s": None, "gain_margin_low_db": None,
+               "phase_margin_deg": None, "gain_crossover_rad_s": None}
+        if up:
+            g, w = min(up)
+            out["gain_margin_db"], out["phase_crossover_rad_s"] = float(20 * np.log10(g)), float(w)
+        if low:
+            g, _ = max(low)
+            out["gain_margin_low_db"] = float(20 * np.log10(g))
+        fin = np.isfinite(pm)
+        if fin.any():
+            i = int(np.argmin(np.where(fin, pm, np.inf)))
+            out["phase_margin_deg"], out["gain_crossover_rad_s"] = float(pm[i]), float(wgc[i])
+        return out
 
 
 def lq_loop(A, B, C_meas, K, *, integrator: bool, estimator=None, delay_s: float = 0.0,
