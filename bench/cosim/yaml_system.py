@@ -34,7 +34,7 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError
 
-from bench.cosim.system import System, nearest
+from bench.cosim.system import System, nearest, period_ticks_for
 from bench.errors import BenchError, ConfigError, ValidationErrors
 from bench.yamlio import LocDict, LocList, format_errors, load_yaml
 
@@ -143,7 +143,17 @@ def system_from_dict(data: Any, *, source: str, base_dir: str | Path | None = No
         if block is None:
             failed.add(name)
             continue
-        system.add(block, rate_hz=bspec.rate_hz if step_ok else None, where=at(bline))
+        if bspec.rate_hz is not None and step_ok:
+            # checked here rather than by System.add so the message points at the rate_hz line
+            ticks = period_ticks_for(bspec.rate_hz, step_s)
+            if ticks is None:
+                rline = raw.lines.get("rate_hz", bline) if isinstance(raw, LocDict) else bline
+                problems.append(f"{at(rline)}: block {name!r}: rate_hz: {bspec.rate_hz:g} Hz is "
+                                f"not a whole number of {step_s:g} s master steps (period "
+                                f"{1 / bspec.rate_hz:g} s)")
+            else:
+                block.period_ticks = ticks
+        system.add(block, where=at(bline))
 
     covered: set[str] = set()  # inputs wired to a block that failed to build
     conns = data.get("connections")
@@ -230,7 +240,7 @@ def _build_block(name: str, spec: BlockSpec, raw, *, where: str, source: str,
         cls = block_class(spec.kind)
     except ConfigError as exc:
         kline = raw.lines.get("kind") if isinstance(raw, LocDict) else None
-        return None, [f"{source + ':' + str(kline) if kline else where}: block {name!r}: {exc}"]
+        return None, [f"{source + ':' + str(kline) if kline else where}: block {name!r}: kind: {exc}"]
     raw_params = raw.get("params") if isinstance(raw, dict) else None
     plines = raw_params.lines if isinstance(raw_params, LocDict) else {}
 

@@ -50,7 +50,7 @@ def test_connection_forms_and_rates(tmp_path):
     np.testing.assert_allclose(r["h.y"], 6.0 * (k // 10) * 0.01, atol=1e-12)
 
 
-def test_five_mistakes_are_reported_together_with_file_line_and_field(tmp_path):
+def test_six_mistakes_are_reported_together_with_file_line_and_field(tmp_path):
     p = write(tmp_path, """
         step_s: 0.001
         stop_tim_s: 2.0
@@ -61,12 +61,17 @@ def test_five_mistakes_are_reported_together_with_file_line_and_field(tmp_path):
           k:
             kind: gain
             params: {k: 2.0, gian: 1.0}
+          lim:
+            kind: saturation
+            params: {lower: -1, upper: 1}
+            rate_hz: 300
           d:
             kind: delay
             params: {delay_s: 0.0605}
         connections:
           - ref.y -> k.u
           - k.y -> d.uu
+          - d.y -> lim.u
         """)
     with pytest.raises(ValidationErrors) as exc:
         load_system(p)
@@ -76,16 +81,17 @@ def test_five_mistakes_are_reported_together_with_file_line_and_field(tmp_path):
         (f"{f}:2:", "unknown key 'stop_tim_s' (did you mean 'stop_time_s'?)"),   # 1 schema
         (f"{f}:5:", "unknown block kind 'stpe' (did you mean 'step'?)"),         # 2 kind
         (f"{f}:9:", "unknown parameter 'gian'"),                                  # 3 parameter
-        (f"{f}:10:", "delay_s = 0.0605 s is not a whole number"),                 # 4 delay grid
-        (f"{f}:15:", "has no input 'uu' (did you mean 'u'?)"),                    # 5 port
+        (f"{f}:13:", "block 'lim': rate_hz: 300 Hz is not a whole number"),       # 4 rate
+        (f"{f}:14:", "delay_s = 0.0605 s is not a whole number"),                 # 5 delay grid
+        (f"{f}:19:", "has no input 'uu' (did you mean 'u'?)"),                    # 6 port
     ]
     for where, what in expected:
         assert any(pr.startswith(where) and what in pr for pr in probs), (where, what, probs)
-    # plus the consequence of mistake 5, which is true and useful: d.u itself is left unwired
-    assert probs[5:] == [f"{f}:10: input d.u [*] is not connected"], probs
-    assert len(probs) == 6
+    # plus the consequence of mistake 6, which is true and useful: d.u itself is left unwired
+    assert probs[6:] == [f"{f}:14: input d.u [*] is not connected"], probs
+    assert len(probs) == 7
     # the CLI shows them as one header plus one line each
-    assert str(exc.value).splitlines()[0] == f"{f}: 6 problems"
+    assert str(exc.value).splitlines()[0] == f"{f}: 7 problems"
 
 
 def test_schema_type_errors_and_semantic_errors_come_together(tmp_path):
