@@ -177,8 +177,19 @@ def system_from_dict(data: Any, *, source: str, base_dir: str | Path | None = No
     except ValidationErrors as exc:
         problems += [p for p in exc.problems if not _about_failed(p, failed, covered)]
     if problems:
-        raise ValidationErrors(problems, what=source)
+        raise ValidationErrors(sorted(problems, key=_line_key(source)), what=source)
     return system
+
+
+def _line_key(source: str):
+    """Sort key putting problems in file order (those without a line first, stable otherwise)."""
+    pat = re.compile(re.escape(source) + r":(\d+):")
+
+    def key(problem: str) -> int:
+        m = pat.match(problem)
+        return int(m.group(1)) if m else 0
+
+    return key
 
 
 class _ItemsOwnErrors:

@@ -88,8 +88,10 @@ def test_six_mistakes_are_reported_together_with_file_line_and_field(tmp_path):
     for where, what in expected:
         assert any(pr.startswith(where) and what in pr for pr in probs), (where, what, probs)
     # plus the consequence of mistake 6, which is true and useful: d.u itself is left unwired
-    assert probs[6:] == [f"{f}:14: input d.u [*] is not connected"], probs
+    assert f"{f}:14: input d.u [*] is not connected" in probs
     assert len(probs) == 7
+    lines = [int(pr[len(f) + 1:].split(":")[0]) for pr in probs]
+    assert lines == sorted(lines)  # in file order
     # the CLI shows them as one header plus one line each
     assert str(exc.value).splitlines()[0] == f"{f}: 7 problems"
 
