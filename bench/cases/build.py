@@ -61,10 +61,13 @@ def plant_block(spec: PlantSpec, *, case_file: str | Path, axis: str, name: str 
     if spec.fmu:
         from bench.blocks.fmu_build import ensure_fmu
 
+        from bench.plants.fmu_description import fmu_start
+
         fmu = ensure_fmu(resolve(spec.fmu, case_file))
         vehicle = load_vehicle(params, spec.overrides)
-        start = _fmu_start(vehicle, rig)
-        return make_block("fmu", name, {"path": str(fmu), "start": start}), vehicle
+        block = make_block("fmu", name, {"path": str(fmu), "start": fmu_start(vehicle, rig=rig)})
+        block.output_groups = _quadrotor_groups(block)
+        return block, vehicle
     if spec.python == "quadrotor":
         block = make_block("quadrotor", name, {"params": params, "overrides": dict(spec.overrides), "rig": rig})
         return block, load_vehicle(params, spec.overrides)
@@ -79,13 +82,13 @@ def plant_block(spec: PlantSpec, *, case_file: str | Path, axis: str, name: str 
     return card_block(name, resolve(spec.card, case_file)), load_vehicle(params, spec.overrides)
 
 
-def _fmu_start(vehicle: VehicleParams, rig: str) -> dict:
-    """FMU start values: the vehicle schema (same names as params.yaml) and the rig."""
-    from bench.plants.quadrotor import RIGS
+def _quadrotor_groups(block) -> dict:
+    """The Python quadrotor's topic groups, for an FMU with the same output names."""
+    from bench.plants.quadrotor import QuadrotorBlock
 
-    start = {k: v for k, v in vehicle.model_dump().items() if k != "delay_s"}
-    start["rig"] = RIGS[rig]
-    return start
+    names = {p.name for p in block.outputs}
+    return {g: tuple(p for p in ports if p in names)
+            for g, ports in QuadrotorBlock.output_groups.items() if any(p in names for p in ports)}
 
 
 class _Loop:
@@ -131,7 +134,7 @@ class _Loop:
     def _vertical_acc(self, suffix: str) -> str:
         """Upward acceleration from the accelerometer's body z (level flight): -(acc_z + g)."""
         name = f"acc_up{suffix}"
-        self.s.add(make_block("constant", f"gravity{suffix}", {"value": self.v.gravity_m_s2}))
+        self.s.add(make_block("constant", f"gravity{suffix}", {"value": self.v.gravity_m_s2, "unit": "m/s2"}))
         self.s.add(make_block("sum", name, {"signs": "--"}))
         self.s.connect(f"{self.plant_name}.acc_z", f"{name}.u1")
         self.s.connect(f"gravity{suffix}.y", f"{name}.u2")
@@ -263,7 +266,7 @@ def _hold_collective(s: System, vehicle: VehicleParams) -> None:
         return
     if any(c.dst == "plant.f_t_cmd" for c in s.connections):
         return
-    s.add(make_block("constant", "hover", {"value": vehicle.hover_command}))
+    s.add(make_block("constant", "hover", {"value": vehicle.hover_command, "unit": "1"}))
     s.connect("hover.y", "plant.f_t_cmd")
 
 

@@ -147,25 +147,23 @@ def _recorder(path: Path, case: Case, case_file, built, master):
     except ImportError:  # recording lands separately; a run without it still checks its specs
         print(f"bench: warning: recording unavailable, {path} not written", file=sys.stderr)
         return None
-    from bench.control.loader import load_controller  # noqa: F401 - attachments only
-
     path.parent.mkdir(parents=True, exist_ok=True)
-    attachments = {Path(case_file).name: Path(case_file)}
-    ctrl = resolve(case.controller, case_file)
-    if ctrl.exists():
-        attachments[ctrl.name] = ctrl
+    attachments = {f"case/{Path(case_file).name}": Path(case_file)}
+    for ctrl_file in [case.controller, *case.inner.values()]:
+        ctrl = resolve(ctrl_file, case_file)
+        if ctrl.exists():
+            attachments[f"controller/{ctrl.name}"] = ctrl
     metadata = {
         "case": case.name, "case_file": str(case_file), "bench_version": bench.__version__,
         "git_revision": _git_revision() or "unknown", "seed": str(case.sensors.seed),
         "parameters": built.vehicle.model_dump_json(), "step_s": repr(case.step_s),
         "metric_definition_version": DEFINITION_VERSION,
     }
-    fmu = getattr(built.system.blocks.get("plant"), "guid", None)
-    if fmu:
-        metadata["fmu_guid"] = str(fmu)
-    md = getattr(built.system.blocks.get("plant"), "model_description_xml", None)
-    if md:
-        attachments["modelDescription.xml"] = md
+    archive = getattr(built.system.blocks.get("plant"), "archive", None)
+    if archive is not None:  # an FMU plant: its GUID and model description go with the log
+        metadata["fmu_guid"] = str(archive.md.guid)
+        metadata["fmu_path"] = str(archive.path)
+        attachments["fmu/modelDescription.xml"] = archive.directory / "modelDescription.xml"
     return Recorder(path, metadata=metadata, attachments=attachments)
 
 
