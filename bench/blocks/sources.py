@@ -16,8 +16,9 @@ amplitude 0.05 or 0.1, 0-10 Hz over 60 s; validation: square-wave chirp of mean 
     chirp        = mean + amplitude*sin(phase)          for 0 <= tau <= duration_s, else mean
     square_chirp = mean + amplitude*sign(sin(phase))    (sign(0) = +1)
 
-The sweep is ``scipy.signal.chirp(tau, f0, duration, f1, method="linear", phi=-90)``; the
-vectorised :func:`chirp` and :func:`square_chirp` are shared with ``bench excite``.
+The sweep is ``scipy.signal.chirp(tau, f0, duration, f1, method="linear", phi=-90)``, the same
+convention as ``bench excite`` (:mod:`bench.sysid.excite`), so a simulated excitation and a
+recorded one line up; :func:`chirp` and :func:`square_chirp` are the vectorised forms.
 """
 
 from __future__ import annotations
@@ -28,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.cosim.block import Block, Port
 from bench.blocks.params import number as _num
 from bench.blocks.params import whole
+from bench.cosim.block import Block, Port
 from bench.errors import ConfigError, DataError
 
 #: tolerance on switching instants [s]
