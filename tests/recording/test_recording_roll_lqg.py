@@ -65,7 +65,8 @@ def test_roll_lqg_log_has_metadata_attachments_verdict_and_rates(roll_log):
     assert info.complete and info.duration_s == pytest.approx(6.0)
     md = info.metadata["bench"]
     assert md["case"] == "roll_lqg" and md["seed"] == "1" and md["git_revision"]
-    assert {a["name"] for a in info.attachments} >= {"roll_lqg.yaml"}
+    assert {a["name"] for a in info.attachments} >= {"case/roll_lqg.yaml", "controller/roll_lqg.yaml",
+                                                   "fmu/modelDescription.xml"}
     m = info.metrics
     assert m["case"] == "roll_lqg" and m["verdict"] in ("pass", "fail") and m["specs"]
     topics = {t.topic: t for t in info.topics}
