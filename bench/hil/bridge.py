@@ -58,7 +58,8 @@ class HilIO:
         (the session passes ``deque.append`` of a buffer it drains from the loop thread).
     """
 
-    def __init__(self, can, codec, imu: Bno055, *, motors=(0, 1, 2, 3), imu_min_interval_s: float = 0.0):
+    def __init__(self, can, codec, imu: Bno055, *, motors=(0, 1, 2, 3), imu_min_interval_s: float = 0.0,
+                 realtime: bool = False):
         self.can = can
         self.codec = codec
         self.imu = imu
@@ -80,6 +81,8 @@ class HilIO:
         self._t0 = time.monotonic()
         self._last_node_status = 0.0
         self.extended = getattr(codec, "extended", True)
+        self.realtime = realtime
+        self.notes: list[str] = []
 
     # -- the I/O thread ----------------------------------------------------------------------
     def start(self) -> None:
@@ -92,6 +95,11 @@ class HilIO:
             self._thread.join(timeout=1.0)
 
     def _run(self) -> None:
+        if self.realtime:
+            from bench.hil.realtime import try_realtime
+
+            # the IMU and ESC data path is part of the loop: just below the loop thread's priority
+            self.notes = try_realtime(priority=45)
         next_imu = 0.0
         while not self._stop.is_set():
             now = time.monotonic()

@@ -33,6 +33,7 @@ class EmulatedConfig(_Strict):
     params: dict = Field(default_factory=dict, description="plant parameters (default rig: roll, input_mode: motors)")
     esc_timeout_s: float = Field(0.1, gt=0, description="the emulated ESC's command timeout")
     log: str | None = Field(None, description="JSON-lines log of what the devices saw (default logs/<case>_rig.jsonl)")
+    realtime: bool = Field(True, description="the rig asks for SCHED_FIFO (when permitted)")
 
     @field_validator("faults")
     @classmethod

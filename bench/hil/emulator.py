@@ -297,7 +297,8 @@ def make_plant(kind: str = "quadrotor", params: dict | None = None):
 
 def run_rig(*, can: str = "pty", serial: str = "pty", baud: int = 115200, plant: str = "quadrotor",
             plant_params: dict | None = None, faults: list[str] = (), log_path=None,
-            esc_timeout_s: float = 0.1, duration_s: float | None = None, out=sys.stdout) -> None:
+            esc_timeout_s: float = 0.1, duration_s: float | None = None, realtime: bool = True,
+            out=sys.stdout) -> None:
     """Open the ports, print their paths as one JSON line, run until stopped."""
     fault_list = [Fault.parse(f) for f in faults]
     block = make_plant(plant, plant_params)
@@ -311,9 +312,14 @@ def run_rig(*, can: str = "pty", serial: str = "pty", baud: int = 115200, plant:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
+    from bench.hil.realtime import try_realtime
+
+    # a device answers on time whatever the host's load: real-time priority when permitted
+    rt_notes = try_realtime(priority=40) if realtime else ["real-time priority not requested"]
     info = {"can": {"interface": "slcan", "channel": can_port.path}, "serial": ser_port.path,
             "baud": baud, "pid": os.getpid(), "esc_timeout_s": esc_timeout_s,
-            "faults": [f"{f.kind}@{f.at_s:g}" + (f":{f.param}" if f.param else "") for f in fault_list]}
+            "faults": [f"{f.kind}@{f.at_s:g}" + (f":{f.param}" if f.param else "") for f in fault_list],
+            "realtime": not rt_notes, "notes": rt_notes}
     out.write(json.dumps(info) + "\n")
     out.flush()
     try:

@@ -61,7 +61,8 @@ class TimingStats:
 
 
 def try_realtime(priority: int = 50, cpu: int | None = None) -> list[str]:
-    """Request SCHED_FIFO ``priority`` and pin to ``cpu``; return notes on what was not permitted."""
+    """Request SCHED_FIFO ``priority`` and pin to ``cpu`` for the calling thread; return notes on
+    what was not permitted.  :func:`restore_scheduling` undoes it."""
     notes = []
     if hasattr(os, "sched_setscheduler"):
         try:
@@ -77,6 +78,25 @@ def try_realtime(priority: int = 50, cpu: int | None = None) -> list[str]:
         except (PermissionError, OSError, AttributeError) as exc:
             notes.append(f"CPU affinity to core {cpu} not set ({exc})")
     return notes
+
+
+def current_scheduling():
+    """(policy, priority, affinity) of the calling thread, to restore after the loop."""
+    try:
+        return (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority, os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return None
+
+
+def restore_scheduling(saved) -> None:
+    if saved is None:
+        return
+    policy, prio, cpus = saved
+    try:
+        os.sched_setscheduler(0, policy, os.sched_param(prio))
+        os.sched_setaffinity(0, cpus)
+    except (PermissionError, OSError):
+        pass
 
 
 class RealtimePacer:
@@ -117,20 +137,37 @@ class RealtimePacer:
         self._last_start = 0
         self.notes: list[str] = []
         self._gc_was_enabled = False
+        self._prepared = False
+        self._saved_sched = None
         #: hooks called with the idle time left before a deadline (drain logs, poll links)
         self.idle_hooks: list = []
 
-    def start(self, t0_ns: int | None = None) -> None:
-        """Arm the clock: deadline of period j is ``t0_ns + j*period``; disable the GC."""
+    def prepare(self) -> None:
+        """Real-time priority (when permitted), one full collection, then the GC off.
+
+        Call it before the loop's blocks are initialised: a collection can hold the GIL for tens
+        of milliseconds, which the I/O thread (and the IMU staleness watchdog) would feel.
+        """
+        if self._prepared:
+            return
+        self._prepared = True
+        self._saved_sched = current_scheduling()
         if self.realtime:
             self.notes = try_realtime(cpu=self.cpu)
         gc.collect()
         self._gc_was_enabled = gc.isenabled()
         gc.disable()
+
+    def start(self, t0_ns: int | None = None) -> None:
+        """Arm the clock: deadline of period j is ``t0_ns + j*period`` (default: one period from now)."""
+        self.prepare()
         self.t0_ns = self.clock() + self.period_ns if t0_ns is None else t0_ns
 
     def stop(self) -> None:
-        """Re-enable the garbage collector (idempotent)."""
+        """Re-enable the garbage collector and restore the thread's scheduling (idempotent)."""
+        restore_scheduling(self._saved_sched)
+        self._saved_sched = None
+        self._prepared = False
         if self._gc_was_enabled:
             gc.enable()
             self._gc_was_enabled = False

@@ -71,6 +71,8 @@ class RigProcess:
     def __init__(self, cfg, *, log_path: Path, baud: int):
         cmd = [sys.executable, "-m", "bench.cli", "emulate", "rig", "--baud", str(baud),
                "--plant", cfg.plant, "--esc-timeout", repr(cfg.esc_timeout_s), "--log", str(log_path)]
+        if not cfg.realtime:
+            cmd.append("--no-realtime")
         for f in cfg.faults:
             cmd += ["--fault", f]
         for k, v in cfg.params.items():
@@ -100,21 +102,43 @@ class RigProcess:
 
 # -- raw-frame recording --------------------------------------------------------------------------
 class RawBuffer:
-    """Thread-safe buffer of raw frames/bytes (deque appends), drained into the recorder by the loop."""
+    """Thread-safe buffer of raw frames/bytes (deque appends), drained into the recorder by the loop.
+
+    Serial bytes are recorded one message per direction and transaction: the bytes read between
+    two requests are joined (a paced 26-byte response arrives in many small reads, and one MCAP
+    message per read would cost the loop thread more than the frames are worth).
+    """
 
     def __init__(self, mono0_ns: int):
         self.q: deque = deque()
         self.mono0_ns = mono0_ns
+        self._rx = bytearray()
+        self._rx_t = 0
 
     def can_hook(self, direction, t_ns, can_id, data):
         self.q.append(("/hil/can", t_ns - self.mono0_ns,
                        {"dir": direction, "id": can_id, "data": base64.b64encode(data).decode()}))
 
     def serial_hook(self, direction, t_ns, data):
+        # called from the I/O thread only (the BNO055 driver's requests and reads)
+        if direction == "rx":
+            if not self._rx:
+                self._rx_t = t_ns
+            self._rx += data
+            return
+        self._flush_rx()
         self.q.append(("/hil/serial", t_ns - self.mono0_ns,
-                       {"dir": direction, "data": base64.b64encode(data).decode()}))
+                       {"dir": "tx", "data": base64.b64encode(data).decode()}))
 
-    def drain(self, rec) -> None:
+    def _flush_rx(self):
+        if self._rx:
+            data, self._rx = bytes(self._rx), bytearray()
+            self.q.append(("/hil/serial", self._rx_t - self.mono0_ns,
+                           {"dir": "rx", "data": base64.b64encode(data).decode()}))
+
+    def drain(self, rec, final: bool = False) -> None:
+        if final:
+            self._flush_rx()
         q = self.q
         while q:
             topic, t_ns, msg = q.popleft()
@@ -136,7 +160,7 @@ class _Drain:
             self.raw.drain(self.rec)
 
     def finish(self, result):
-        self.raw.drain(self.rec)
+        self.raw.drain(self.rec, final=True)
 
 
 # -- the session ---------------------------------------------------------------------------------
@@ -224,7 +248,7 @@ class Session:
         m = cfg.imu.mapping
         mapping = ImuMapping.from_config(m.model_dump())
         imu = Bno055(self.serial, mapping, timeout_s=cfg.imu.timeout_s)
-        self.io = HilIO(self.can, codec, imu, motors=cfg.esc.motors)
+        self.io = HilIO(self.can, codec, imu, motors=cfg.esc.motors, realtime=cfg.realtime_priority)
         # zero commands first: an ESC that was left spinning by a killed session stops now
         self.io.send_zero()
         imu.configure(MODE_NDOF if cfg.imu.mode == "ndof" else MODE_IMU)
@@ -241,8 +265,12 @@ class Session:
         path = path.with_name(path.stem + "_hil.mcap") if not str(self.case.record).endswith(".mcap") else path
         meta = {"case": self.case.name, "case_file": str(self.case_file), "mode": "hil",
                 "armed": str(self.arm), "hil": self.cfg.model_dump_json()}
+        # small chunks (100 loop periods, at most 0.2 s; ours): each flush runs on the loop thread
+        # and holds the GIL, so it must stay well inside one period and the IMU staleness window;
+        # a killed session loses at most one chunk
+        chunk_s = min(0.2, max(0.01, 100.0 / self.cfg.rate_hz))
         self.rec = Recorder(path, metadata=meta, attachments={self.case_file.name: self.case_file},
-                            wall_clock=True)
+                            wall_clock=True, chunk_s=chunk_s, chunk_bytes=256 * 1024)
         self.mono0_ns = time.monotonic_ns()  # recorder wall0 ~ now: event log times are wall-clock
         self.raw.mono0_ns = self.mono0_ns
         self.out.record = str(path)
@@ -316,7 +344,7 @@ class Session:
                 pass
         if self.rec is not None:
             try:
-                self.raw.drain(self.rec)
+                self.raw.drain(self.rec, final=True)
             finally:
                 self.rec.close()
         self._restore_signals()
@@ -339,6 +367,7 @@ class Session:
         n_periods = int(self.duration_s * cfg.rate_hz) + 10
         self.pacer = RealtimePacer(step_s, grace=10, max_periods=n_periods + 10,
                                    realtime=cfg.realtime_priority, cpu=cfg.cpu)
+        self.pacer.prepare()  # the GC collection now, not between the bridge's start and its first step
         observers = [_Drain(self.raw, self.rec)]
         if self.rec is not None:
             observers.insert(0, self.rec)
