@@ -117,17 +117,31 @@ def system_from_dict(data: Any, *, source: str, base_dir: str | Path | None = No
         spec = None
         problems += format_errors(_ItemsOwnErrors(exc), source=source, data=data, model=SystemFile)
 
-    def at(line) -> str:
-        return f"{source}:{line}" if line else source
-
-    lines = getattr(data, "lines", {})
     # a bad step_s is reported above; build on with a stand-in but skip the rate checks
     step_ok = spec is not None or _valid(data.get("step_s"))
     step_s = spec.step_s if spec else (float(data["step_s"]) if step_ok else 1e-3)
     system = System(step_s=step_s)
     system.metadata.update(source=source, description=str(data.get("description", "") or ""),
                            stop_time_s=spec.stop_time_s if spec else None)
+    failed = _add_blocks(system, data, spec, problems, source=source, base_dir=base_dir,
+                         check_rates=step_ok)
+    covered = _add_connections(system, data, failed, problems, source=source)
+    try:
+        system.validate()
+    except ValidationErrors as exc:
+        problems += [p for p in exc.problems if not _about_failed(p, failed, covered)]
+    if problems:
+        raise ValidationErrors(sorted(problems, key=_line_key(source)), what=source)
+    return system
 
+
+def _at(source: str, line) -> str:
+    return f"{source}:{line}" if line else source
+
+
+def _add_blocks(system: System, data, spec: SystemFile | None, problems: list[str], *,
+                source: str, base_dir, check_rates: bool) -> set[str]:
+    """Build and add every block that can be built; return the names of those that cannot."""
     blocks = data.get("blocks") if isinstance(data.get("blocks"), dict) else {}
     failed: set[str] = set()
     for name, raw in blocks.items():
@@ -137,48 +151,49 @@ def system_from_dict(data: Any, *, source: str, base_dir: str | Path | None = No
         except ValidationError:  # already reported by the whole-file validation
             failed.add(name)
             continue
-        block, errs = _build_block(str(name), bspec, raw, where=at(bline), source=source,
-                                   base_dir=base_dir)
+        block, errs = _build_block(str(name), bspec, raw, where=_at(source, bline),
+                                   source=source, base_dir=base_dir)
         problems += errs
         if block is None:
             failed.add(name)
             continue
-        if bspec.rate_hz is not None and step_ok:
+        if bspec.rate_hz is not None and check_rates:
             # checked here rather than by System.add so the message points at the rate_hz line
-            ticks = period_ticks_for(bspec.rate_hz, step_s)
+            ticks = period_ticks_for(bspec.rate_hz, system.step_s)
             if ticks is None:
                 rline = raw.lines.get("rate_hz", bline) if isinstance(raw, LocDict) else bline
-                problems.append(f"{at(rline)}: block {name!r}: rate_hz: {bspec.rate_hz:g} Hz is "
-                                f"not a whole number of {step_s:g} s master steps (period "
-                                f"{1 / bspec.rate_hz:g} s)")
+                problems.append(f"{_at(source, rline)}: block {name!r}: rate_hz: "
+                                f"{bspec.rate_hz:g} Hz is not a whole number of "
+                                f"{system.step_s:g} s master steps (period {1 / bspec.rate_hz:g} s)")
             else:
                 block.period_ticks = ticks
-        system.add(block, where=at(bline))
+        system.add(block, where=_at(source, bline))
+    return failed
 
-    covered: set[str] = set()  # inputs wired to a block that failed to build
+
+def _add_connections(system: System, data, failed: set[str], problems: list[str], *,
+                     source: str) -> set[str]:
+    """Connect every well-formed wire between built blocks; return the inputs wired to a block
+    that failed to build (so they are not also reported as unconnected)."""
+    covered: set[str] = set()
     conns = data.get("connections")
-    if isinstance(conns, list):
-        for i, item in enumerate(conns):
-            cline = conns.lines[i] if isinstance(conns, LocList) else lines.get("connections")
-            pair = _parse_connection(item)
-            if pair is None:
-                problems.append(f"{at(cline)}: connections[{i}]: expected 'src.port -> "
-                                f"dst.port' or a [src, dst] pair, got {item!r}")
-                continue
-            src, dst = pair
-            if src.partition(".")[0] in failed or dst.partition(".")[0] in failed:
-                # that block's own problem is reported; still check the end that did build
-                problems += _check_half(system, src, dst, failed, covered, where=at(cline))
-                continue
-            system.connect(src, dst, where=at(cline))
-
-    try:
-        system.validate()
-    except ValidationErrors as exc:
-        problems += [p for p in exc.problems if not _about_failed(p, failed, covered)]
-    if problems:
-        raise ValidationErrors(sorted(problems, key=_line_key(source)), what=source)
-    return system
+    if not isinstance(conns, list):
+        return covered
+    for i, item in enumerate(conns):
+        cline = conns.lines[i] if isinstance(conns, LocList) else getattr(data, "lines", {}).get(
+            "connections")
+        pair = _parse_connection(item)
+        if pair is None:
+            problems.append(f"{_at(source, cline)}: connections[{i}]: expected 'src.port -> "
+                            f"dst.port' or a [src, dst] pair, got {item!r}")
+            continue
+        src, dst = pair
+        if src.partition(".")[0] in failed or dst.partition(".")[0] in failed:
+            # that block's own problem is reported; still check the end that did build
+            problems += _check_half(system, src, dst, failed, covered, where=_at(source, cline))
+            continue
+        system.connect(src, dst, where=_at(source, cline))
+    return covered
 
 
 def _line_key(source: str):
