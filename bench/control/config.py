@@ -86,7 +86,11 @@ class EstimatorSection(_Strict):
     """Kalman filter (eq. 22-25, Tables 3-4; position: ours)."""
 
     Q: float = Field(description="process noise variance w")
-    R: list[float] = Field(min_length=1, max_length=2, description="measurement variances")
+    R: list[float] = Field(min_length=1, max_length=3, description="measurement variances, one "
+                           "per measured state")
+    measure: list[Literal["angle", "rate", "accel"]] | None = Field(
+        None, description="measured states (default: angle, rate for attitude (eq. 22-24); "
+        "angle = height and accel for altitude (eq. 25))")
     rate_hz: float = Field(100.0, gt=0)
     source: Source = "paper"
     reference: str | None = None
@@ -99,15 +103,32 @@ class Limits(_Strict):
     angle_rad: float = Field(0.17, gt=0, description="position loop tilt limit (Sec. 3.4.1)")
 
 
+class CustomModel(_Strict):
+    """A design model given as matrices (``design_model: custom``): x' = A x + B u, y = x[0]."""
+
+    A: list[list[float]]
+    B: list[list[float]]
+
+    @model_validator(mode="after")
+    def _dims(self):
+        n = len(self.A)
+        if n not in (2, 3) or any(len(r) != n for r in self.A):
+            raise ValueError(f"A: expected a 2x2 or 3x3 matrix (angle, rate[, accel]), got {n} rows")
+        if len(self.B) != n or any(len(r) != 1 for r in self.B):
+            raise ValueError(f"B: expected a {n}x1 column, got {self.B}")
+        return self
+
+
 class ControllerFile(_Strict):
     """A controller definition (``controllers/*.yaml``)."""
 
     name: str
     axis: Axis
     type: Literal["pid", "leadlag", "lqr", "lqg"]
-    design_model: Literal["motor", "rigid", "double_integrator", "none"] = Field(
+    design_model: Literal["motor", "rigid", "double_integrator", "custom", "none"] = Field(
         "motor", description="design model: motor (eq. 28-31), rigid (eq. 14-17 without the "
-        "motor), double_integrator (eq. 18-19)")
+        "motor), double_integrator (eq. 18-19), custom (matrices in 'model')")
+    model: CustomModel | None = Field(None, description="design_model custom: A and B")
     rate_hz: float = Field(100.0, gt=0, description="controller rate [Hz] (ours: 100 Hz)")
     source: Source
     reference: str | None = Field(None, description="table/equation the values come from")
@@ -137,8 +158,10 @@ class ControllerFile(_Strict):
             raise ValueError("axis 'position' is an lqg on design_model 'double_integrator'")
         if self.axis != "position" and self.design_model == "double_integrator":
             raise ValueError(f"design_model 'double_integrator' is for axis 'position', not {self.axis!r}")
+        if (self.design_model == "custom") != (self.model is not None):
+            raise ValueError("design_model 'custom' and a 'model' section go together")
         if self.type in ("lqr", "lqg") and self.design_model == "none":
             raise ValueError(f"type {self.type!r} needs a design model (motor or rigid)")
-        if self.type == "lqg" and self.axis != "position" and self.design_model != "motor":
+        if self.type == "lqg" and self.axis != "position" and self.design_model == "rigid":
             raise ValueError("an attitude/altitude lqg estimates the motor state: design_model 'motor'")
         return self

@@ -29,15 +29,38 @@ from bench.cosim.block import Port
 from bench.errors import ConfigError
 
 
-def estimator_model(vehicle, axis: str):
-    """(A, B, C) of the Kalman model of ``axis`` (eq. 22-25, bench sign convention)."""
+#: state index of each measurable state name
+STATE_INDEX = {"angle": 0, "rate": 1, "accel": 2}
+#: default measured states (eq. 22-24: angle and rate; eq. 25: height and acceleration)
+DEFAULT_MEASURE = {"attitude": ("angle", "rate"), "altitude": ("angle", "accel")}
+#: input port (name, unit) of each measured state
+MEAS_PORTS = {
+    "attitude": {"angle": ("angle", "rad"), "rate": ("rate", "rad/s"), "accel": ("accel", "rad/s2")},
+    "altitude": {"angle": ("height", "m"), "rate": ("climb_rate", "m/s"), "accel": ("acc", "m/s2")},
+}
+
+
+def _family(axis: str) -> str:
+    if axis == "altitude":
+        return "altitude"
+    if axis in ("roll", "pitch", "yaw"):
+        return "attitude"
+    raise ConfigError(f"axis: expected roll, pitch, yaw or altitude, got {axis!r}")
+
+
+def estimator_model(vehicle, axis: str, measure=None):
+    """(A, B, C) of the Kalman model of ``axis`` (eq. 22-25, bench sign convention).
+
+    ``measure`` names the measured states (``angle``/``rate``/``accel``; for altitude ``angle``
+    is the height); default eq. (22)-(25)'s C.
+    """
     from bench.control.design import axis_model
 
     A, B, _ = axis_model(vehicle, axis, "motor")
-    if axis == "altitude":
-        C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    else:
-        C = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    measure = tuple(measure or DEFAULT_MEASURE[_family(axis)])
+    C = np.zeros((len(measure), 3))
+    for i, m in enumerate(measure):
+        C[i, STATE_INDEX[m]] = 1.0
     return A, B, C
 
 
@@ -68,21 +91,22 @@ class KalmanEstimator(RateBlock):
     step_only_inputs = ("cmd",)
 
     def __init__(self, name: str, *, axis: str = "roll", Q: float = 1e-2,
-                 R=(2.5e-4, 5e-2), vehicle=None, x0=(0.0, 0.0, 0.0), rate_hz: float = 100.0,
-                 step_s: float | None = None):
+                 R=(2.5e-4, 5e-2), measure=None, model=None, vehicle=None, x0=(0.0, 0.0, 0.0),
+                 rate_hz: float = 100.0, step_s: float | None = None):
         from bench.control.design import discrete_kalman, kalman_gain
         from bench.vehicle import VehicleParams, load_vehicle
 
-        if axis == "altitude":
-            self.inputs = (Port("cmd", "1", "f_tCMD received by the plant"), Port("height", "m"),
-                           Port("acc", "m/s2"))
+        fam = _family(axis)
+        measure = tuple(measure or DEFAULT_MEASURE[fam])
+        unknown = [m for m in measure if m not in STATE_INDEX]
+        if unknown:
+            raise ConfigError(f"measure: expected angle, rate or accel, got {unknown[0]!r}")
+        self.inputs = (Port("cmd", "1", "command received by the plant"),) + tuple(
+            Port(*MEAS_PORTS[fam][m]) for m in measure)
+        if fam == "altitude":
             self.outputs = (Port("height", "m"), Port("climb_rate", "m/s"), Port("accel", "m/s2"))
-        elif axis in ("roll", "pitch", "yaw"):
-            self.inputs = (Port("cmd", "1", "torque command received by the plant"),
-                           Port("angle", "rad"), Port("rate", "rad/s"))
-            self.outputs = (Port("angle", "rad"), Port("rate", "rad/s"), Port("accel", "rad/s2"))
         else:
-            raise ConfigError(f"axis: expected roll, pitch, yaw or altitude, got {axis!r}")
+            self.outputs = (Port("angle", "rad"), Port("rate", "rad/s"), Port("accel", "rad/s2"))
         super().__init__(name, rate_hz=rate_hz, step_s=step_s)
         if isinstance(vehicle, VehicleParams):
             veh = vehicle
@@ -91,9 +115,12 @@ class KalmanEstimator(RateBlock):
         else:
             veh = load_vehicle(vehicle)
         R = np.asarray(R, float).ravel()
-        if R.size != 2:
-            raise ConfigError(f"R: expected 2 measurement variances, got {R.size}")
-        A, B, C = estimator_model(veh, axis)
+        if R.size != len(measure):
+            raise ConfigError(f"R: expected {len(measure)} measurement variances (one per measured "
+                              f"state), got {R.size}")
+        A, B, C = estimator_model(veh, axis, measure)
+        if model is not None:
+            A, B = (np.asarray(m, float) for m in model)
         # continuous design: checks observability / positive R; its poles are Tables 3-4
         self.L_cont, self.poles = kalman_gain(A, B, C, Q, R)
         self.Ad, self.Bd, self.M = discrete_kalman(A, B, B, C, Q, R, self.h)
@@ -104,7 +131,7 @@ class KalmanEstimator(RateBlock):
         self.x0 = np.asarray(x0, float).reshape(3)
         self.prior = self.x0.copy()
         self.post = self.x0.copy()
-        self._meas = np.zeros(2)
+        self._meas = np.zeros(len(measure))
 
     def discrete_poles(self) -> np.ndarray:
         """Filter poles mapped to the s-plane, log(eig(Ad - Ad M C)) / h [rad/s]."""
@@ -115,7 +142,7 @@ class KalmanEstimator(RateBlock):
         self.prior[:] = self.x0
 
     def output(self, t: float) -> None:
-        self._meas[0], self._meas[1] = self.u[1], self.u[2]
+        self._meas[:] = self.u[1:]
         self.post[:] = self.prior + self.M @ (self._meas - self.C @ self.prior)
         self.y[:] = self.post
 

@@ -103,7 +103,11 @@ def synthesize(cfg: ControllerFile, *, where_data=None) -> Design:
     out = Design(cfg=cfg, vehicle=veh, delay_s=float(delay))
     if cfg.type in ("lqr", "lqg"):
         w = _where(path, where_data, "lq")
-        A, B, C = d.axis_model(veh, cfg.axis, cfg.design_model)
+        if cfg.design_model == "custom":
+            A, B = np.asarray(cfg.model.A, float), np.asarray(cfg.model.B, float)
+            C = np.eye(1, A.shape[0])
+        else:
+            A, B, C = d.axis_model(veh, cfg.axis, cfg.design_model)
         Aa, Ba = d.servo_model(A, B, C, cfg.lq.integrator)
         K, poles = d.lqr_gain(Aa, Ba, cfg.lq.Q, cfg.lq.R, where=w)
         out.A, out.B, out.C, out.Aa, out.Ba, out.K, out.poles = A, B, C, Aa, Ba, K, poles
@@ -135,10 +139,16 @@ def synthesize(cfg: ControllerFile, *, where_data=None) -> Design:
             Q = est.Q if est else POSITION_ESTIMATOR["Q"]
             R = est.R if est else POSITION_ESTIMATOR["R"]
         else:
-            Ae, Be, Ce = estimator_model(veh, cfg.axis)
+            Ae, Be, Ce = estimator_model(veh, cfg.axis, est.measure)
+            if cfg.design_model == "custom":
+                if out.A.shape[0] != 3:
+                    raise ConfigError(f"{w}estimator: a custom design model needs 3 states "
+                                      f"(angle, rate, accel) for the Kalman model")
+                Ae, Be = out.A, out.B
             Q, R = est.Q, est.R
             if len(R) != Ce.shape[0]:
-                raise ConfigError(f"{w}estimator R: expected {Ce.shape[0]} variances, got {len(R)}")
+                raise ConfigError(f"{w}estimator R: expected {Ce.shape[0]} variances (one per "
+                                  f"measured state), got {len(R)}")
         L, ep = d.kalman_gain(Ae, Be, Ce, Q, R, where=w)
         out.est_A, out.est_B, out.est_C, out.est_L, out.est_poles = Ae, Be, Ce, L, ep
         out.extra["est_Q"], out.extra["est_R"] = Q, R
@@ -223,6 +233,8 @@ def estimator_block(name: str, file, step_s: float | None = None):
         return None
     est_data = data.get("estimator") if isinstance(data, dict) else None
     _check_rate(file, est_data, cfg.estimator.rate_hz, step_s)
-    synthesize(cfg, where_data=data)  # observability / R checks with the file's lines
+    design = synthesize(cfg, where_data=data)
+    model = (design.est_A, design.est_B) if cfg.design_model == "custom" else None
     return KalmanEstimator(name, axis=cfg.axis, Q=cfg.estimator.Q, R=cfg.estimator.R,
-                           vehicle=cfg.vehicle, rate_hz=cfg.estimator.rate_hz, step_s=step_s)
+                           measure=cfg.estimator.measure, model=model, vehicle=cfg.vehicle,
+                           rate_hz=cfg.estimator.rate_hz, step_s=step_s)

@@ -155,3 +155,76 @@ def step_metrics(t, y, u, r, *, band=0.02):
     settling = np.inf if idx.size and idx[-1] == len(y) - 1 else (t[idx[-1] + 1] if idx.size else 0.0)
     overshoot = 100 * max(0.0, (np.max(y) - r) / r)
     return settling, overshoot, float(np.max(np.abs(u)))
+
+
+class Translation(Block):
+    """x'' = -g theta, y'' = g phi (eq. 18-19), exact for piecewise-constant angles over a tick."""
+
+    inputs = (Port("phi", "rad"), Port("theta", "rad"))
+    outputs = (Port("x", "m"), Port("y", "m"))
+
+    def __init__(self, name, *, g=9.81):
+        super().__init__(name)
+        self.g = g
+        self.s = np.zeros(4)  # x, vx, y, vy
+
+    def initialize(self, t0):
+        self.s[:] = 0.0
+        self.y[:] = 0.0
+
+    def step(self, t, h):
+        ax, ay = -self.g * self.u[1], self.g * self.u[0]
+        x, vx, y, vy = self.s
+        self.s[:] = (x + vx * h + 0.5 * ax * h * h, vx + ax * h, y + vy * h + 0.5 * ay * h * h,
+                     vy + ay * h)
+        self.y[:] = self.s[0], self.s[2]
+
+
+class Schedule(Block):
+    """Piecewise-constant reference: value[i] from times[i] on (value 0 before the first time)."""
+
+    def __init__(self, name, *, times, values, unit="m"):
+        self.outputs = (Port("y", unit),)
+        super().__init__(name)
+        self.times, self.values = list(times), list(values)
+
+    def initialize(self, t0):
+        self.output(t0)
+
+    def output(self, t):
+        v = 0.0
+        for ti, vi in zip(self.times, self.values):
+            if t >= ti - 1e-12:
+                v = vi
+        self.y[0] = v
+
+    def step(self, t, h):
+        pass
+
+
+def position_loop(outer_file, inner_file, *, ref_x, ref_y, delay_s=0.06):
+    """Position controller over two inner attitude loops (roll, pitch) and the translation plant.
+
+    ``ref_x``/``ref_y`` are (times, values) schedules [s], [m].
+    """
+    from bench.control.loader import controller_block, estimator_block
+
+    s = System(step_s=H)
+    s.add(Schedule("ref_x", times=ref_x[0], values=ref_x[1]))
+    s.add(Schedule("ref_y", times=ref_y[0], values=ref_y[1]))
+    s.add(controller_block("pos", outer_file, step_s=H))
+    s.add(Translation("xy"))
+    for ax, ref in (("roll", "pos.roll_ref"), ("pitch", "pos.pitch_ref")):
+        s.add(controller_block(f"c_{ax}", inner_file, step_s=H))
+        s.add(estimator_block(f"k_{ax}", inner_file, step_s=H))
+        s.add(AxisPlant(f"p_{ax}", axis=ax))
+        s.add(TickDelay(f"d_{ax}", delay_s=delay_s))
+        s.connect(ref, f"c_{ax}.ref").connect(f"c_{ax}.cmd", f"d_{ax}.u")
+        s.connect(f"d_{ax}.y", f"p_{ax}.cmd").connect(f"d_{ax}.y", f"k_{ax}.cmd")
+        s.connect(f"p_{ax}.angle", f"k_{ax}.angle").connect(f"p_{ax}.rate", f"k_{ax}.rate")
+        for p in ("angle", "rate", "accel"):
+            s.connect(f"k_{ax}.{p}", f"c_{ax}.{p}")
+    s.connect("p_roll.angle", "xy.phi").connect("p_pitch.angle", "xy.theta")
+    s.connect("ref_x.y", "pos.ref_x").connect("ref_y.y", "pos.ref_y")
+    s.connect("xy.x", "pos.x").connect("xy.y", "pos.y")
+    return Master(s)
