@@ -71,22 +71,22 @@ def representative():
 
 
 def run(make, duration, *, recorded: bool, path: Path | None = None):
-    """(wall s including recorder close, messages, chunks) of one run."""
+    """(wall s, CPU s, messages, chunks) of one run, recorder close included."""
     from bench.cosim.master import Master
     from bench.recording.recorder import Recorder
 
     master = Master(make())
     rec = Recorder(path) if recorded else None
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     master.run(duration, history=False, observers=[rec] if rec else [])
     if rec:
         rec.close()
-    wall = time.perf_counter() - t0
-    return wall, (rec.message_count if rec else 0), (rec.chunk_count if rec else 0)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return wall, cpu, (rec.message_count if rec else 0), (rec.chunk_count if rec else 0)
 
 
 def recorder_alone(make, duration, path: Path) -> tuple[float, int]:
-    """µs per message of the recorder fed a fixed buffer (no blocks stepping)."""
+    """CPU µs per message of the recorder fed a fixed buffer (no blocks stepping)."""
     from bench.cosim.master import Master
     from bench.recording.recorder import Recorder
 
@@ -95,12 +95,12 @@ def recorder_alone(make, duration, path: Path) -> tuple[float, int]:
     rec.start(master)
     Y = master.Y.copy()
     n = round(duration / master.h)
-    t0 = time.perf_counter()
+    c0 = time.process_time()
     for k in range(n + 1):
         rec.tick(k, k * master.h, Y)
     rec.close()
-    wall = time.perf_counter() - t0
-    return wall / rec.message_count * 1e6, rec.message_count
+    cpu = time.process_time() - c0
+    return cpu / rec.message_count * 1e6, rec.message_count
 
 
 def main(argv=None) -> int:
@@ -115,18 +115,24 @@ def main(argv=None) -> int:
         make, duration = representative()
         which = f"representative basic-block loop (roll_lqg unavailable: {type(exc).__name__}: {exc})"
     tmp = Path(tempfile.mkdtemp())
-    bare = min(run(make, duration, recorded=False)[0] for _ in range(args.repeat))
+    bare = [run(make, duration, recorded=False) for _ in range(args.repeat)]
     recs = [run(make, duration, recorded=True, path=tmp / "run.mcap") for _ in range(args.repeat)]
-    wall, msgs, chunks = min(recs)
+    bare_wall, bare_cpu = min(b[0] for b in bare), min(b[1] for b in bare)
+    rec_wall, rec_cpu = min(r[0] for r in recs), min(r[1] for r in recs)
+    _, _, msgs, chunks = recs[0]
     alone, n_alone = min(recorder_alone(make, duration, tmp / "alone.mcap") for _ in range(args.repeat))
     size = (tmp / "run.mcap").stat().st_size
     print(f"system: {which}; {duration:g} s simulated at 1 kHz, best of {args.repeat}")
     print(f"messages recorded: {msgs} in {chunks} chunks, {size / 1e6:.2f} MB (zstd)")
-    print(f"unrecorded: {bare:.3f} s wall = {duration / bare:.1f}x real time")
-    print(f"recorded:   {wall:.3f} s wall = {duration / wall:.1f}x real time (target >= 30x)")
-    print(f"recorded / unrecorded wall ratio: {wall / bare:.2f}")
-    print(f"all-in cost: {(wall - bare) / msgs * 1e6:.2f} us per message (target <= 6 us)")
-    print(f"recorder alone: {alone:.2f} us per message ({n_alone} messages, no blocks stepping)")
+    print("(CPU time of this process, which a busy shared machine disturbs less than wall time)")
+    print(f"unrecorded: {bare_wall:.3f} s wall = {duration / bare_wall:.1f}x real time "
+          f"(CPU {bare_cpu:.3f} s = {duration / bare_cpu:.1f}x)")
+    print(f"recorded:   {rec_wall:.3f} s wall = {duration / rec_wall:.1f}x real time "
+          f"(CPU {rec_cpu:.3f} s = {duration / rec_cpu:.1f}x; target >= 30x)")
+    print(f"recorded / unrecorded: {rec_wall / bare_wall:.2f} wall, {rec_cpu / bare_cpu:.2f} CPU")
+    print(f"all-in cost: {(rec_cpu - bare_cpu) / msgs * 1e6:.2f} us CPU per message "
+          f"({(rec_wall - bare_wall) / msgs * 1e6:.2f} us wall; target <= 6 us)")
+    print(f"recorder alone: {alone:.2f} us CPU per message ({n_alone} messages, no blocks stepping)")
     return 0
 
 

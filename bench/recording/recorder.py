@@ -99,11 +99,13 @@ class _ChunkParts:
 
 
 def _tokens(values: np.ndarray) -> tuple[list[bytes], np.ndarray]:
-    """JSON tokens of a 1-D array and their lengths (one orjson call for the whole column).
+    """JSON number tokens of an array and their lengths, from one ``orjson`` call.
 
-    The lengths come from the comma positions in the encoded column, so no per-token ``len``.
+    ``values`` is 1-D (one column) or 2-D (fields x messages: the tokens come field after field).
+    The lengths come from the comma positions in the encoded text, so no per-token ``len``.
     """
-    raw = orjson.dumps(np.ascontiguousarray(values), option=_NUM)[1:-1]
+    raw = orjson.dumps(np.ascontiguousarray(values), option=_NUM)
+    raw = raw[2:-2].replace(b"],[", b",") if values.ndim == 2 else raw[1:-1]
     commas = np.flatnonzero(np.frombuffer(raw, dtype=np.uint8) == 0x2C)
     bounds = np.empty(commas.size + 2, dtype=np.int64)
     bounds[0], bounds[-1] = -1, len(raw)
@@ -298,26 +300,38 @@ class Recorder(Observer):
             ticks = self._ticks[:n]
             rows = self._rows[:n]
             walls = self._walls[:n] if self._walls is not None else None
-            self._last_t_ns = int(self._tick_ns(ticks[-1:])[0])
+            tns_all = self._tick_ns(ticks)
+            self._last_t_ns = int(tns_all[-1])
+            # tick and t_ns tokens are shared by every topic of the chunk: encode them once
+            tick_tok, tick_len = _tokens(ticks)
+            tns_tok, tns_len = _tokens(tns_all)
+            contiguous = int(ticks[-1] - ticks[0]) == n - 1
             for ch in self._signals:
-                sel = np.flatnonzero(ticks % ch.every == 0) if ch.every > 1 else None
-                tk = ticks if sel is None else ticks[sel]
-                m = tk.size
+                if ch.every == 1:
+                    idx = slice(None)
+                elif contiguous:  # the ticks this topic updates on are every `every`-th row
+                    idx = slice(int(-ticks[0] % ch.every), None, ch.every)
+                else:
+                    idx = np.flatnonzero(ticks % ch.every == 0)
+                if isinstance(idx, slice):
+                    tk_tok, tn_tok = tick_tok[idx], tns_tok[idx]
+                else:
+                    tk_tok = [tick_tok[i] for i in idx.tolist()]
+                    tn_tok = [tns_tok[i] for i in idx.tolist()]
+                m = len(tk_tok)
                 if m == 0:
                     continue
-                tns = self._tick_ns(tk)
-                vals = rows[:, ch.cols] if sel is None else rows[np.ix_(sel, ch.cols)]
-                encoded = [_tokens(tk), _tokens(tns)] + [_tokens(c) for c in vals.T]
-                columns = [tokens for tokens, _ in encoded]
+                vals = rows[idx][:, ch.cols]
+                val_tok, val_len = _tokens(vals.T)
+                nf = len(ch.cols)
+                columns = [tk_tok, tn_tok] + [val_tok[j * m:(j + 1) * m] for j in range(nf)]
                 # payload length = fixed template text + the tokens; known before formatting,
                 # so the binary record header is built for all m messages at once by numpy and
                 # formatted in the same pass as the JSON (one bytes object per record)
-                size = np.full(m, ch.fixed_len, dtype=np.int64)
-                for _, lengths in encoded:
-                    size += lengths
+                size = ch.fixed_len + tick_len[idx] + tns_len[idx] + val_len.reshape(nf, m).sum(axis=0)
                 seq = np.arange(ch.seq, ch.seq + m, dtype=np.int64)
                 ch.seq += m
-                lt = tns if walls is None else (walls if sel is None else walls[sel])
+                lt = tns_all[idx] if walls is None else walls[idx]
                 heads = _headers(ch.cid, seq, lt, size)
                 tpl = ch.record_template
                 parts.add([tpl % r for r in zip(heads, *columns)], size + MSG_HEAD_SIZE,

@@ -179,3 +179,20 @@ def test_wall_clock_log_time_keeps_tick_time_in_messages(tmp_path):
     assert t[-1] == pytest.approx(0.2)
     ev_lt, ev = log.messages("/bench/events")
     assert ev[0]["t_ns"] == 100_000_000 and before <= ev_lt[0] <= after
+
+
+def test_ticks_with_gaps_record_only_due_ticks(tmp_path):
+    """An observer may see non-consecutive ticks (a real-time loop that skipped some)."""
+    master = Master(roll_loop())
+    rec = Recorder(tmp_path / "g.mcap")
+    rec.start(master)
+    Y = master.Y.copy()
+    for k in (0, 1, 2, 5, 10, 11, 20, 25):
+        Y[:] = k
+        rec.tick(k, k * master.h, Y)
+    rec.close()
+    log = Log(tmp_path / "g.mcap")
+    t, u = log.series("/controller/roll:tau_x")
+    assert np.rint(t * 1000).tolist() == [0, 10, 20] and u.tolist() == [0.0, 10.0, 20.0]
+    t, phi = log.series("/plant/attitude:phi")
+    assert phi.tolist() == [0.0, 1.0, 2.0, 5.0, 10.0, 11.0, 20.0, 25.0]
