@@ -251,6 +251,9 @@ class Recorder(Observer):
                 meta = {"block": b.name, "kind": type(b).__name__, "period_ticks": str(every),
                         "rate_hz": repr(1.0 / (every * h)),
                         "units": S.dumps({p: units[p] for p in ports}).decode()}
+                limit = getattr(b, "limit", None)  # an output limit (controllers, saturations)
+                if isinstance(limit, (int, float)) and not isinstance(limit, bool):
+                    meta["limit"] = repr(float(limit))
                 sid = self._w.add_schema(f"bench{topic.replace('/', '.')}", S.SCHEMA_ENCODING,
                                          S.dumps_schema(schema))
                 cid = self._w.add_channel(topic, S.MESSAGE_ENCODING, sid, meta)

@@ -87,12 +87,20 @@ def limit_text(spec: dict) -> str:
     return "-"
 
 
-def command_limit(log, metrics: dict | None) -> float | None:
-    """The command (saturation) limit, from the metrics message or the saturation events."""
+def command_limit(log, metrics: dict | None, addresses=()) -> float | None:
+    """The command (saturation) limit: from the metrics message, else the recorded block's own
+    output ``limit`` (channel metadata), else the saturation events."""
     for src in (metrics or {}, (metrics or {}).get("metrics") or {}):
         for key in ("command_limit", "u_limit"):
             if isinstance(src.get(key), (int, float)):
                 return float(src[key])
+    for a in addresses:
+        topic = a.rpartition(":")[0]
+        if topic in log.channels and "limit" in log.channels[topic].metadata:
+            try:
+                return float(log.channels[topic].metadata["limit"])
+            except ValueError:
+                pass
     for e in log.events():
         if e.get("kind", "").startswith("saturation") and isinstance(e.get("limit"), (int, float)):
             return float(e["limit"])
@@ -182,11 +190,13 @@ def draw_step(ax, log, view, metrics_msg) -> None:
     yfinal = m.get("yfinal", r1) if m.get("yfinal") is not None else r1
     yinit = m.get("yinit", r0) if m.get("yinit") is not None else r0
     delta = abs(yfinal - yinit)
-    band = (m.get("band") or 0.02) * delta
-    band = max(band, m.get("abs_tol") or 0.0)
+    rel = (m.get("band") or 0.02) * delta
+    band = max(rel, m.get("abs_tol") or 0.0)
     t_end = m.get("t_end") or t[-1]
+    label = (f"settling band ±{100 * (m.get('band') or 0.02):g} %" if band == rel else
+             f"settling band ±{band:.3g} (floor: abs_tol)")
     ax.fill_between([t0, t_end], yfinal - band, yfinal + band, color="tab:green", alpha=0.18,
-                    label=f"settling band ±{100 * (m.get('band') or 0.02):g} %")
+                    label=label)
     ts = m.get("settling_time_s")
     if ts is not None and m.get("settled", True):
         ax.axvline(t0 + ts, color="tab:green", lw=1.0)
@@ -224,7 +234,7 @@ def draw_effort(ax, log, addresses, metrics_msg) -> None:
         for s in (1, -1):
             ax.axhline(s * spec["max"], color="tab:orange", ls="--", lw=0.9,
                        label=f"effort spec {limit_text(spec)}" if s == 1 else None)
-    lim = command_limit(log, metrics_msg)
+    lim = command_limit(log, metrics_msg, addresses)
     if lim is not None:
         lo, hi = ax.get_ylim()
         top = max(hi, 1.2 * lim)
