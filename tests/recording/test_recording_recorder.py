@@ -75,6 +75,8 @@ def test_metadata_attachments_events_metrics(loop_log, tmp_path):
     assert m["verdict"] == "fail" and m["specs"] == SPECS and m["t_ns"] == 3_000_000_000
     ch = log.channels["/controller/roll"].metadata
     assert ch["block"] == "controller" and ch["period_ticks"] == "10" and float(ch["rate_hz"]) == 100.0
+    assert ch["limit"] == "0.5"  # the block's own output limit, for the saturation shading
+    assert "limit" not in log.channels["/plant/attitude"].metadata
     # attachments given as a Path and as bytes
     f = tmp_path / "case.yaml"
     f.write_text("a: 1\n")
