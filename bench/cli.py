@@ -73,7 +73,9 @@ def main(argv: list[str] | None = None) -> int:
     from bench.errors import BenchError
 
     try:
-        cli.main(args=argv, prog_name="bench", standalone_mode=False)
+        # non-standalone click returns the code of ctx.exit(code) instead of raising it
+        code = cli.main(args=argv, prog_name="bench", standalone_mode=False)
+        return code if isinstance(code, int) else 0
     except click.exceptions.Exit as exc:
         return exc.exit_code
     except click.exceptions.Abort:
@@ -90,7 +92,6 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
-    return 0
 
 
 def exit_with(code: int) -> None:

@@ -74,8 +74,8 @@ def load_yaml_text(text: str, *, source: str = "<string>") -> Any:
         mark = exc.problem_mark or exc.context_mark
         line = f":{mark.line + 1}" if mark else ""
         raise ConfigError(f"{source}{line}: not valid YAML: {exc.problem or exc}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{source}: not valid YAML: {exc}") from None
+    except yaml.YAMLError as exc:  # e.g. a reader error on binary data: one line, not PyYAML's two
+        raise ConfigError(f"{source}: not valid YAML: {' '.join(str(exc).split())}") from None
     except (ValueError, TypeError, RecursionError) as exc:
         raise ConfigError(f"{source}: not valid YAML: {exc}") from None
 

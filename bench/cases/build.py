@@ -188,6 +188,20 @@ def _rate(block) -> float | None:
 
 def build_case(case: Case, case_file: str | Path, *, plant_override=None, delay_override: float | None = None,
                plant_spec: PlantSpec | None = None) -> Built:
+    """Build the system of ``case`` (see :func:`_build_case`); errors name the case file."""
+    from bench.errors import BenchError
+
+    try:
+        return _build_case(case, case_file, plant_override=plant_override,
+                           delay_override=delay_override, plant_spec=plant_spec)
+    except BenchError as exc:
+        if str(case_file) in str(exc):
+            raise
+        raise type(exc)(f"{case_file}: {exc}") from exc
+
+
+def _build_case(case: Case, case_file: str | Path, *, plant_override=None,
+                delay_override: float | None = None, plant_spec: PlantSpec | None = None) -> Built:
     """Build the system of ``case``.
 
     Parameters

@@ -126,13 +126,15 @@ def run_suite(paths: list[Path], *, workers: int = 1, scheduler: str | None = No
 
 # -- baseline and drift ------------------------------------------------------------------------
 def baseline_of(results: list[CaseResult]) -> dict[str, dict[str, float]]:
-    """``{case: {metric: value}}`` of every finite metric of every case that ran."""
+    """``{case: {metric: value}}`` of every finite measured metric (``specs.METRICS``) per case."""
+    from bench.cases.specs import METRICS
+
     base = {}
     for r in results:
         if r.verdict == "error":
             continue
-        base[r.case] = {k: v for k, v in r.metrics.items()
-                        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)}
+        base[r.case] = {k: v for k, v in r.metrics.items() if k in METRICS
+                        and isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)}
     return base
 
 

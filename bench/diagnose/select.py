@@ -1,7 +1,9 @@
 """Select the missing physics: BIC over singles and pairs, held-out confirmation, ties.
 
 * Every catalogue effect is fitted alone (this *is* the cheap screen); the best few
-  (``TOP_K``, ours) with positive support are then fitted in all pairs, jointly.
+  (``TOP_K``, ours) with positive support are then fitted in all pairs, jointly, and the best
+  single is paired with every other effect (a forward step: an effect that explains nothing
+  on its own while another dominates would never pass the screen).
 * ``BIC = N ln(SSE/N) + k ln N`` with k the effect parameters (the windows' free initial
   states are the same for every candidate, see :mod:`bench.diagnose.replay`).  BIC rather than
   AIC: AIC over-selects on long records.  An effect set is *valid* when removing any one of its
@@ -107,8 +109,17 @@ def explain(r: Replay, *, names=None, top_k: int = TOP_K) -> Explanation:
         singles[name] = Candidate((name,), f.params, f.sse, b, d, {name: d}, d > THRESHOLD)
     ranked = sorted(singles.values(), key=lambda c: c.bic)
     screened = [c for c in ranked if c.delta_bic > 0][:top_k]
+    combos = list(itertools.combinations(screened, 2))
+    if ranked and ranked[0].delta_bic > THRESHOLD:
+        # forward step from the best single over the whole catalogue: a second effect that does
+        # nothing alone (a 30 ms delay under a damping error) never makes the screen
+        lead = ranked[0]
+        seen = {frozenset(c.names[0] for c in pair) for pair in combos}
+        for other in ranked[1:]:
+            if frozenset((lead.names[0], other.names[0])) not in seen:
+                combos.append((lead, other))
     pairs: list[Candidate] = []
-    for a, b_ in itertools.combinations(screened, 2):
+    for a, b_ in combos:
         names2 = tuple(sorted((a.names[0], b_.names[0]), key=list(CATALOGUE).index))
         start = {a.names[0]: a.params[a.names[0]], b_.names[0]: b_.params[b_.names[0]]}
         f = fit_set(r, names2, coords, start=start)

@@ -30,7 +30,7 @@ import numpy as np
 from bench.cosim.block import Block, Port, StopSimulation
 from bench.errors import ConfigError, HardwareError
 from bench.hil.bno055 import Bno055, ImuSample
-from bench.hil.dronecan_esc import EscStatus, command_value
+from bench.hil.dronecan_esc import EscHeartbeat, EscStatus, command_value
 
 #: plant outputs the bridge measures, from the IMU sample
 _IMU_OUTPUTS = ("phi", "theta", "psi", "p", "q", "r", "acc_x", "acc_y", "acc_z")
@@ -131,9 +131,10 @@ class HilIO:
                 return
             t_ns = time.monotonic_ns()
             got = self.codec.feed(msg.arbitration_id, bytes(msg.data), t_ns)
-            if isinstance(got, EscStatus):
+            if isinstance(got, (EscStatus, EscHeartbeat)):
                 with self._lock:
-                    self.status[got.esc_index] = got
+                    if isinstance(got, EscStatus):
+                        self.status[got.esc_index] = got
                     self.status_t[got.esc_index] = t_ns
                     self.status_count += 1
 

@@ -34,6 +34,8 @@ class EmulatedConfig(_Strict):
     esc_timeout_s: float = Field(0.1, gt=0, description="the emulated ESC's command timeout")
     log: str | None = Field(None, description="JSON-lines log of what the devices saw (default logs/<case>_rig.jsonl)")
     realtime: bool = Field(True, description="the rig asks for SCHED_FIFO (when permitted)")
+    command_delay_s: float | None = Field(None, ge=0, description="ESC-to-plant delay; default the "
+                                          "vehicle's delay_s for the rig axis (0.06 s roll, Sec. 3.1.5)")
 
     @field_validator("faults")
     @classmethod

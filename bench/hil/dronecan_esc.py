@@ -51,6 +51,16 @@ class EscStatus:
 
 
 @dataclass(frozen=True)
+class EscHeartbeat:
+    """A complete, CRC-checked Status transfer from an ESC node already decoded once (fast path:
+    the watchdog needs to know the ESC is alive, not to unpack every field)."""
+
+    node_id: int
+    esc_index: int
+    t_ns: int = 0
+
+
+@dataclass(frozen=True)
 class NodeStatusMsg:
     """One ``uavcan.protocol.NodeStatus`` (341) message."""
 
@@ -88,7 +98,8 @@ class DroneCanCodec:
         Transfer priority 0 (highest) .. 31 for RawCommand; 16 is the notes' worked example.
     """
 
-    def __init__(self, *, node_id: int = 100, priority: int = 16, status_priority: int = 20):
+    def __init__(self, *, node_id: int = 100, priority: int = 16, status_priority: int = 20,
+                 decode_every: int = 1):
         if not 1 <= node_id <= 127:
             raise ValueError(f"DroneCAN node id: expected 1..127, got {node_id}")
         if not 0 <= priority <= 31:
@@ -100,6 +111,12 @@ class DroneCanCodec:
         self._partial: dict[tuple[int, int], list] = {}
         self.errors = 0
         self._dc = _dronecan()
+        #: unpack every n-th Status of a known ESC node in full; the others only CRC-check
+        #: (dronecan's bit-level unpacking costs ~0.4 ms a transfer in Python)
+        self.decode_every = max(1, int(decode_every))
+        self._esc_of_node: dict[int, int] = {}
+        self._seen: dict[int, int] = {}
+        self._status_crc = self._dc.uavcan.equipment.esc.Status.base_crc  # noqa: SLF001
 
     # -- encoding ----------------------------------------------------------------------------
     def _frames(self, payload, priority: int, transfer_id: int | None = None) -> list[tuple[int, bytes]]:
@@ -176,11 +193,17 @@ class DroneCanCodec:
         dtid = (can_id >> 8) & 0xFFFF
         if dtid not in (STATUS_ID, NODE_STATUS_ID, RAW_COMMAND_ID) or can_id & 0x7F == 0:
             return None
+        node = can_id & 0x7F
+        if dtid == STATUS_ID and self.decode_every > 1 and node in self._esc_of_node:
+            n = self._seen[node] = self._seen.get(node, 0) + 1
+            if n % self.decode_every:
+                return self._heartbeat(frames, node, t_ns)
         tr = dc.transport.Transfer()
         try:
             tr.from_frames(frames)
             p = tr.payload
             if dtid == STATUS_ID:
+                self._esc_of_node[tr.source_node_id] = int(p.esc_index)
                 return EscStatus(tr.source_node_id, int(p.esc_index), int(p.error_count),
                                  float(p.voltage), float(p.current), float(p.temperature), int(p.rpm),
                                  int(p.power_rating_pct), t_ns)
@@ -190,3 +213,23 @@ class DroneCanCodec:
         except Exception:  # noqa: BLE001 - dronecan raises TransferError, IndexError, ValueError...
             self.errors += 1
             return None
+
+
+    def _heartbeat(self, frames, node: int, t_ns: int) -> "EscHeartbeat | None":
+        """Check tail flags and the transfer CRC only."""
+        from dronecan.transport import common
+
+        toggle = 0
+        for i, f in enumerate(frames):
+            tail = f.bytes[-1]
+            if (tail & 0x20) != toggle or bool(tail & 0x80) != (i == 0) or bool(tail & 0x40) != (i == len(frames) - 1):
+                self.errors += 1
+                return None
+            toggle ^= 0x20
+        payload = b"".join(bytes(f.bytes[:-1]) for f in frames)
+        if len(frames) > 1:
+            crc = common.crc16_from_bytes(payload[2:], initial=self._status_crc)
+            if crc != payload[0] | (payload[1] << 8):
+                self.errors += 1
+                return None
+        return EscHeartbeat(node, self._esc_of_node[node], t_ns)

@@ -25,9 +25,11 @@ def emulate():
 @click.option("--esc-timeout", default=0.1, show_default=True, help="ESC command timeout [s].")
 @click.option("--log", "log_path", type=click.Path(dir_okay=False), help="JSON-lines log of what the devices saw.")
 @click.option("--duration", type=float, help="Stop after this many seconds (default: until SIGTERM/Ctrl-C).")
+@click.option("--command-delay", type=float, default=None,
+              help="Delay [s] between the ESC and the plant (default: the vehicle's delay_s for the rig axis).")
 @click.option("--realtime/--no-realtime", default=True, show_default=True,
               help="Ask for SCHED_FIFO (the JSON line says whether it was granted).")
-def rig(can_url, serial_url, baud, plant, params, faults, esc_timeout, log_path, duration, realtime):
+def rig(can_url, serial_url, baud, plant, params, faults, esc_timeout, log_path, duration, command_delay, realtime):
     """Run a plant in real time behind an emulated DroneCAN ESC and BNO055.
 
     Prints the device paths as one JSON line on stdout, e.g.
@@ -45,4 +47,4 @@ def rig(can_url, serial_url, baud, plant, params, faults, esc_timeout, log_path,
         plant_params[key] = load_yaml_text(value, source=f"--param {key}")
     run_rig(can=can_url, serial=serial_url, baud=baud, plant=plant, plant_params=plant_params,
             faults=list(faults), log_path=log_path, esc_timeout_s=esc_timeout, duration_s=duration,
-            realtime=realtime)
+            realtime=realtime, command_delay_s=command_delay)

@@ -119,7 +119,7 @@ class Rig:
     def __init__(self, can_port: FdPort, serial_port: FdPort, plant, *, step_s: float = 1e-3,
                  baud: int = 115200, esc_timeout_s: float = 0.1, status_rate_hz: float = 20.0,
                  faults: list[Fault] | None = None, log_path=None, mapping: B.ImuMapping | None = None,
-                 seed: int = 0):
+                 seed: int = 0, command_delay_s: float = 0.0):
         self.can = can_port
         self.ser = serial_port
         self.plant = plant
@@ -141,6 +141,11 @@ class Rig:
         self._serial_q: deque[tuple[float, bytes]] = deque()  # (time the byte is on the wire, byte)
         self._line_free = 0.0
         self._can_delayed: deque[tuple[float, int, bytes]] = deque()
+        # the vehicle's measured command-to-response delay (Sec. 3.1.5), applied between the ESC
+        # and the plant so the rig responds like the vehicle the controller was designed for
+        self.command_delay_s = command_delay_s
+        self._cmd_fifo: deque[tuple[float, list[float]]] = deque()
+        self._m_applied = [0.0, 0.0, 0.0, 0.0]
         self.running = True
         self.k = 0
 
@@ -199,9 +204,24 @@ class Rig:
             _, can_id, data = self._can_delayed.popleft()
             self.can.write(encode_frame(can_id, data))
 
+    def _delayed_m_cmd(self, now: float) -> list[float]:
+        m = self.esc.m_cmd()
+        if self.command_delay_s <= 0:
+            return m
+        if self.esc.timed_out:  # the ESC's own timeout stops the motor at once
+            self._cmd_fifo.clear()
+            self._m_applied = [0.0] * 4
+            return self._m_applied
+        fifo = self._cmd_fifo
+        if not fifo or fifo[-1][1] != m:
+            fifo.append((now + self.command_delay_s, m))
+        while fifo and fifo[0][0] <= now:
+            self._m_applied = fifo.popleft()[1]
+        return self._m_applied
+
     def _step_plant(self, now: float) -> None:
         p = self.plant
-        m = self.esc.m_cmd()
+        m = self._delayed_m_cmd(now)
         for i, idx in enumerate(self._in_idx):
             p.u[idx] = m[i]
         t = self.k * self.step_s
@@ -295,17 +315,36 @@ def make_plant(kind: str = "quadrotor", params: dict | None = None):
     return make_block(kind, "plant", p, where="emulated rig")
 
 
+def vehicle_delay(block, *, fusion_rate_hz: float = 100.0, baud: int = 115200) -> float:
+    """ESC-to-plant delay [s] that reproduces the vehicle's measured delay for the rig axis.
+
+    The paper's 60 ms (Sec. 3.1.5) runs from the command to the response onset *seen by the
+    IMU*, so it includes the sensing path.  The emulated BNO055 adds that path itself: on average
+    half a fusion period of hold (5 ms at 100 Hz) plus the 30 bytes of a burst read on the wire
+    (2.6 ms at 115200 baud).  The rig therefore delays the commands by the vehicle's delay minus
+    that sensing latency, so the whole loop has the measured delay (0 for free flight or a plant
+    without a vehicle).
+    """
+    vehicle, rig = getattr(block, "vehicle", None), getattr(block, "rig", None)
+    if vehicle is None or rig not in ("roll", "pitch", "yaw", "altitude"):
+        return 0.0
+    sensing = 0.5 / fusion_rate_hz + (4 + 2 + B.BURST_LEN) * 10.0 / baud
+    return max(0.0, float(getattr(vehicle.delay_s, rig)) - sensing)
+
+
 def run_rig(*, can: str = "pty", serial: str = "pty", baud: int = 115200, plant: str = "quadrotor",
             plant_params: dict | None = None, faults: list[str] = (), log_path=None,
             esc_timeout_s: float = 0.1, duration_s: float | None = None, realtime: bool = True,
-            out=sys.stdout) -> None:
+            command_delay_s: float | None = None, out=sys.stdout) -> None:
     """Open the ports, print their paths as one JSON line, run until stopped."""
     fault_list = [Fault.parse(f) for f in faults]
     block = make_plant(plant, plant_params)
     can_port = open_port(can, 115200)
     ser_port = open_port(serial, baud)
+    if command_delay_s is None:
+        command_delay_s = vehicle_delay(block, baud=baud)
     rig = Rig(can_port, ser_port, block, baud=baud, esc_timeout_s=esc_timeout_s, faults=fault_list,
-              log_path=log_path)
+              log_path=log_path, command_delay_s=command_delay_s)
 
     def _stop(signum, frame):
         rig.running = False
@@ -318,6 +357,7 @@ def run_rig(*, can: str = "pty", serial: str = "pty", baud: int = 115200, plant:
     rt_notes = try_realtime(priority=40) if realtime else ["real-time priority not requested"]
     info = {"can": {"interface": "slcan", "channel": can_port.path}, "serial": ser_port.path,
             "baud": baud, "pid": os.getpid(), "esc_timeout_s": esc_timeout_s,
+            "command_delay_s": command_delay_s,
             "faults": [f"{f.kind}@{f.at_s:g}" + (f":{f.param}" if f.param else "") for f in fault_list],
             "realtime": not rt_notes, "notes": rt_notes}
     out.write(json.dumps(info) + "\n")

@@ -143,7 +143,7 @@ class RealtimePacer:
         self.idle_hooks: list = []
 
     def prepare(self) -> None:
-        """Real-time priority (when permitted), one full collection, then the GC off.
+        """One full collection, then the GC off (idempotent).
 
         Call it before the loop's blocks are initialised: a collection can hold the GIL for tens
         of milliseconds, which the I/O thread (and the IMU staleness watchdog) would feel.
@@ -151,16 +151,21 @@ class RealtimePacer:
         if self._prepared:
             return
         self._prepared = True
-        self._saved_sched = current_scheduling()
-        if self.realtime:
-            self.notes = try_realtime(cpu=self.cpu)
         gc.collect()
         self._gc_was_enabled = gc.isenabled()
         gc.disable()
 
     def start(self, t0_ns: int | None = None) -> None:
-        """Arm the clock: deadline of period j is ``t0_ns + j*period`` (default: one period from now)."""
+        """Real-time priority (when permitted), then arm the clock: deadline of period j is
+        ``t0_ns + j*period`` (default: one period from now).
+
+        Priority is raised here, at the first tick, not in :meth:`prepare`: building a system
+        (controller design) at SCHED_FIFO would starve the devices' threads and processes.
+        """
         self.prepare()
+        self._saved_sched = current_scheduling()
+        if self.realtime:
+            self.notes = try_realtime(cpu=self.cpu)
         self.t0_ns = self.clock() + self.period_ns if t0_ns is None else t0_ns
 
     def stop(self) -> None:

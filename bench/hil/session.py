@@ -37,7 +37,7 @@ from collections import deque
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from bench.errors import BenchError, ConfigError, HardwareError, NonFiniteError
+from bench.errors import BenchError, ConfigError, HardwareError, NonFiniteError, SimulationError
 from bench.hil.config import HilConfig, load_hil
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -73,6 +73,8 @@ class RigProcess:
                "--plant", cfg.plant, "--esc-timeout", repr(cfg.esc_timeout_s), "--log", str(log_path)]
         if not cfg.realtime:
             cmd.append("--no-realtime")
+        if cfg.command_delay_s is not None:
+            cmd += ["--command-delay", repr(cfg.command_delay_s)]
         for f in cfg.faults:
             cmd += ["--fault", f]
         for k, v in cfg.params.items():
@@ -238,7 +240,7 @@ class Session:
         if cfg.esc.protocol == "dronecan":
             from bench.hil.dronecan_esc import DroneCanCodec
 
-            codec = DroneCanCodec(node_id=cfg.esc.node_id, priority=cfg.esc.priority)
+            codec = DroneCanCodec(node_id=cfg.esc.node_id, priority=cfg.esc.priority, decode_every=10)
         else:
             from bench.cases.schema import resolve
             from bench.hil.dbc_esc import DbcEscCodec
@@ -397,9 +399,18 @@ class Session:
         try:
             result = run_case(self.case_file, case=hil_case, record=False, write_json=False,
                               plant_override=bridge, observers=observers, pacer=self.pacer)
+        except (BenchError, NonFiniteError, KeyboardInterrupt):
+            raise
+        except Exception:
+            # a failsafe can end the run before the case's step event, where the spec evaluation
+            # has nothing to measure: the failsafe is the outcome, not the evaluation's error
+            if not bridge.failsafe_reason:
+                raise
+            result = None
         finally:
             self.pacer.stop()
-        self.out.result = result.as_dict()
+        if result is not None:
+            self.out.result = result.as_dict()
         if bridge.failsafe_reason:
             self.out.reason, self.out.detail = bridge.failsafe_reason, bridge.failsafe_detail
         self._result = result
@@ -475,7 +486,9 @@ def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s
         except Exception as exc:
             s.hold_zero(s.cfg.failsafe_s)
             s.event("failsafe", reason="error", detail=f"{type(exc).__name__}: {exc}")
-            raise
+            # one line for the user (zero commands were sent, the log is closed below)
+            raise SimulationError(f"HIL session {s.case.name}: {type(exc).__name__}: {exc}; "
+                                  f"zero commands sent for {s.cfg.failsafe_s:g} s") from exc
         s.hold_zero(s.cfg.failsafe_s)
         s.out.reason, s.out.detail = reason, detail or ""
         s.timing()
