@@ -75,7 +75,9 @@ def ports(*specs: str | tuple[str, str] | Port) -> tuple[Port, ...]:
 
 
 class StopSimulation(Exception):
-    """Raised by a block from :meth:`Block.step` to end the run cleanly.
+    """Raised by a block from :meth:`Block.step` (or :meth:`Block.output`) to end the run cleanly.
+
+    From ``output`` the tick in progress is dropped and the run ends with the last whole tick.
 
     The FMU block raises it when an FMU returns ``terminateSimulation`` (FMI 3) or
     ``fmi2Discard`` with ``fmi2Terminated`` (FMI 2).  The master records the time, the block

@@ -322,6 +322,13 @@ class Master:
                                 ob.tick(kk, t, Y)
                         break
                     k += 1
+            except StopSimulation as stop:  # raised from an output (a HIL link giving up, ...)
+                if blk is None:
+                    raise SimulationError(f"t = {(k0 + k) * h:.6g} s: StopSimulation raised "
+                                          f"outside a block ({stop.reason})") from stop
+                # tick k is incomplete: the run ends with the last whole tick
+                stopped_by, reason = blk.name, stop.reason
+                k -= 1
             except BenchError:
                 raise
             except Exception as exc:  # a bug in a block: say which block, when, and what
@@ -330,11 +337,12 @@ class Master:
                 raise SimulationError(f"t = {(k0 + k) * h:.6g} s: {what} failed: "
                                       f"{type(exc).__name__}: {exc}") from exc
             wall = _time.perf_counter() - wall0
-            n = k + 1
+            n = k + 1  # rows recorded (0 when the very first output pass asked to stop)
             time_arr = (k0 + np.arange(n)) * h if history else np.empty(0)
             sig = hist[:n].T.copy() if hist is not None else np.empty((Y.size, 0))
             result = RunResult(time_arr, sig, list(self.names), list(self.units),
-                               stop_time=(k0 + k) * h, ticks=k, stopped_by=stopped_by,
+                               stop_time=(k0 + max(k, 0)) * h, ticks=max(k, 0),
+                               stopped_by=stopped_by,
                                stop_reason=reason, wall_s=wall)
             return result
         finally:

@@ -346,3 +346,20 @@ def test_a_bug_in_a_block_is_one_line_naming_block_time_and_phase(where):
                 "step": "t = 0.003 s: block 'bug' step failed: KeyError"}[where]
     assert msg.startswith(expected), msg
     assert isinstance(exc.value.__cause__, (ZeroDivisionError, KeyError))
+
+
+def test_stop_simulation_from_an_output_ends_with_the_last_whole_tick():
+    class Link(Block):
+        outputs = ports("imu")
+
+        def output(self, t):
+            if t >= 0.0049:
+                raise StopSimulation("IMU stale")
+            self.y[0] = t
+
+        def step(self, t, h):
+            pass
+
+    r = Master(build([Clock(), Link("link")], [])).run(1.0)
+    assert r.stopped_by == "link" and r.stop_reason == "IMU stale"
+    assert r.ticks == 4 and r.time[-1] == pytest.approx(0.004) and r["link.imu"][-1] == 0.004
