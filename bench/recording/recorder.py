@@ -148,8 +148,9 @@ class Recorder(Observer):
         Approximate upper bound of a chunk's uncompressed size [bytes].
     compression : {"zstd", "lz4", "none"}
     wall_clock : bool
-        Use the wall clock (ns since the epoch) as log time (HIL): signals get the time their tick
-        was seen, events and raw frames the time they were posted; ``t_ns`` stays the tick time.
+        Use the wall clock (ns since the epoch) as log time (HIL, real-time runs): signals get the
+        time their tick was seen; events and raw frames, whose ``t_s``/``t_ns`` count from the
+        recorder's creation, get ``wall0_ns + t_ns``.  ``t_ns`` in the message stays as given.
 
     Examples
     --------
@@ -202,6 +203,8 @@ class Recorder(Observer):
         self._n = 0
         self._cap = 0
         self._last_t_ns = 0
+        #: wall clock [ns since the epoch] when the recorder was created (``wall_clock`` log times)
+        self.wall0_ns = time.time_ns()
         self._events_cid = self._fixed_channel(S.EVENTS_TOPIC, "bench.event", S.EVENT_SCHEMA)
         self._metrics_cid = self._fixed_channel(S.METRICS_TOPIC, "bench.metrics", S.METRICS_SCHEMA)
 
@@ -374,9 +377,9 @@ class Recorder(Observer):
         return round(t_s * 1e9)
 
     def _log_time(self, t_ns: int) -> int:
-        # wall-clock logs (HIL) stamp events and raw frames when they are posted, as they happen;
-        # ``t_ns`` in the message keeps the tick time
-        return time.time_ns() if self.wall_clock else t_ns
+        # wall-clock logs (HIL, real time): events and raw frames carry their time since the
+        # recorder was created, so their log time is that offset from the creation wall time
+        return self.wall0_ns + t_ns if self.wall_clock else t_ns
 
     def _queue(self, t_ns: int, order: int, cid: int, payload: bytes) -> None:
         self._check_open()

@@ -170,8 +170,10 @@ def test_wall_clock_log_time_keeps_tick_time_in_messages(tmp_path):
 
     before = time.time_ns()
     with Recorder(tmp_path / "w.mcap", wall_clock=True) as rec:
+        created = time.time_ns()
         Master(roll_loop()).run(0.2, observers=[rec])
         rec.event(0.1, "fault", what="test")
+        rec.write("/hil/can", 5_000_000, {"id": 1})
     after = time.time_ns()
     log = Log(tmp_path / "w.mcap")
     lt, msgs = log.messages("/plant/attitude")
@@ -179,8 +181,12 @@ def test_wall_clock_log_time_keeps_tick_time_in_messages(tmp_path):
     assert [m["t_ns"] for m in msgs[:3]] == [0, 1_000_000, 2_000_000]
     t, _ = log.series("/plant/attitude:phi")  # signals are read on the tick time
     assert t[-1] == pytest.approx(0.2)
+    # events and raw frames: log time = recorder creation wall time + their time offset
     ev_lt, ev = log.messages("/bench/events")
-    assert ev[0]["t_ns"] == 100_000_000 and before <= ev_lt[0] <= after
+    assert ev[0]["t_ns"] == 100_000_000 and before <= ev_lt[0] - 100_000_000 <= created
+    assert ev_lt[0] - 100_000_000 == rec.wall0_ns
+    can_lt, _ = log.messages("/hil/can")
+    assert can_lt[0] == rec.wall0_ns + 5_000_000
 
 
 def test_ticks_with_gaps_record_only_due_ticks(tmp_path):
