@@ -383,7 +383,12 @@ class Recorder(Observer):
 
     def _queue(self, t_ns: int, order: int, cid: int, payload: bytes) -> None:
         self._check_open()
-        self._pending.append((self._log_time(t_ns), order, cid, payload))
+        lt = self._log_time(t_ns)
+        # bounded in time when no run fills the chunk buffer (a recorder used only through
+        # write(), e.g. an identification experiment): a chunk covers [t_first, t_first + chunk_s)
+        if self._pending and self._n == 0 and lt - self._pending[0][0] >= self.chunk_s * 1e9:
+            self._flush()
+        self._pending.append((lt, order, cid, payload))
         self._pending_bytes += len(payload) + MSG_HEAD_SIZE
         if self._pending_bytes >= self.chunk_bytes:
             self._flush()

@@ -204,3 +204,15 @@ def test_ticks_with_gaps_record_only_due_ticks(tmp_path):
     assert np.rint(t * 1000).tolist() == [0, 10, 20] and u.tolist() == [0.0, 10.0, 20.0]
     t, phi = log.series("/plant/attitude:phi")
     assert phi.tolist() == [0.0, 1.0, 2.0, 5.0, 10.0, 11.0, 20.0, 25.0]
+
+
+def test_write_only_recorder_chunks_by_time(tmp_path):
+    """Without a run (an identification experiment writing samples), chunks still close every chunk_s."""
+    with Recorder(tmp_path / "x.mcap", chunk_s=0.5) as rec:
+        for k in range(3000):  # 3 s at 1 kHz
+            rec.write("/sysid/sample", k * 1_000_000, {"m_cmd": k / 3000, "thrust_n": 0.1 * k})
+    with open(tmp_path / "x.mcap", "rb") as fh:
+        idx = make_reader(fh).get_summary().chunk_indexes
+    assert len(idx) == 6 and all(c.message_end_time - c.message_start_time < 500_000_000 for c in idx)
+    t, v = Log(tmp_path / "x.mcap").series("/sysid/sample:thrust_n")
+    assert t.size == 3000 and v[-1] == pytest.approx(299.9)
