@@ -18,12 +18,13 @@ import statistics
 import sys
 import time
 from collections import defaultdict
+from dataclasses import replace
 
 from bench.diagnose.cards import ModelCard
 from bench.diagnose.core import diagnose
 from bench.signals import Signals
 from bench.truthsim import simulate
-from bench.truthsim.concealed import SET
+from bench.truthsim.concealed import SET, Concealed
 
 CARD = ModelCard(kind="transfer_function", name="roll_axis", input="u", output="roll",
                  num=[2687.0], den=[1.0, 15.36, 0.0, 0.0])
@@ -52,9 +53,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-v", "--verbose", action="store_true")
     ap.add_argument("--only", help="one category")
+    ap.add_argument("--dev", action="store_true",
+                    help="the development twin: same specs, other seeds (tune on this, never on the set)")
     args = ap.parse_args(argv)
     rows = defaultdict(list)
-    for item in SET:
+    items = SET
+    if args.dev:
+        items = tuple(Concealed(replace(c.spec, seed=c.spec.seed + 100000, name="dev_" + c.spec.name),
+                                c.expect) for c in SET)
+    for item in items:
         if args.only and item.spec.category != args.only:
             continue
         data = simulate(item.spec)
