@@ -283,6 +283,10 @@ class HILBridge(Block):
 
     def step(self, t: float, h: float) -> None:
         now = time.monotonic_ns()
+        if self._last_step_ns is None:
+            # the staleness clock starts at the first step: between initialize() and here the
+            # master starts its observers (the recorder writes its schemas) on this thread
+            self._last_sample_ns = max(self._last_sample_ns, now)
         dt = h if self._last_step_ns is None else max(h, (now - self._last_step_ns) * 1e-9)
         self._last_step_ns = now
         m = self.motor_commands()

@@ -187,3 +187,23 @@ def test_dbc_codec_round_trip():
     s = c.feed(sid, sdata, 9)
     assert s.esc_index == 3 and s.rpm == -500 and s.voltage_v == pytest.approx(15.2)
     assert c.feed(sid, b"\x01", 0) is None and c.errors == 1
+
+
+def test_status_fast_path_checks_crc_and_decodes_every_nth():
+    from bench.hil.dronecan_esc import EscHeartbeat
+
+    esc, bench = DroneCanCodec(node_id=22), DroneCanCodec(node_id=100, decode_every=3)
+    kinds = []
+    for k in range(7):
+        frames = esc.esc_status(esc_index=2, rpm=k)
+        out = [bench.feed(i, d) for i, d in frames][-1]
+        kinds.append(type(out).__name__)
+        assert out.esc_index == 2 and out.node_id == 22
+    # the first transfer of a node is always decoded (it maps the node to its ESC index)
+    assert kinds == ["EscStatus", "EscHeartbeat", "EscHeartbeat", "EscStatus", "EscHeartbeat",
+                     "EscHeartbeat", "EscStatus"]
+    frames = esc.esc_status(esc_index=2, rpm=99)
+    i, d = frames[1]
+    assert [bench.feed(*f) for f in (frames[0], (i, bytes([d[0] ^ 1]) + d[1:]), frames[2])][-1] is None
+    assert bench.errors == 1
+    assert isinstance(EscHeartbeat(1, 2), EscHeartbeat)
