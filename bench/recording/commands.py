@@ -6,7 +6,6 @@ Heavy imports (numpy, matplotlib) happen inside the commands.
 
 from __future__ import annotations
 
-import json
 import sys
 
 import click
@@ -14,6 +13,13 @@ import click
 
 def _err(text: str = "") -> None:
     click.echo(text, err=True)
+
+
+def _json(obj) -> str:
+    """Strict JSON for ``--json`` (non-finite numbers become null, odd objects strings)."""
+    import orjson
+
+    return orjson.dumps(obj, default=str, option=orjson.OPT_SERIALIZE_NUMPY).decode()
 
 
 @click.group("log")
@@ -77,7 +83,7 @@ def info_cmd(file, as_json):
 
     info = Log(file).info()
     if as_json:
-        click.echo(json.dumps(info.to_dict(), default=str, allow_nan=False))
+        click.echo(_json(info.to_dict()))
     else:
         print_info(info)
 
@@ -95,7 +101,7 @@ def recover_cmd(file, output, as_json):
 
     r = recover(file, output)
     if as_json:
-        click.echo(json.dumps(asdict(r)))
+        click.echo(_json(asdict(r)))
     else:
         state = "was complete" if r.was_complete else f"was truncated ({r.reason})"
         _err(f"{r.source} {state}: wrote {r.output} with {r.chunks} chunks, {r.messages} messages "
@@ -153,7 +159,7 @@ def compare_cmd(a, b, signals, output, as_json):
 
     rows = compare_logs(Log(a), Log(b), list(signals) or None, output)
     if as_json:
-        click.echo(json.dumps({"output": str(output), "signals": rows}, allow_nan=False, default=str))
+        click.echo(_json({"output": str(output), "signals": rows}))
     else:
         _err(f"{'signal':<32} {'NRMSE':>10} {'max |A-B|':>12}")
         for r in rows:
