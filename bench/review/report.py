@@ -121,10 +121,24 @@ def build_report(log, *, figure_png: bytes | None = None) -> str:
               ["case wall time [s]", m.get("wall_s")],
               ["stopped by", run.get("stopped_by") or m.get("stopped_by")]]
     parts.append(_table(["quantity", "value"], timing, num_cols=(1,)))
+    blocks = meta.get("system", {}).get("blocks")
+    if isinstance(blocks, list) and blocks:
+        step = float(meta["system"].get("step_s") or 0) or None
+
+        def ports(ps):
+            return ", ".join(f"{p.get('name')} [{p.get('unit')}]" for p in ps or [])
+
+        parts.append("<h2>System</h2>" + _table(
+            ["block", "kind", "rate [Hz]", "feedthrough", "inputs", "outputs"],
+            [[b.get("name"), b.get("kind"),
+              1.0 / (b.get("period_ticks", 1) * step) if step else None, b.get("feedthrough"),
+              ports(b.get("inputs")), ports(b.get("outputs"))] for b in blocks], num_cols=(2,)))
     parts.append("<h2>Parameters and metadata</h2>")
     for name, md in meta.items():
         if name == "run":
             continue
+        if name == "system":
+            md = {k: v for k, v in md.items() if k != "blocks"}  # shown as the System table
         rows = []
         for k, v in md.items():
             if isinstance(v, str) and v[:1] in "{[":

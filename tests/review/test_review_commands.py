@@ -188,6 +188,8 @@ def test_report_is_self_contained_with_the_spec_table(loop_log, tmp_path, capsys
     assert [r[0] for r in body] == ["roll settling", "roll overshoot", "roll effort"]
     assert [r[3] for r in body] == ["0.7~1", "<= 5", "<= 0.3"]
     assert [r[4] for r in body] == ["pass", "fail", "pass"]
+    system = next(t for t in p.tables if t[0][:3] == ["block", "kind", "rate [Hz]"])
+    assert [(r[0], r[2]) for r in system[1:]] == [("ref", "1000"), ("controller", "100"), ("plant", "1000")]
     assert len(p.imgs) == 1 and p.imgs[0].startswith("data:image/png;base64,")
     assert p.links == []  # nothing to fetch: no scripts, stylesheets or remote images
     assert re.search(r"real-time factor</td><td class=\"num\">\d", html)
