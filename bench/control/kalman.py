@@ -16,8 +16,9 @@ x[k+1|k] = Ad x[k|k] + Bd cmd(t_k).  The ``cmd`` input is read only in ``step``
 
 Which command (our decision): connect ``cmd`` to the command the plant *actually receives* --
 with a transport delay, the delay block's output.  Fed the undelayed controller output instead,
-the filter predicts the effect of each command 60 ms early; with the 60 ms delay the roll LQG
-then misses the Table 5 spec (shown in tests/control/test_control_estimator.py).
+the filter predicts the effect of each command 60 ms early: with the 60 ms delay the shipped
+roll LQG then settles in 1.14 s instead of 0.78 s (Table 5 asks <= 1 s), and without delay
+prediction it overshoots by > 80 % (tests/control/test_control_loops.py).
 """
 
 from __future__ import annotations

@@ -228,3 +228,35 @@ def position_loop(outer_file, inner_file, *, ref_x, ref_y, delay_s=0.06):
     s.connect("ref_x.y", "pos.ref_x").connect("ref_y.y", "pos.ref_y")
     s.connect("xy.x", "pos.x").connect("xy.y", "pos.y")
     return Master(s)
+
+
+def axis_loop(controller, *, estimator=None, axis="roll", delay_s=0.0, amplitude=np.deg2rad(10),
+              estimator_sees="delayed"):
+    """Like :func:`attitude_loop` for any axis (altitude: height, climb_rate, accel ports)."""
+    if axis != "altitude":
+        return attitude_loop(controller, estimator=estimator, delay_s=delay_s, amplitude=amplitude,
+                             axis=axis, estimator_sees=estimator_sees)
+    names = ("height", "climb_rate", "accel")
+    s = System(step_s=H)
+    s.add(StepRef("ref", amplitude=amplitude, unit="m"))
+    s.add(controller)
+    s.add(AxisPlant("plant", axis="altitude", names=names, units=("m", "m/s", "m/s2")))
+    s.connect("ref.y", "ctrl.ref")
+    if delay_s > 0:
+        hover = VehicleParams().hover_command
+        s.add(TickDelay("delay", delay_s=delay_s, initial=hover))
+        s.connect("ctrl.cmd", "delay.u").connect("delay.y", "plant.cmd")
+        applied = "delay.y"
+    else:
+        s.connect("ctrl.cmd", "plant.cmd")
+        applied = "ctrl.cmd"
+    if estimator is not None:
+        s.add(estimator)
+        s.connect(applied if estimator_sees == "delayed" else "ctrl.cmd", "kf.cmd")
+        s.connect("plant.height", "kf.height").connect("plant.accel", "kf.acc")
+        src = "kf"
+    else:
+        src = "plant"
+    for p in controller.inputs[1:]:
+        s.connect(f"{src}.{p.name}", f"ctrl.{p.name}")
+    return Master(s)
