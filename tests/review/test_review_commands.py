@@ -208,3 +208,19 @@ def test_report_of_a_log_without_results(tmp_path, capsys):
     assert code == 0, err
     html = (tmp_path / "r.html").read_text()
     assert "No spec verdicts in this log" in html and "data:image/png;base64," in html
+
+
+def test_plot_of_a_log_without_step_events_shows_each_signal_topic(tmp_path):
+    from recording_blocks import roll_loop
+
+    from bench.cosim.master import Master
+    from bench.recording.recorder import Recorder
+    from bench.review.plots import review_figure
+
+    with Recorder(tmp_path / "plain.mcap") as rec:
+        Master(roll_loop()).run(0.5, observers=[rec])
+    fig = review_figure(Log(tmp_path / "plain.mcap"))
+    assert [ax.get_ylabel() for ax in fig.axes] == ["/controller/roll", "/plant/attitude", "/plant/rates",
+                                                    "/ref/roll"]
+    assert [len(ax.lines) for ax in fig.axes] == [1, 2, 2, 1]
+    assert all(len(ax.lines[0].get_xdata()) > 40 for ax in fig.axes)
