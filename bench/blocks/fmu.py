@@ -324,6 +324,53 @@ def _load_stepper():
     return _stepper_lib or None
 
 
+#: FMI 2 logging, one per process.  fmpy formats the variadic FMI 2 log call in a native proxy
+#: (``fmpy.logging.addLoggerProxy``) that keeps ONE process-wide Python logger: whoever registered
+#: last receives every message, and a registered logger that is garbage-collected crashes the next
+#: FMU that logs (fmpy's own default callbacks included).  So one logger lives for the process, is
+#: registered once, and dispatches on ``componentEnvironment`` to the block that owns the instance;
+#: messages of instances that are not ours go to fmpy's default printer, as without the bench.
+_FMI2_LOG: list = []
+_LOG_TARGETS: dict[int, "weakref.ref"] = {}
+_LOG_KEYS = iter(range(1, 1 << 62))
+
+
+def _dispatch_log2(env, instance_name, status, category, message):
+    ref = _LOG_TARGETS.get(env or 0)
+    block = ref() if ref is not None else None
+    if block is not None:
+        block._keep(status, category, message)
+        return
+    try:
+        from fmpy.fmi1 import printLogMessage
+
+        printLogMessage(env, instance_name, status, category, message)
+    except Exception:  # a logger must never raise into the FMU
+        pass
+
+
+def _fmi2_logger():
+    """(logger, allocateMemory, freeMemory) function pointers for FMI 2 callbacks, made once."""
+    if not _FMI2_LOG:
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+        py_logger = fmi2CallbackLoggerTYPE(_dispatch_log2)
+        template = fmi2CallbackFunctions()
+        template.logger = py_logger
+        try:  # swaps template.logger for the native proxy, which then calls py_logger
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(template))
+        except Exception:  # no proxy library: the Python logger is called directly
+            pass
+        # keep every piece alive for the process: the proxy holds a raw pointer to py_logger
+        _FMI2_LOG.extend([template.logger, fmi2CallbackAllocateMemoryTYPE(calloc),
+                          fmi2CallbackFreeMemoryTYPE(free), py_logger, template])
+    return _FMI2_LOG[0], _FMI2_LOG[1], _FMI2_LOG[2]
+
+
 class FMUBlock(Block):
     """A Co-Simulation FMU (FMI 2.0 or 3.0) as a block.
 
@@ -475,25 +522,17 @@ class FMUBlock(Block):
         self._get_outputs(t0)
 
     def _callbacks2(self):
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        from fmpy import calloc, free
+        """FMI 2 callbacks whose log messages reach this block (see :func:`_fmi2_logger`)."""
+        from fmpy.fmi2 import fmi2CallbackFunctions
 
+        proxy, alloc, free = _fmi2_logger()
         cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(self._log2)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:  # fmpy's C proxy formats the variadic arguments of the FMI 2 logger
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(ctypes.byref(cb))
-        except Exception:
-            pass
-        self._cb = cb  # keep the callbacks alive as long as the instance
+        cb.logger, cb.allocateMemory, cb.freeMemory = proxy, alloc, free
+        key = next(_LOG_KEYS)
+        _LOG_TARGETS[key] = weakref.ref(self)
+        cb.componentEnvironment = key  # the proxy passes it back: it names the block
+        self._cb = cb  # keep the struct alive as long as the instance
         return cb
-
-    def _log2(self, env, instance_name, status, category, message):
-        self._keep(status, category, message)
 
     def _log3(self, env, status, category, message):
         self._keep(status, category, message)

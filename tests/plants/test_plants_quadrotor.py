@@ -214,30 +214,20 @@ def test_bad_parameters_from_yaml_name_the_block():
     ("rig", 7.0, "rig must be 0 (free)"),
 ])
 def test_fmu_refuses_bad_parameters(quadrotor_fmu, name, value, message):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-    from fmpy.fmi3 import FMU3Slave
-    from plants_support import FMU_LOG, _log3, fmi2_callbacks
+    # the FMU's log message reaches the block's error (FMI 2 through the process-wide logger
+    # of bench.blocks.fmu, FMI 3 through the block's own logMessage callback)
+    import re
 
-    md = read_model_description(str(quadrotor_fmu))
-    v2 = md.fmiVersion.startswith("2")
-    fmu = (FMU2Slave if v2 else FMU3Slave)(guid=md.guid, modelIdentifier="quadrotor",
-                                           unzipDirectory=extract(str(quadrotor_fmu)),
-                                           instanceName="q")
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    FMU_LOG.clear()
-    if v2:
-        fmu.instantiate(callbacks=fmi2_callbacks())
-        fmu.setupExperiment(startTime=0.0)
-        fmu.setReal([vr[name]], [value])
-    else:
-        fmu.instantiate(logMessage=_log3)
-        fmu.setFloat64([vr[name]], [value])
-    fmu.enterInitializationMode()
-    with pytest.raises(Exception):
-        fmu.exitInitializationMode()
-    assert any(f"invalid parameters: {message}" in m for m in FMU_LOG), FMU_LOG
-    fmu.freeInstance()
+    from bench.blocks.fmu import FMUBlock
+    from bench.errors import FMUError
+
+    block = FMUBlock("q", quadrotor_fmu, start={name: value})
+    block.bind(1e-3)
+    try:
+        with pytest.raises(FMUError, match=re.escape(f"invalid parameters: {message}")):
+            block.initialize(0.0)
+    finally:
+        block.terminate()
 
 
 def test_output_groups_cover_every_output_once():
