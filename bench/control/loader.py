@@ -53,8 +53,14 @@ class Design:
     extra: dict = field(default_factory=dict)
 
 
-def _where(path, cfg_data, key) -> str:
-    line = getattr(cfg_data, "lines", {}).get(key) if cfg_data is not None else None
+def _where(path, cfg_data, *keys) -> str:
+    """``file:line: `` of the deepest of ``keys`` found in the line-tracked document."""
+    line, node = None, cfg_data
+    for key in keys:
+        if not isinstance(node, dict) or key not in node:
+            break
+        line = getattr(node, "lines", {}).get(key, line)
+        node = node[key]
     return f"{path}:{line}: " if line else f"{path}: "
 
 
@@ -103,6 +109,7 @@ def synthesize(cfg: ControllerFile, *, where_data=None) -> Design:
     out = Design(cfg=cfg, vehicle=veh, delay_s=float(delay))
     if cfg.type in ("lqr", "lqg"):
         w = _where(path, where_data, "lq")
+        _check_weights(cfg.lq, path, where_data)
         if cfg.design_model == "custom":
             A, B = np.asarray(cfg.model.A, float), np.asarray(cfg.model.B, float)
             C = np.eye(1, A.shape[0])
@@ -132,8 +139,9 @@ def synthesize(cfg: ControllerFile, *, where_data=None) -> Design:
         w_m = veh.motor_cutoff_rad_s
         out.plant_tf = control.tf([k], [1, w_m, 0, 0])
     if cfg.estimator is not None or cfg.axis == "position":
-        w = _where(path, where_data, "estimator")
         est = cfg.estimator
+        w = _where(path, where_data, "estimator", "measure") if est and est.measure else \
+            _where(path, where_data, "estimator")
         if cfg.axis == "position":
             Ae, Be, Ce = out.A, out.B, out.C
             Q = est.Q if est else POSITION_ESTIMATOR["Q"]
@@ -153,6 +161,18 @@ def synthesize(cfg: ControllerFile, *, where_data=None) -> Design:
         out.est_A, out.est_B, out.est_C, out.est_L, out.est_poles = Ae, Be, Ce, L, ep
         out.extra["est_Q"], out.extra["est_R"] = Q, R
     return out
+
+
+def _check_weights(lq, path, data) -> None:
+    """R positive definite and Q positive semidefinite, with the line of the offending key."""
+    R = np.atleast_2d(np.asarray(lq.R, float))
+    if R.shape[0] != R.shape[1] or not np.allclose(R, R.T) or np.linalg.eigvalsh(R).min() <= 0:
+        raise ConfigError(f"{_where(path, data, 'lq', 'R')}lq.R: expected a positive definite "
+                          f"input weight (a positive number or a symmetric positive definite "
+                          f"matrix), got {lq.R}")
+    if min(lq.Q) < 0:
+        raise ConfigError(f"{_where(path, data, 'lq', 'Q')}lq.Q: expected non-negative weights "
+                          f"(positive semidefinite diagonal), got {lq.Q}")
 
 
 def _build(name: str, cfg: ControllerFile, design: Design, step_s: float | None):
