@@ -13,6 +13,10 @@
   folds, each fold's parameters are refitted on the other and scored on it (a short burst
   still lands in both folds); an effect whose held-out improvement is below ``HELDOUT_MIN``
   (in units of the noise variance) is dropped.
+* BIC assumes white residuals: when the best candidate's residual still has a lag-1
+  autocorrelation above ``RHO_MIN`` (a misfit the catalogue cannot express), all candidates are
+  rescored with the AR(1) effective sample size N (1 - rho) / (1 + rho), so small extra effects
+  do not get "significant" by soaking up that misfit.
 * Other valid sets within ``TIE`` of the best BIC are *alternatives*: the verdict is then
   ``indistinguishable`` (e.g. a 60 ms delay vs a 15 rad/s lag when nothing excites above
   ~10 rad/s).
@@ -33,6 +37,7 @@ THRESHOLD = 10.0
 TIE = 10.0
 TOP_K = 5
 HELDOUT_MIN = 2.0
+RHO_MIN = 0.1  # residual lag-1 correlation above which BIC uses the effective sample size (ours)
 
 #: in single-input output-error replay of a linear model, an actuator lag and a sensor lag of
 #: the same cutoff have the same transfer function (they commute): only the noise path differs.
@@ -65,6 +70,8 @@ class Explanation:
     heldout: dict  # sse/nrmse before and after on held-out blocks, per-effect held-out gains
     dropped: list[str]
     n_eval: int
+    rho: float = 0.0  # lag-1 autocorrelation of the best candidate's residual
+    n_eff: float = 0.0  # sample size BIC used (N, or the AR(1) effective size when rho > RHO_MIN)
 
 
 def bic(sse: float, n: int, k: int) -> float:
@@ -131,8 +138,18 @@ def explain(r: Replay, *, names=None, top_k: int = TOP_K) -> Explanation:
     cands = [nominal] + ranked + pairs
     valid = sorted([c for c in cands if c.valid], key=lambda c: c.bic)
     best = valid[0]
+    # misspecification guard: BIC assumes white residuals.  When even the best candidate leaves
+    # a correlated residual (a systematic misfit the catalogue cannot express), every further
+    # effect "explains" part of it; score with the AR(1) effective sample size instead.
+    rho = lag1(r, best)
+    n_eff = N
+    if rho > RHO_MIN:
+        n_eff = N * (1.0 - rho) / (1.0 + rho)
+        _rescore(cands, singles, nominal, n_eff)
+        valid = sorted([c for c in cands if c.valid], key=lambda c: c.bic)
+        best = valid[0]
     dropped: list[str] = []
-    heldout, best, more, d = _confirm(r, best, singles, nominal, coords)
+    heldout, best, more, d = _confirm(r, best, singles, nominal, coords, n_eff / N)
     n_eval += more
     dropped += d
     if best.names:
@@ -146,7 +163,30 @@ def explain(r: Replay, *, names=None, top_k: int = TOP_K) -> Explanation:
         verdict = "indistinguishable"
     else:
         verdict = "mismatch"
-    return Explanation(verdict, best, nominal, alternatives, cands, heldout, dropped, n_eval)
+    return Explanation(verdict, best, nominal, alternatives, cands, heldout, dropped, n_eval,
+                       rho, n_eff)
+
+
+def lag1(r: Replay, cand: Candidate) -> float:
+    """Lag-1 autocorrelation of a candidate's residual (within windows)."""
+    R = r.residual(cand.params)
+    return float(np.sum(R[:, 1:] * R[:, :-1]) / max(np.sum(R * R), 1e-300))
+
+
+def _rescore(cands: list[Candidate], singles, nominal: Candidate, n_eff: float) -> None:
+    """Recompute BIC, support and validity of every candidate with ``n_eff`` samples."""
+    def b(c):
+        return n_eff * np.log(max(c.sse, 1e-300)) + len(c.names) * np.log(n_eff)
+
+    for c in cands:
+        c.bic = float(b(c))
+    for c in cands:
+        c.delta_bic = nominal.bic - c.bic
+        if len(c.names) == 1:
+            c.member_delta_bic = {c.names[0]: c.delta_bic}
+        elif len(c.names) == 2:
+            c.member_delta_bic = {n: singles[m].bic - c.bic for n in c.names for m in c.names if m != n}
+        c.valid = not c.names or all(v > THRESHOLD for v in c.member_delta_bic.values())
 
 
 def _folds(r: Replay) -> list[np.ndarray]:
@@ -176,11 +216,11 @@ def heldout_sse(r: Replay, cand: Candidate, coords) -> tuple[float, int]:
     return total, n
 
 
-def _confirm(r: Replay, best: Candidate, singles, nominal, coords):
+def _confirm(r: Replay, best: Candidate, singles, nominal, coords, scale: float = 1.0):
     """Held-out check of ``best``; drop members that do not generalise (repeat on the rest)."""
     n_eval = 0
     dropped = []
-    sigma2 = best.sse / r.n_samples
+    sigma2 = best.sse / r.n_samples / scale  # chi-square units, effective samples
     ho0, k = heldout_sse(r, nominal, coords)
     n_eval += k
     gains: dict[str, float] = {}
