@@ -254,9 +254,13 @@ class Recorder(Observer):
                 meta = {"block": b.name, "kind": type(b).__name__, "period_ticks": str(every),
                         "rate_hz": repr(1.0 / (every * h)),
                         "units": S.dumps({p: units[p] for p in ports}).decode()}
-                limit = getattr(b, "limit", None)  # an output limit (controllers, saturations)
+                # an output limit around an offset (controllers: ±0.5 around 0, or around the
+                # hover command for altitude), for the saturation shading of the review plots
+                limit, offset = getattr(b, "limit", None), getattr(b, "offset", 0.0)
                 if isinstance(limit, (int, float)) and not isinstance(limit, bool):
                     meta["limit"] = repr(float(limit))
+                    if isinstance(offset, (int, float)) and not isinstance(offset, bool) and offset:
+                        meta["offset"] = repr(float(offset))
                 sid = self._w.add_schema(f"bench{topic.replace('/', '.')}", S.SCHEMA_ENCODING,
                                          S.dumps_schema(schema))
                 cid = self._w.add_channel(topic, S.MESSAGE_ENCODING, sid, meta)

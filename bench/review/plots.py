@@ -87,23 +87,28 @@ def limit_text(spec: dict) -> str:
     return "-"
 
 
-def command_limit(log, metrics: dict | None, addresses=()) -> float | None:
-    """The command (saturation) limit: from the metrics message, else the recorded block's own
-    output ``limit`` (channel metadata), else the saturation events."""
+def command_limit(log, metrics: dict | None, addresses=()) -> tuple[float, float] | None:
+    """The command (saturation) limit and the offset it applies around (hover for altitude).
+
+    From the metrics message, else the recorded block's own output ``limit``/``offset`` (channel
+    metadata), else the saturation events; ``None`` when none says.
+    """
     for src in (metrics or {}, (metrics or {}).get("metrics") or {}):
         for key in ("command_limit", "u_limit"):
             if isinstance(src.get(key), (int, float)):
-                return float(src[key])
+                ref = src.get("u_ref")
+                return float(src[key]), float(ref) if isinstance(ref, (int, float)) else 0.0
     for a in addresses:
         topic = a.rpartition(":")[0]
-        if topic in log.channels and "limit" in log.channels[topic].metadata:
+        md = log.channels[topic].metadata if topic in log.channels else {}
+        if "limit" in md:
             try:
-                return float(log.channels[topic].metadata["limit"])
+                return float(md["limit"]), float(md.get("offset", 0.0))
             except ValueError:
                 pass
     for e in log.events():
         if e.get("kind", "").startswith("saturation") and isinstance(e.get("limit"), (int, float)):
-            return float(e["limit"])
+            return float(e["limit"]), 0.0
     return None
 
 
@@ -229,18 +234,22 @@ def draw_effort(ax, log, addresses, metrics_msg) -> None:
     for a in addresses:
         t, u = log.series(a)
         ax.step(t, u, where="post", lw=1.0, label=a)
+    found = command_limit(log, metrics_msg, addresses)
+    off = found[1] if found else 0.0
     spec = _spec(metrics_msg, "control_effort")
     if spec and spec.get("max") is not None:
+        # the effort is measured from the same offset (altitude: |f_tCMD - hover|, DESIGN.md)
         for s in (1, -1):
-            ax.axhline(s * spec["max"], color="tab:orange", ls="--", lw=0.9,
+            ax.axhline(off + s * spec["max"], color="tab:orange", ls="--", lw=0.9,
                        label=f"effort spec {limit_text(spec)}" if s == 1 else None)
-    lim = command_limit(log, metrics_msg, addresses)
-    if lim is not None:
+    if found is not None:
+        lim, off = found
         lo, hi = ax.get_ylim()
-        top = max(hi, 1.2 * lim)
-        ax.axhspan(lim, top, color="tab:red", alpha=0.12, label=f"saturation |u| >= {lim:g}")
-        ax.axhspan(-top, -lim, color="tab:red", alpha=0.12)
-        ax.set_ylim(min(lo, -1.1 * lim), max(hi, 1.1 * lim))
+        top, bottom = max(hi, off + 1.2 * lim), min(lo, off - 1.2 * lim)
+        label = f"saturation |u| >= {lim:g}" if not off else f"saturation |u - {off:.3g}| >= {lim:g}"
+        ax.axhspan(off + lim, top, color="tab:red", alpha=0.12, label=label)
+        ax.axhspan(bottom, off - lim, color="tab:red", alpha=0.12)
+        ax.set_ylim(min(lo, off - 1.1 * lim), max(hi, off + 1.1 * lim))
     for a, b in _saturation_spans(log.events()):
         ax.axvspan(a, b if b is not None else ax.get_xlim()[1], color="tab:red", alpha=0.2)
     ax.set_ylabel("command [1]")

@@ -224,3 +224,31 @@ def test_plot_of_a_log_without_step_events_shows_each_signal_topic(tmp_path):
                                                     "/ref/roll"]
     assert [len(ax.lines) for ax in fig.axes] == [1, 2, 2, 1]
     assert all(len(ax.lines[0].get_xdata()) > 40 for ax in fig.axes)
+
+
+def test_effort_limits_apply_around_the_controller_offset(tmp_path):
+    """Altitude: the command is hover + v with |v| <= limit, and the effort spec is |u - hover|."""
+    from recording_blocks import PD, roll_loop
+
+    from bench.cosim.master import Master
+    from bench.recording.recorder import Recorder
+    from bench.review.plots import review_figure
+
+    class HoverPD(PD):
+        offset = 0.48
+
+    s = roll_loop()
+    s.blocks["controller"] = HoverPD("controller")
+    with Recorder(tmp_path / "alt.mcap") as rec:
+        Master(s).run(1.0, observers=[rec])
+        rec.event(0.5, "step", signal="plant.phi", r0=0.0, r1=0.1)
+        rec.metrics({"specs": [{"name": "effort", "metric": "control_effort", "value": 0.1, "min": None,
+                                "max": 0.3, "verdict": "pass"}]})
+    log = Log(tmp_path / "alt.mcap")
+    assert log.channels["/controller/roll"].metadata["offset"] == "0.48"
+    effort_ax = review_figure(log).axes[1]
+    legend = [t.get_text() for t in effort_ax.get_legend().get_texts()]
+    assert "saturation |u - 0.48| >= 0.5" in legend
+    spec_levels = sorted(round(line.get_ydata()[0], 6) for line in effort_ax.lines
+                         if line.get_linestyle() == "--")
+    assert spec_levels == [0.18, 0.78]
