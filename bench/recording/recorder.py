@@ -184,14 +184,11 @@ class Recorder(Observer):
             raise ConfigError(f"recorder: {exc}") from None
         except OSError as exc:
             raise DataError(f"{self.path}: cannot write: {exc.strerror}") from None
-        from importlib.metadata import version
-
-        self._w.start(profile=PROFILE, library=f"bench/{version('bench')} mcap-python/{version('mcap')}")
-        meta = {"bench_version": version("bench"), "git_revision": _git_revision()}
-        meta.update(metadata or {})
-        self._w.add_metadata("bench", _metadata_strings(meta))
-        for name, content in (attachments or {}).items():
-            self._attach(name, content)
+        try:
+            self._begin(metadata, attachments)
+        except BaseException:
+            self._w.abandon()  # a bad attachment must not leave an open file behind
+            raise
         self._raw: dict[str, tuple[int, int]] = {}  # topic -> (channel id, sort order)
         self._seq: dict[int, int] = {}
         self._signals: list[_SignalChannel] = []
@@ -209,6 +206,16 @@ class Recorder(Observer):
         self._metrics_cid = self._fixed_channel(S.METRICS_TOPIC, "bench.metrics", S.METRICS_SCHEMA)
 
     # -- setup ---------------------------------------------------------------------------------
+    def _begin(self, metadata, attachments) -> None:
+        from importlib.metadata import version
+
+        self._w.start(profile=PROFILE, library=f"bench/{version('bench')} mcap-python/{version('mcap')}")
+        meta = {"bench_version": version("bench"), "git_revision": _git_revision()}
+        meta.update(metadata or {})
+        self._w.add_metadata("bench", _metadata_strings(meta))
+        for name, content in (attachments or {}).items():
+            self._attach(name, content)
+
     def _attach(self, name: str, content) -> None:
         if isinstance(content, str) and "\n" not in content and len(content) < 4096:
             try:
