@@ -40,14 +40,19 @@ class _Entry(NamedTuple):
     """What the stepping loop needs of one block, resolved once (no attribute lookups per tick)."""
 
     block: Block
-    n_in: int          # number of inputs to copy in (0: none, or u is a view into the buffer)
-    i0: int            # buffer index of the only input (n_in == 1), else -1
-    idx: np.ndarray    # buffer indices of all inputs
-    u: np.ndarray      # the block's input array (filled in place)
-    output: object     # bound output(t)
-    step: object       # bound step(t, h)
-    h: float           # the block's own step: period_ticks * master step [s]
-    regather: bool     # gather inputs again before step (a source comes later in the order)
+    gather: tuple | None   # (buffer indices, destination view of u) copied per tick, or None
+    output: object         # bound output(t), or None when there is nothing to refresh
+    step: object           # bound step(t, h)
+    h: float               # the block's own step: period_ticks * master step [s]
+    private: np.ndarray | None  # the block's own y while the master holds its outputs (ZOH)
+
+
+def _publishing(output, dst: np.ndarray, src: np.ndarray):
+    """``output`` of a zero-order-hold block, then its (private) outputs copied to the buffer."""
+    def call(t):
+        output(t)
+        dst[:] = src
+    return call
 
 
 class Observer:
@@ -186,22 +191,7 @@ class Master:
                 if c.dst_block == b.name:
                     idx[b.input_index(c.dst_port)] = src_index[(c.src_block, c.src_port)]
             self.gather[b.name] = idx
-        # a block whose input comes from a block at or after it in the order read that input
-        # before the source refreshed it at t; such blocks gather again before their step so the
-        # step always integrates the inputs at t (else a non-feedthrough plant would lag a tick)
-        pos = {b.name: i for i, b in enumerate(blocks)}
-        late = {c.dst_block for c in system.connections if pos[c.src_block] >= pos[c.dst_block]}
-        self._entries = {}
-        for b in blocks:
-            idx = self.gather[b.name]
-            n_in = int(idx.size)
-            if n_in and b.input_views and np.array_equal(idx, np.arange(idx[0], idx[0] + n_in)):
-                # the inputs sit side by side in the buffer: read them in place, copy nothing
-                b.u = self._buffer[int(idx[0]):int(idx[0]) + n_in]
-                n_in = 0
-            self._entries[b.name] = _Entry(b, n_in, int(idx[0]) if n_in == 1 else -1, idx, b.u,
-                                           b.output, b.step, b.period_ticks * self.h,
-                                           b.name in late and n_in > 0)
+        self._plan(blocks, src_index, n_out)
         # schedule over one hyperperiod: which blocks are due at k mod L, in Gauss-Seidel order
         periods = [b.period_ticks for b in blocks]
         self.hyperperiod = math.lcm(*periods) if blocks else 1
@@ -210,10 +200,114 @@ class Master:
         else:
             self.schedule = [self._due(r) for r in range(self.hyperperiod)]
 
-    def _due(self, k: int) -> tuple[tuple, tuple]:
-        """Entries due at tick ``k``: (all of them, those with a step to take)."""
-        due = tuple(e for e in self._entries.values() if k % e.block.period_ticks == 0)
-        return due, tuple(e for e in due if not e.block.stateless)
+    def _plan(self, blocks: list[Block], src_index: dict, n_out: int) -> None:
+        """Resolve, once, what each block needs per tick (no lookups or allocation in the loop).
+
+        * inputs: only those driven by another block are copied per tick (unconnected inputs read
+          constant default slots, copied once by the first output pass); a feedthrough block
+          gathers in the output pass (and again before the step pass when a source comes later in
+          the order), a block without feedthrough only before the step pass (its outputs at t
+          cannot depend on its inputs at t, and every source is at t by then);
+        * ``input_views``: ``u`` is a view into the buffer when the inputs sit side by side and no
+          stepping block could overwrite them before this block's step reads them (the step pass
+          runs such a block before its sources; where that is impossible it copies instead);
+        * zero-order hold: a block without feedthrough and ``period_ticks = p > 1`` steps into a
+          private ``y``; the master publishes it at the next due tick, so ticks k+1 .. k+p-1 still
+          see the value of tick k (DESIGN.md: ZOH between updates).  p = 1 blocks write in place;
+        * a block whose ``output`` is :meth:`Block.output` (nothing to refresh) is not called.
+        """
+        import heapq
+
+        pos = {b.name: i for i, b in enumerate(blocks)}
+        consts = set(range(n_out, self._buffer.size))
+        owner = {}
+        for b in blocks:
+            off = self.offset[b.name]
+            for i in range(len(b.outputs)):
+                owner[off + i] = b
+        stepping = [b for b in blocks if not b.stateless]
+        self._zoh = {b.name: np.zeros(len(b.outputs)) for b in stepping
+                     if not b.feedthrough and b.period_ticks > 1 and len(b.outputs)}
+        writers = {b.name for b in stepping if b.name not in self._zoh}  # steps may write Y
+        # view candidates and the stepping blocks that must step after them (their sources)
+        view_src: dict[str, set[str]] = {}
+        for b in blocks:
+            idx = self.gather[b.name]
+            if idx.size and b.input_views and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+                view_src[b.name] = {owner[int(i)].name for i in idx if int(i) in owner} & writers
+        while True:  # order the step pass: a view reader before the writers it reads
+            after = {b.name: set() for b in stepping}  # name -> blocks that must step first
+            for name, srcs in view_src.items():
+                if name in after:
+                    for src in srcs:
+                        after[src].add(name)
+            if any(name in srcs for name, srcs in view_src.items()):  # reads its own output
+                for name in [n for n, srcs in view_src.items() if n in srcs]:
+                    del view_src[name]
+                continue
+            indeg = {n: len(v) for n, v in after.items()}
+            users = {n: [m for m, v in after.items() if n in v] for n in after}
+            ready = [(pos[n], n) for n, d in indeg.items() if d == 0]
+            heapq.heapify(ready)
+            step_order = []
+            while ready:
+                _, n = heapq.heappop(ready)
+                step_order.append(n)
+                for m in users[n]:
+                    indeg[m] -= 1
+                    if indeg[m] == 0:
+                        heapq.heappush(ready, (pos[m], m))
+            if len(step_order) == len(stepping):
+                break
+            # a cycle of view readers: the first one stuck copies its inputs instead
+            stuck = min((n for n in after if n not in step_order and n in view_src), key=pos.get)
+            del view_src[stuck]
+        self._step_rank = {n: i for i, n in enumerate(step_order)}
+        # a feedthrough block whose input comes from a block at or after it in the order read
+        # that input before the source refreshed it at t: it gathers again before the step pass
+        # so that its step integrates the inputs at t
+        self._late = {c.dst_block for c in self.system.connections
+                      if pos[c.src_block] >= pos[c.dst_block]}
+        self._entries = {}
+        for b in blocks:
+            idx = self.gather[b.name]
+            view = b.name in view_src
+            if view:
+                b.u = self._buffer[int(idx[0]):int(idx[0]) + idx.size]
+            # per-tick copy: only the driven inputs; a contiguous run of them is one take()
+            dyn = [i for i, j in enumerate(idx) if int(j) not in consts] if not view else []
+            if dyn and dyn == list(range(dyn[0], dyn[-1] + 1)):
+                gather = (idx[dyn[0]:dyn[-1] + 1].copy(), b.u[dyn[0]:dyn[-1] + 1])
+            elif dyn:
+                gather = (idx, b.u)
+            else:
+                gather = None
+            output = None if getattr(b.output, "__func__", None) is Block.output else b.output
+            private = self._zoh.get(b.name)
+            if private is not None:
+                off = self.offset[b.name]
+                b.y = private
+                private[:] = self.Y[off:off + private.size]
+                if output is not None:
+                    output = _publishing(output, self.Y[off:off + private.size], private)
+            self._entries[b.name] = _Entry(b, gather, output, b.step, b.period_ticks * self.h,
+                                           private)
+
+    def _due(self, k: int) -> tuple[tuple, tuple, tuple, tuple]:
+        """What tick ``k`` does: (ZOH values to publish, output calls, gathers before the step
+        pass, steps), each in the order the loop runs them."""
+        due = [e for e in self._entries.values() if k % e.block.period_ticks == 0]
+        publish = tuple((self.Y[self.offset[e.block.name]:][:e.private.size], e.private)
+                        for e in due if e.private is not None)
+        outs = tuple((e.block, *(e.gather if e.gather is not None and e.block.feedthrough
+                                 else (None, None)), e.output)
+                     for e in due if e.output is not None or (e.gather is not None and e.block.feedthrough))
+        stepping = sorted((e for e in due if not e.block.stateless),
+                          key=lambda e: self._step_rank[e.block.name])
+        gathers = tuple(e.gather for e in stepping if e.gather is not None
+                        and (not e.block.feedthrough or e.block.name in self._late))
+        steps = tuple((e.block, e.step, e.h) for e in stepping)
+        return publish, outs, gathers, steps
 
     def index(self, address: str) -> int:
         """Position of ``"block.port"`` in the signal buffer."""
@@ -262,25 +356,26 @@ class Master:
         try:
             for b in self.order:
                 b.initialize(start_time)
-            self._output_pass(self._entries.values(), start_time)
+            self._output_pass(start_time)
             for ob in observers:
                 ob.start(self)
             wall0 = _time.perf_counter()
-            blk = e = None  # the block being called, to name it if it fails with a plain bug
+            blk = sb = None  # the block being called, to name it if it fails with a plain bug
             try:
                 while True:
                     kk = k0 + k
                     t = kk * h  # never accumulated (FMUs check currentCommunicationPoint)
                     if pacer is not None:
                         pacer(kk, t)
-                    due, stepping = sched[kk % L] if sched is not None else due_at(kk)
+                    publish, outs, gathers, steps = sched[kk % L] if sched is not None else due_at(kk)
+                    for dst, src in publish:  # held outputs computed p ticks ago become visible
+                        dst[:] = src
                     # output pass, Gauss-Seidel order (tuple unpacking: the cheapest field access)
-                    for blk, n, i0, idx, u, output, _, _, _ in due:
-                        if n == 1:
-                            u[0] = buf[i0]
-                        elif n:
+                    for blk, idx, u, output in outs:
+                        if idx is not None:
                             take(idx, out=u)
-                        output(t)
+                        if output is not None:
+                            output(t)
                     blk = None
                     if not isfinite(ydot(ones)):
                         self._raise_nonfinite(t)
@@ -290,30 +385,28 @@ class Master:
                         ob.tick(kk, t, Y)
                     if k == N:
                         break
+                    for idx, u in gathers:  # inputs at t of the blocks without feedthrough
+                        take(idx, out=u)
                     try:
-                        for e in stepping:  # step pass: each due block advances by its own step
-                            _, _, _, idx, u, _, step, hb, regather = e
-                            if regather:
-                                take(idx, out=u)
+                        for sb, step, hb in steps:  # each due block advances by its own step
                             step(t, hb)
-                        e = None
+                        sb = None
                     except StopSimulation as stop:
-                        stopped_by, reason = e.block.name, stop.reason
+                        stopped_by, reason = sb.name, stop.reason
                         valid = stop.final_outputs_valid
                         # the others still advance to t + h, so the final outputs are consistent
-                        for e in stepping[stepping.index(e) + 1:]:
+                        done = [s_[0] for s_ in steps].index(sb)
+                        for sb, step, hb in steps[done + 1:]:
                             try:
-                                if e.regather:
-                                    take(e.idx, out=e.u)
-                                e.step(t, e.h)
+                                step(t, hb)
                             except StopSimulation:
                                 pass
-                        e = None
+                        sb = None
                         if valid:
                             k += 1
                             kk = k0 + k
                             t = kk * h
-                            self._output_pass((sched[kk % L] if sched is not None else due_at(kk))[0], t)
+                            self._output_pass(t, due=(sched[kk % L] if sched is not None else due_at(kk)))
                             if not isfinite(ydot(ones)):
                                 self._raise_nonfinite(t)
                             if hist is not None:
@@ -333,7 +426,7 @@ class Master:
                 raise
             except Exception as exc:  # a bug in a block: say which block, when, and what
                 what = (f"block {blk.name!r} output" if blk is not None
-                        else f"block {e.block.name!r} step" if e is not None else "an observer")
+                        else f"block {sb.name!r} step" if sb is not None else "an observer")
                 raise SimulationError(f"t = {(k0 + k) * h:.6g} s: {what} failed: "
                                       f"{type(exc).__name__}: {exc}") from exc
             wall = _time.perf_counter() - wall0
@@ -368,12 +461,28 @@ class Master:
                                   f"{start_time:g} s")
         return k0, k1 - k0
 
-    def _output_pass(self, entries, t: float) -> None:
-        buf = self._buffer
-        for e in entries:
-            if e.n_in:
-                buf.take(e.idx, out=e.u)
-            e.output(t)
+    def _output_pass(self, t: float, due=None) -> None:
+        """One output pass outside the loop: every block at the start (all inputs copied,
+        constants included), or the blocks ``due`` (a schedule slot) at a final tick."""
+        if due is None:
+            buf = self._buffer
+            for e in self._entries.values():
+                if e.private is not None:
+                    self.Y[self.offset[e.block.name]:][:e.private.size] = e.private
+                idx = self.gather[e.block.name]
+                if idx.size and not np.shares_memory(e.block.u, buf):
+                    buf.take(idx, out=e.block.u)
+                if e.output is not None:
+                    e.output(t)
+            return
+        publish, outs, _, _ = due
+        for dst, src in publish:
+            dst[:] = src
+        for _, idx, u, output in outs:
+            if idx is not None:
+                self._buffer.take(idx, out=u)
+            if output is not None:
+                output(t)
 
     def _raise_nonfinite(self, t: float) -> None:
         bad = np.flatnonzero(~np.isfinite(self.Y))

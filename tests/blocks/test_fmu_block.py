@@ -95,14 +95,16 @@ def test_lag_driven_by_a_block_switching_input(fmu, accel, version):
 
 @pytest.mark.parametrize("version", [2, 3])
 def test_substeps_and_multirate(fmu, accel, version):
-    # 10 ms block period on a 1 ms master, 5 doSteps of 2 ms each.  Master semantics: the step at
-    # tick 10j advances to 10(j+1), and that output is held over ticks 10j+1 .. 10(j+1)
+    # 10 ms block period on a 1 ms master, 5 doSteps of 2 ms each.  Zero-order hold: the step at
+    # tick 10j computes the output at 10(j+1), which becomes visible at tick 10(j+1), when the
+    # block is next due; ticks 10j .. 10j+9 show the value at 10j
     block = FMUBlock("lag", fmu("lag", version), start={"u": 1.0, "T": 0.1}, substeps=5,
                      period_ticks=10)
     r = Master(System(step_s=1e-3).add(block)).run(0.2)
-    held_t = np.ceil(r.time / 0.01 - 1e-9) * 0.01
+    held_t = np.floor(r.time / 0.01 + 1e-9) * 0.01
     assert np.max(np.abs(r["lag.y"] - lag_exact(held_t, 1.0, 0.1, 0.0, 1.0))) < 1e-9
-    assert r["lag.y"][1] == r["lag.y"][10] != r["lag.y"][11]  # zero-order hold inside the period
+    assert r["lag.y"][0] == r["lag.y"][9] != r["lag.y"][10]  # held over the whole period
+    assert r["lag.y"][10] == pytest.approx(lag_exact(0.01, 1.0, 0.1, 0.0, 1.0), abs=1e-9)
 
 
 @pytest.mark.parametrize("version", [2, 3])
