@@ -60,3 +60,18 @@ def test_bias_compensated_by_the_integrator_is_not_absorbed(roll_card, record):
     doc = diagnose(roll_card, sig, effects=["input_bias", "gain_error", "input_delay"]).to_json()
     assert [e["name"] for e in doc["effects"]] == ["input_bias"]
     assert abs(doc["effects"][0]["parameters"]["bias"] - 0.01) <= 0.001
+
+
+def test_state_space_card_with_two_outputs(record):
+    """Angle and rate replayed jointly (one free initial state per window for both)."""
+    from bench.diagnose.cards import ModelCard
+
+    card = ModelCard(kind="state_space", input="u", output=["roll", "rate"],
+                     A=[[0, 1, 0], [0, 0, 1], [0, 0, -15.36]], B=[[0], [0], [2687.0]],
+                     C=[[1, 0, 0], [0, 1, 0]])
+    sig = record(TruthSpec("f", "test", 4206, {"input_delay": 0.05}, duration_s=20.0))
+    doc = diagnose(card, sig, effects=["input_delay", "actuator_lag", "gain_error"]).to_json()
+    assert doc["verdict"] == "mismatch"
+    assert [e["name"] for e in doc["effects"]] == ["input_delay"]
+    assert abs(doc["effects"][0]["parameters"]["delay_s"] - 0.05) <= 0.005
+    assert len(doc["record"]["noise_sigma"]) == 2
