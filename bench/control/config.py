@@ -94,6 +94,10 @@ class EstimatorSection(_Strict):
     rate_hz: float = Field(100.0, gt=0)
     source: Source = "paper"
     reference: str | None = None
+    attitude_model: str | None = Field(
+        None, description="position only (ours): controller file (relative to this file) whose "
+        "closed loop, ref -> angle plus the axis delay, models how the tilt follows the tilt "
+        "command; the position filter is driven by that modelled tilt")
 
 
 class Limits(_Strict):

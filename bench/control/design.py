@@ -242,7 +242,7 @@ class Loop:
             gm, pm, _, wpc, wgc, _ = control.stability_margins(L, returnall=True)
         gm, pm = np.atleast_1d(gm).astype(float), np.atleast_1d(pm).astype(float)
         wpc, wgc = np.atleast_1d(wpc).astype(float), np.atleast_1d(wgc).astype(float)
-        ok = np.isfinite(gm) & (gm > 0)
+        ok = np.isfinite(gm) & (gm > 1e-6) & (gm < 1e6)  # beyond +-120 dB: numerical crossings
         up = [(g, w) for g, w in zip(gm[ok], wpc[ok]) if g > 1]
         low = [(g, w) for g, w in zip(gm[ok], wpc[ok]) if g < 1]
         out = {"gain_margin_db": None, "phase_crossover_rad_s": None, "gain_margin_low_db": None,

@@ -130,28 +130,55 @@ class KalmanEstimator(RateBlock):
         self.axis = axis
         self.offset = veh.hover_command if axis == "altitude" else 0.0
         self.x0 = np.asarray(x0, float).reshape(3)
-        self.prior = self.x0.copy()
-        self.post = self.x0.copy()
-        self._meas = np.zeros(len(measure))
 
     def discrete_poles(self) -> np.ndarray:
         """Filter poles mapped to the s-plane, log(eig(Ad - Ad M C)) / h [rad/s]."""
         z = np.linalg.eigvals(self.Ad @ (np.eye(3) - self.M @ self.C))
         return np.log(z.astype(complex)) / self.h
 
+    # Hot path on Python floats: at 3 states numpy's per-call overhead (~1 us per small matmul)
+    # is most of the cost, so the matrices are unpacked to tuples once per run (measured:
+    # benchmarks/master_overhead.py, README "Performance").
     def initialize(self, t0: float) -> None:
-        self.prior[:] = self.x0
+        self._ad = tuple(tuple(r) for r in self.Ad.tolist())
+        self._bd = tuple(self.Bd.tolist())
+        self._mc = tuple(zip(self.M.T.tolist(), self.C.tolist()))  # (gain column, C row) per sensor
+        self._pr = tuple(self.x0.tolist())
+        self._po = self._pr
 
     def output(self, t: float) -> None:
-        self._meas[:] = self.u[1:]
-        self.post[:] = self.prior + self.M @ (self._meas - self.C @ self.prior)
-        self.y[:] = self.post
+        z = self.u.tolist()
+        p0, p1, p2 = self._pr
+        q0 = q1 = q2 = 0.0  # M (z - C prior)
+        for (m0, m1, m2), (c0, c1, c2), zi in zip(*zip(*self._mc), z[1:]):
+            e = zi - (c0 * p0 + c1 * p1 + c2 * p2)
+            q0 += m0 * e
+            q1 += m1 * e
+            q2 += m2 * e
+        y = self.y
+        y[0], y[1], y[2] = self._po = (p0 + q0, p1 + q1, p2 + q2)
 
     def update(self) -> None:
-        self.prior[:] = self.Ad @ self.post + self.Bd * (self.u[0] - self.offset)
+        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = self._ad
+        b0, b1, b2 = self._bd
+        x0, x1, x2 = self._po
+        w = float(self.u[0]) - self.offset
+        self._pr = (a00 * x0 + a01 * x1 + a02 * x2 + b0 * w,
+                    a10 * x0 + a11 * x1 + a12 * x2 + b1 * w,
+                    a20 * x0 + a21 * x1 + a22 * x2 + b2 * w)
+
+    @property
+    def prior(self) -> np.ndarray:
+        """Predicted state for the coming measurement (copy)."""
+        return np.array(getattr(self, "_pr", self.x0), float)
+
+    @property
+    def post(self) -> np.ndarray:
+        """Last corrected estimate (copy)."""
+        return np.array(getattr(self, "_po", self.x0), float)
 
     def get_state(self):
-        return self.prior.copy()
+        return self.prior
 
     def set_state(self, state) -> None:
-        self.prior[:] = state
+        self._pr = tuple(float(v) for v in np.ravel(state))

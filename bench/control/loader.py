@@ -158,9 +158,45 @@ def synthesize(cfg: ControllerFile, *, where_data=None) -> Design:
                 raise ConfigError(f"{w}estimator R: expected {Ce.shape[0]} variances (one per "
                                   f"measured state), got {len(R)}")
         L, ep = d.kalman_gain(Ae, Be, Ce, Q, R, where=w)
+        if cfg.axis == "position" and est is not None and est.attitude_model:
+            out.extra["tilt_model"] = _tilt_model(path, where_data, est.attitude_model,
+                                                  1.0 / cfg.rate_hz)
         out.est_A, out.est_B, out.est_C, out.est_L, out.est_poles = Ae, Be, Ce, L, ep
         out.extra["est_Q"], out.extra["est_R"] = Q, R
     return out
+
+
+def _tilt_model(path, data, ref: str, h: float):
+    """Discrete (Ad, Bd, C, delay steps) of an attitude controller file's closed loop.
+
+    The continuous servo design (ref -> angle, eig(A - B K)) is discretised by ZOH at the position
+    rate ``h``; the axis delay is added as whole steps (a predicting LQG behaves like its
+    delay-free design, delayed).
+    """
+    from scipy.linalg import expm
+
+    w = _where(path, data, "estimator", "attitude_model")
+    file = Path(path).parent / ref
+    if not file.exists():
+        raise ConfigError(f"{w}estimator.attitude_model: file not found: {file}")
+    inner, inner_data = _read(file)
+    inner._path = str(file)
+    if inner.type not in ("lqr", "lqg") or inner.axis not in ("roll", "pitch"):
+        raise ConfigError(f"{w}estimator.attitude_model: expected a roll/pitch lqr or lqg file, "
+                          f"got {inner.type} on {inner.axis}")
+    dsg = synthesize(inner, where_data=inner_data)
+    Acl = dsg.Aa - dsg.Ba @ dsg.K
+    n = Acl.shape[0]
+    Br = np.zeros((n, 1))
+    Br[-1, 0] = 1.0  # the reference enters through the integrator, xi' = r - y
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[:n, n:] = Acl, Br
+    E = expm(M * h)
+    steps = dsg.delay_s / h
+    if abs(steps - round(steps)) > 1e-9:
+        raise ConfigError(f"{w}estimator.attitude_model: the {inner.axis} delay {dsg.delay_s:g} s "
+                          f"is not a whole number of position periods ({h:g} s)")
+    return E[:n, :n], E[:n, n], np.eye(1, n)[0], int(round(steps))
 
 
 def _check_weights(lq, path, data) -> None:
@@ -205,7 +241,8 @@ def _build(name: str, cfg: ControllerFile, design: Design, step_s: float | None)
         h = 1.0 / cfg.rate_hz
         Ad, Bd, M = d.discrete_kalman(design.A, design.B, design.B, design.C, Q, R, h)
         return PositionLQG(name, gains=design.K.ravel(), kalman_gain=M.ravel(), Ad=Ad,
-                           Bd=Bd.ravel(), limit=cfg.limits.angle_rad, **common)
+                           Bd=Bd.ravel(), limit=cfg.limits.angle_rad,
+                           tilt_model=design.extra.get("tilt_model"), **common)
     from bench.control.lq import LQServo
 
     n_pred = design.extra.get("predict_steps", 0)

@@ -146,7 +146,10 @@ class PositionLQG(RateBlock):
     measured, velocity estimated; discrete design on the ZOH model) feeds the LQ gain designed on
     the same model.  x/theta = -g/s^2, so ``pitch_ref = -u_x``; y/phi = g/s^2, so
     ``roll_ref = u_y``.  The estimator is fed the limited tilt command it issued (the attitude loop
-    is taken as ideal there -- ours).  Without an integrator the law is ``u = -K [p - r, v]``;
+    is taken as ideal there -- ours) unless ``tilt_model`` is given: then the filter is driven
+    by the tilt an attitude-loop model predicts from the commands (ours: over the roll/pitch LQG
+    the ideal-attitude assumption costs the Table 10 loops most of their damping, tests/control).
+    Without an integrator the law is ``u = -K [p - r, v]``;
     with one ``u = -K [p, v, xi]``, ``xi' = r - p``.
 
     Parameters
@@ -165,7 +168,7 @@ class PositionLQG(RateBlock):
     outputs = (Port("roll_ref", "rad"), Port("pitch_ref", "rad"))
 
     def __init__(self, name: str, *, gains, kalman_gain, Ad, Bd, limit: float = 0.17,
-                 rate_hz: float = 100.0, step_s: float | None = None):
+                 tilt_model=None, rate_hz: float = 100.0, step_s: float | None = None):
         super().__init__(name, rate_hz=rate_hz, step_s=step_s)
         g = np.asarray(gains, float).ravel()
         if g.size not in (2, 3):
@@ -182,11 +185,37 @@ class PositionLQG(RateBlock):
         self.xi = np.zeros(2)
         self.cmd = np.zeros(2)   # limited u per axis (u_x = -pitch_ref, u_y = roll_ref)
         self._v = np.zeros(2)
+        # optional model of the attitude loop: the filter is driven by the modelled tilt
+        self.tilt_model = None
+        if tilt_model is not None:
+            tAd, tBd, tC, n_delay = tilt_model
+            self.tilt_model = (np.asarray(tAd, float), np.asarray(tBd, float).ravel(),
+                               np.asarray(tC, float).ravel())
+            self.tilt_x = np.zeros((2, self.tilt_model[0].shape[0]))
+            self.tilt_delay = np.zeros((2, int(n_delay)))  # in-flight tilt commands, oldest first
 
     def initialize(self, t0: float) -> None:
         self.prior[:] = 0.0
         self.prior[0, 0], self.prior[1, 0] = self.u[2], self.u[3]
         self.xi[:] = 0.0
+        if self.tilt_model is not None:
+            self.tilt_x[:] = 0.0
+            self.tilt_delay[:] = 0.0
+
+    def _tilt(self, i: int) -> float:
+        """Tilt acting over the coming period: the command, or the attitude model's output."""
+        if self.tilt_model is None:
+            return self.cmd[i]
+        Ad, Bd, C = self.tilt_model
+        tilt = float(C @ self.tilt_x[i])
+        if self.tilt_delay.shape[1]:
+            r = self.tilt_delay[i, 0]
+            self.tilt_delay[i, :-1] = self.tilt_delay[i, 1:]
+            self.tilt_delay[i, -1] = self.cmd[i]
+        else:
+            r = self.cmd[i]
+        self.tilt_x[i] = Ad @ self.tilt_x[i] + Bd * r
+        return tilt
 
     def output(self, t: float) -> None:
         u = self.u
@@ -206,7 +235,7 @@ class PositionLQG(RateBlock):
     def update(self) -> None:
         u = self.u
         for i, (r, p) in enumerate(((u[0], u[2]), (u[1], u[3]))):
-            self.prior[i] = self.Ad @ self.post[i] + self.Bd * self.cmd[i]
+            self.prior[i] = self.Ad @ self.post[i] + self.Bd * self._tilt(i)
             if self.integrator:
                 e = r - p
                 dv = -self.K[2] * e

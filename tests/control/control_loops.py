@@ -202,7 +202,7 @@ class Schedule(Block):
         pass
 
 
-def position_loop(outer_file, inner_file, *, ref_x, ref_y, delay_s=0.06):
+def position_loop(outer_file, inner_file, *, ref_x, ref_y, delay_s=0.06, outer_overrides=None):
     """Position controller over two inner attitude loops (roll, pitch) and the translation plant.
 
     ``ref_x``/``ref_y`` are (times, values) schedules [s], [m].
@@ -212,7 +212,7 @@ def position_loop(outer_file, inner_file, *, ref_x, ref_y, delay_s=0.06):
     s = System(step_s=H)
     s.add(Schedule("ref_x", times=ref_x[0], values=ref_x[1]))
     s.add(Schedule("ref_y", times=ref_y[0], values=ref_y[1]))
-    s.add(controller_block("pos", outer_file, step_s=H))
+    s.add(controller_block("pos", outer_file, step_s=H, **(outer_overrides or {})))
     s.add(Translation("xy"))
     for ax, ref in (("roll", "pos.roll_ref"), ("pitch", "pos.pitch_ref")):
         s.add(controller_block(f"c_{ax}", inner_file, step_s=H))

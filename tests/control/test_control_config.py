@@ -145,3 +145,12 @@ def test_schema_command_writes_the_controller_schema():
     assert schema["properties"].keys() >= {"name", "axis", "type", "rate_hz", "lq", "estimator"}
     assert schema["additionalProperties"] is False
     assert ControllerFile.model_json_schema()["title"] == "ControllerFile"
+
+
+def test_position_attitude_model_must_exist(tmp_path):
+    text = Path("controllers/position_lqg.yaml").read_text().replace(
+        "attitude_model: roll_lqg.yaml", "attitude_model: nowhere.yaml")
+    p = write(tmp_path, text)
+    msg = error_of(p)
+    line = next(i for i, l in enumerate(text.splitlines(), 1) if "attitude_model:" in l)
+    assert "\n" not in msg and msg.startswith(f"{p}:{line}: estimator.attitude_model: file not found")

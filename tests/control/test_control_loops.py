@@ -166,6 +166,13 @@ def test_altitude_output_is_absolute_thrust_command():
 
 
 # -- position (Table 10) ----------------------------------------------------------------------
+def no_attitude_model(file):
+    """Overrides that drive the position filter by the tilt command itself (ideal attitude)."""
+    est = load_controller(file).estimator.model_dump()
+    est["attitude_model"] = None
+    return {"estimator": est}
+
+
 def _ideal_position(file, ref_x, ref_y, stop):
     """Position controller with the attitude taken as ideal (tilt = command), eq. (18)-(19)."""
     from control_loops import Schedule, Translation
@@ -176,7 +183,7 @@ def _ideal_position(file, ref_x, ref_y, stop):
     s = System(step_s=H)
     s.add(Schedule("ref_x", times=ref_x[0], values=ref_x[1]))
     s.add(Schedule("ref_y", times=ref_y[0], values=ref_y[1]))
-    s.add(controller_block("pos", file, step_s=H))
+    s.add(controller_block("pos", file, step_s=H, **no_attitude_model(file)))
     s.add(Translation("xy"))
     s.connect("ref_x.y", "pos.ref_x").connect("ref_y.y", "pos.ref_y")
     s.connect("xy.x", "pos.x").connect("xy.y", "pos.y")
@@ -192,6 +199,18 @@ def test_position_step_settles_in_4_to_6_s_within_the_tilt_limit(file):
         ts, os_, peak = step_metrics(res.time, res[f"xy.{axis}"], res[tilt], 1.0)
         assert 3.5 <= ts <= 6.0 and os_ < 5.0, (axis, ts, os_)
         assert peak <= 0.17 + 1e-12
+    # the discrete LQG matches the continuous state-feedback design (separation) within 3 %
+    d = synthesize(load_controller(file))
+    K = d.K
+    if K.shape[1] == 2:
+        Acl, Br = d.A - d.B @ K, d.B * K[0, 0]
+        Cy = np.array([[1.0, 0.0]])
+    else:
+        Acl = d.Aa - d.Ba @ K
+        Br, Cy = np.array([[0.0], [0.0], [1.0]]), np.array([[1.0, 0.0, 0.0]])
+    yc = control.forced_response(control.ss(Acl, Br, Cy, 0), res.time,
+                                 np.ones_like(res.time)).outputs
+    assert np.max(np.abs(res["xy.y"] - yc)) < 0.03
     # pitch forward is -x (eq. 18): a +x step starts with a negative pitch command
     first = np.flatnonzero(res["pos.pitch_ref"] != 0)[0]
     assert res["pos.pitch_ref"][first] < 0 < res["pos.roll_ref"][first]
@@ -210,14 +229,29 @@ def test_position_square_trajectory():
     assert np.max(np.abs(res["pos.pitch_ref"])) <= 0.17 + 1e-12
 
 
-@pytest.mark.slow
-def test_position_over_the_roll_pitch_lqg_loops():
-    """Over the real attitude loops the Table 10 design without integrator still converges
-    (slowly: ~31 deg phase margin, the paper's 'not favorable'); measured, not idealised."""
-    res = position_loop("controllers/position_lqg.yaml", ROLL_LQG, ref_x=([0.0], [1.0]),
-                        ref_y=([], []))
-    out = res.run(25.0)
-    x = out["xy.x"]
-    assert abs(x[-1] - 1.0) < 0.03
-    assert np.max(np.abs(out["pos.pitch_ref"])) <= 0.17 + 1e-12
+@pytest.mark.parametrize("file,ts_max,os_max", [
+    ("controllers/position_lqg.yaml", 6.0, 5.0),
+    pytest.param("controllers/position_lqg_integrator.yaml", 30.0, 10.0, marks=pytest.mark.slow),
+])
+def test_position_over_the_roll_pitch_lqg_loops(file, ts_max, os_max):
+    """Over the real attitude loops (roll/pitch LQG, 60 ms delay, linear plant).
+
+    Without integrator: settles a 1 m step in 5 s with < 1 % overshoot.  With the integrator the
+    loop is lightly damped over the attitude lag (~8 % overshoot, a slow +-4 % swing that takes
+    ~26 s to enter the 2 % band): the paper's 'not favorable'.
+    """
+    out = position_loop(file, ROLL_LQG, ref_x=([0.0], [1.0]), ref_y=([], [])).run(30.0)
+    ts, os_, peak = step_metrics(out.time, out["xy.x"], out["pos.pitch_ref"], 1.0)
+    assert ts <= ts_max and os_ < os_max, (ts, os_)
+    assert peak <= 0.17 + 1e-12
     assert np.max(np.abs(out["xy.y"])) < 1e-9  # no cross-coupling in the linear model
+
+
+def test_position_attitude_model_matters():
+    """Driving the position filter by the raw tilt command (ideal attitude) over the real
+    attitude loop costs most of the damping: > 10 % overshoot instead of < 1 %."""
+    file = "controllers/position_lqg.yaml"
+    out = position_loop(file, ROLL_LQG, ref_x=([0.0], [1.0]), ref_y=([], []),
+                        outer_overrides=no_attitude_model(file)).run(20.0)
+    ts, os_, _ = step_metrics(out.time, out["xy.x"], out["pos.pitch_ref"], 1.0)
+    assert os_ > 10.0 and ts > 6.0
