@@ -1,6 +1,8 @@
 # LQG servo for yaw: Table 9's 4-weight row (printed "LQR") on the Table 3 yaw Kalman filter.
 # The paper prints poles -1.1 +- 1.5i, -1.3, -15.4; these weights give -1.50 +- 2.53i, -2.88,
-# -15.36 (see bench design --paper-tables).
+# -15.36 (see bench design --paper-tables).  On the delayed linear plant these weights give
+# 7.6 % overshoot for a 10 deg step (Table 5 yaw: < 5 %); an integral weight of 100, which
+# reproduces the printed poles, gives 1.0 % and 2.8 s.  The published weights are kept.
 name: yaw_lqg
 axis: yaw
 type: lqg
