@@ -109,6 +109,9 @@ class Constant(Source):
     def value(self, t: float) -> float:
         return self.v
 
+    # y is set by initialize and never changes: nothing to refresh, so the master skips the call
+    output = Block.output
+
 
 class Step(Source):
     """``initial`` before ``time_s``, ``final`` from ``time_s`` on [s]."""

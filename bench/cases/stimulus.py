@@ -7,6 +7,7 @@ small block, :class:`Schedule`; the chirp uses the registry's ``chirp`` source (
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass
 
 from bench.cosim.block import Block, Port
@@ -35,15 +36,20 @@ class Schedule(Block):
             raise ValueError("schedule change times must be sorted")
         self.values = [float(initial)] + [float(v) for _, v in changes]
 
+    # no output(): y at t was written by the step to t (or by initialize); the master then does
+    # not call it.  Hot path: one float comparison per step, a search only at a change.
     def initialize(self, t0: float) -> None:
-        self.output(t0)
+        self._at(t0)
 
-    def output(self, t: float) -> None:
+    def _at(self, t: float) -> None:
         # a change at time_s applies from the tick at time_s on (tolerance: half a microsecond)
-        self.y[0] = self.values[bisect.bisect_right(self.times, t + 5e-7)]
+        i = bisect.bisect_right(self.times, t + 5e-7)
+        self.y[0] = self.values[i]
+        self._next = self.times[i] - 5e-7 if i < len(self.times) else math.inf
 
     def step(self, t: float, h: float) -> None:
-        self.y[0] = self.values[bisect.bisect_right(self.times, t + h + 5e-7)]
+        if t + h >= self._next:
+            self._at(t + h)
 
 
 @dataclass

@@ -150,7 +150,7 @@ class KalmanEstimator(RateBlock):
         z = self.u.tolist()
         p0, p1, p2 = self._pr
         q0 = q1 = q2 = 0.0  # M (z - C prior)
-        for (m0, m1, m2), (c0, c1, c2), zi in zip(*zip(*self._mc), z[1:]):
+        for ((m0, m1, m2), (c0, c1, c2)), zi in zip(self._mc, z[1:]):
             e = zi - (c0 * p0 + c1 * p1 + c2 * p2)
             q0 += m0 * e
             q1 += m1 * e
