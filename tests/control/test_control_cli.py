@@ -1,8 +1,7 @@
 """``bench design CONTROLLER.yaml [--json] [--delay]``: output contract and error lines."""
 
 import json
-import subprocess
-import sys
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -11,13 +10,21 @@ from scipy.linalg import solve_continuous_are
 from bench.vehicle import VehicleParams
 
 
-def bench(*args):
-    return subprocess.run([sys.executable, "-m", "bench.cli", *args], capture_output=True,
-                          text=True, timeout=120)
+@pytest.fixture
+def bench(capsys):
+    """Run the CLI in-process (``bench.cli.main``): exit code, stdout, stderr."""
+    from bench.cli import main
+
+    def run(*args):
+        code = main(list(args))
+        out = capsys.readouterr()
+        return SimpleNamespace(returncode=code, stdout=out.out, stderr=out.err)
+
+    return run
 
 
-@pytest.fixture(scope="module")
-def roll_lqg():
+@pytest.fixture
+def roll_lqg(bench):
     out = bench("design", "controllers/roll_lqg.yaml", "--json", "--delay", "0.06")
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout), out.stderr
@@ -56,7 +63,7 @@ def test_margins_and_delay_analysis(roll_lqg):
     assert "Padé" in human and "closed-loop poles" in human
 
 
-def test_json_only_on_stdout_and_output_file(tmp_path):
+def test_json_only_on_stdout_and_output_file(tmp_path, bench):
     out_file = tmp_path / "design.json"
     out = bench("design", "controllers/yaw_leadlag.yaml", "-o", str(out_file))
     assert out.returncode == 0 and out.stdout == ""
@@ -65,7 +72,7 @@ def test_json_only_on_stdout_and_output_file(tmp_path):
     assert all(p["re"] < 0 for p in rep["closed_loop_poles"])
 
 
-def test_pid_with_delay_is_reported_unstable():
+def test_pid_with_delay_is_reported_unstable(bench):
     """The Table 6 PID on the eq. (28) model with 60 ms (Padé 2) is unstable: a finding."""
     out = bench("design", "controllers/roll_pid.yaml", "--json", "--delay", "0.06")
     rep = json.loads(out.stdout)
@@ -79,7 +86,7 @@ def test_pid_with_delay_is_reported_unstable():
     (("design", "controllers/roll_lqg.yaml", "--paper-tables"), "not both"),
     (("design", "controllers/roll_lqg.yaml", "--delay", "-1"), "--delay"),
 ])
-def test_errors_are_one_line_exit_2(args, needle):
+def test_errors_are_one_line_exit_2(args, needle, bench):
     out = bench(*args)
     assert out.returncode == 2
     assert out.stdout == ""

@@ -2,8 +2,6 @@
 
 import glob
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -137,11 +135,11 @@ def test_overrides_are_validated_like_the_file():
     assert "rate_hz" in str(exc.value)
 
 
-def test_schema_command_writes_the_controller_schema():
-    out = subprocess.run([sys.executable, "-m", "bench.cli", "schema", "controller"],
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    schema = json.loads(out.stdout)
+def test_schema_command_writes_the_controller_schema(capsys):
+    from bench.cli import main
+
+    assert main(["schema", "controller"]) == 0
+    schema = json.loads(capsys.readouterr().out)
     assert schema["properties"].keys() >= {"name", "axis", "type", "rate_hz", "lq", "estimator"}
     assert schema["additionalProperties"] is False
     assert ControllerFile.model_json_schema()["title"] == "ControllerFile"

@@ -6,8 +6,6 @@ asserted whichever way it falls.
 """
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -133,15 +131,16 @@ def test_match_rules():
     assert not match(_p("-2.0, -2.01"), [-2.0, -9.0])[0]
 
 
-def test_cli_paper_tables_json():
-    out = subprocess.run([sys.executable, "-m", "bench.cli", "design", "--paper-tables", "--json"],
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    data = json.loads(out.stdout)
+def test_cli_paper_tables_json(capsys):
+    from bench.cli import main
+
+    assert main(["design", "--paper-tables", "--json"]) == 0
+    out = capsys.readouterr()
+    data = json.loads(out.out)
     assert len(data) == 9
     for obj in data:
         assert set(obj) == {"table", "row", "design_model", "weights", "published", "computed",
                             "reproduced", "note"}
         assert all(set(p) == {"re", "im"} for p in obj["published"] + obj["computed"])
     assert [o["reproduced"] for o in data] == [v for _, _, v in VERDICTS]
-    assert "NOT reproduced" in out.stderr
+    assert "NOT reproduced" in out.err
