@@ -50,7 +50,7 @@ class RateBlock(Block):
         from ``period_s / period_ticks`` and the period is re-derived from ``rate_hz``.  A rate
         that is not a whole number of master steps is one problem line.
         """
-        problems = super().bind(period_s) if hasattr(Block, "bind") else []
+        problems = super().bind(period_s)
         step_s = period_s / max(self.period_ticks, 1)
         ticks = period_ticks_for(self.rate_hz, step_s)
         if ticks is None:

@@ -52,10 +52,9 @@ def design(controller, paper_tables, delay_s, as_json, output):
         raise ConfigError("expected CONTROLLER.yaml or --paper-tables")
     if delay_s is not None and delay_s < 0:
         raise ConfigError(f"--delay: expected a delay >= 0 s, got {delay_s:g}")
-    from bench.control.loader import _read, synthesize
+    from bench.control.loader import read_controller, synthesize
     from bench.control.report import design_report, format_report
 
-    cfg, data = _read(controller)
-    cfg._path = str(controller)
+    cfg, data = read_controller(controller)
     rep = design_report(synthesize(cfg, where_data=data), delay_s)
     _emit(rep, as_json, format_report(rep), output)

@@ -64,7 +64,11 @@ def _where(path, cfg_data, *keys) -> str:
     return f"{path}:{line}: " if line else f"{path}: "
 
 
-def _read(path, overrides: dict | None = None):
+def read_controller(path, overrides: dict | None = None):
+    """Validated :class:`ControllerFile` and the line-tracked document it came from.
+
+    No design is run (see :func:`load_controller` for that).
+    """
     from bench.yamlio import load_yaml, validate
 
     p = Path(path)
@@ -75,13 +79,13 @@ def _read(path, overrides: dict | None = None):
             raise ConfigError(f"{p}: expected a mapping of keys, got {type(data).__name__}")
         merged = {**data, **overrides}
     cfg = validate(ControllerFile, merged, source=str(p), lines_from=data)
+    cfg._path = str(p)
     return cfg, data
 
 
 def load_controller(path, **overrides) -> ControllerFile:
     """Read and validate a controller file (errors: one line each, with file:line)."""
-    cfg, data = _read(path, overrides)
-    cfg._path = str(path)
+    cfg, data = read_controller(path, overrides)
     # a design that cannot be synthesised is a bad file too: check it now, with the line
     synthesize(cfg, where_data=data)
     return cfg
@@ -179,8 +183,7 @@ def _tilt_model(path, data, ref: str, h: float):
     file = Path(path).parent / ref
     if not file.exists():
         raise ConfigError(f"{w}estimator.attitude_model: file not found: {file}")
-    inner, inner_data = _read(file)
-    inner._path = str(file)
+    inner, inner_data = read_controller(file)
     if inner.type not in ("lqr", "lqg") or inner.axis not in ("roll", "pitch"):
         raise ConfigError(f"{w}estimator.attitude_model: expected a roll/pitch lqr or lqg file, "
                           f"got {inner.type} on {inner.axis}")
@@ -271,8 +274,7 @@ def controller_block(name: str, file, step_s: float | None = None, **overrides):
     **overrides
         Top-level keys of the file to replace (validated like the file).
     """
-    cfg, data = _read(file, overrides)
-    cfg._path = str(file)
+    cfg, data = read_controller(file, overrides)
     _check_rate(file, data, cfg.rate_hz, step_s)
     design = synthesize(cfg, where_data=data)
     block = _build(name, cfg, design, step_s)
@@ -284,8 +286,7 @@ def estimator_block(name: str, file, step_s: float | None = None):
     """The Kalman estimator block of a controller file's ``estimator:`` section, or ``None``."""
     from bench.control.kalman import KalmanEstimator
 
-    cfg, data = _read(file)
-    cfg._path = str(file)
+    cfg, data = read_controller(file)
     if cfg.estimator is None or cfg.axis == "position":
         return None
     est_data = data.get("estimator") if isinstance(data, dict) else None

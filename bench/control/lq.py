@@ -106,26 +106,30 @@ class LQServo(RateBlock):
                                         for j in range(self.n_pred)])
             self.hist = np.zeros(self.n_pred)  # in-flight commands, oldest first (offset removed)
 
+    # Hot path on Python floats (2-3 states: numpy's per-call overhead would be most of the cost)
     def initialize(self, t0: float) -> None:
         self.xi = 0.0
+        self._k = tuple(self.Kx.tolist())
         if self.n_pred:
-            self.hist[:] = 0.0
+            self.hist = [0.0] * self.n_pred
+            self._pg = tuple(zip(self.Phi.tolist(), self.Gam.tolist()))
 
     def output(self, t: float) -> None:
-        u = self.u
-        x = self._x
-        x[:] = u[1:]
+        x = self.u.tolist()[1:]
         if self.n_pred:
-            x[:] = self.Phi @ x + self.Gam @ self.hist
-        v = -float(self.Kx @ x) - self.Ki * self.xi
+            hist = self.hist
+            x = [sum(p * xj for p, xj in zip(prow, x)) + sum(g * c for g, c in zip(grow, hist))
+                 for prow, grow in self._pg]
+        self._x = x
+        v = -sum(k * xj for k, xj in zip(self._k, x)) - self.Ki * self.xi
         self._v = v
         self.y[0] = self.offset + min(max(v, -self.limit), self.limit)
 
     def update(self) -> None:
         if self.n_pred:
-            self.hist[:-1] = self.hist[1:]
-            self.hist[-1] = self.y[0] - self.offset
-        e = self.u[0] - self._x[0]
+            self.hist.pop(0)
+            self.hist.append(float(self.y[0]) - self.offset)
+        e = float(self.u[0]) - self._x[0]
         # clamping anti-windup: d v / d xi = -Ki; skip when that pushes v further past the limit
         dv = -self.Ki * e
         if (self._v >= self.limit and dv > 0) or (self._v <= -self.limit and dv < 0):
