@@ -50,7 +50,7 @@ def emulated(rate_hz: float, duration_s: float, tmp: Path):
         "name": f"hil_timing_{int(rate_hz)}", "axis": "roll", "plant": {"python": "quadrotor"},
         "controller": "controllers/roll_lqg.yaml", "stimulus": {"kind": "step", "amplitude_deg": 10, "time_s": 1.0},
         "duration_s": duration_s, "specs": "roll", "record": str(tmp / f"hil_timing_{int(rate_hz)}.mcap"),
-        "hil": {"rate_hz": rate_hz, "emulated": {"log": str(tmp / "rig.jsonl")}}}))
+        "hil": {"rate_hz": rate_hz, "emulated": {"log": str(tmp / "rig.jsonl"), "command_delay_s": 0.0}}}))
     out = run_session(case, arm=True, log=lambda m: None,
                       system_factory=lambda b: pd_roll_system(b, rate_hz=rate_hz))
     from bench.hil.realtime import TimingStats

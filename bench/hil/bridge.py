@@ -202,7 +202,7 @@ class HILBridge(Block):
     def __init__(self, name: str, *, io: HilIO | None = None, inputs=None, outputs=None,
                  armed: bool = False, max_command: float = 1.0, ramp_per_s: float = 20.0,
                  imu_stale_s: float = 0.03, esc_silent_s: float = 0.5, stop_flag=None,
-                 period_ticks: int = 1, on_event=None):
+                 period_ticks: int = 1, on_event=None, lateness_ns=None):
         if io is None:
             raise ConfigError(f"hil_bridge {name!r}: it is created by a HIL session (bench hil CASE.yaml), "
                               "which opens the devices; a system file cannot open them by itself")
@@ -244,6 +244,8 @@ class HILBridge(Block):
         self.esc_silent_s = esc_silent_s
         self.stop_flag = stop_flag
         self.on_event = on_event
+        #: callable giving the current period's lateness [ns] (the pacer's), or None
+        self.lateness_ns = lateness_ns
         self.m_star = np.zeros(4)  # last M* sent per motor
         self.escs = sorted(set(io.motors))
         self.failsafe_reason: str | None = None
@@ -310,10 +312,16 @@ class HILBridge(Block):
                     self.on_event("first_nonzero_command", cmd=raw)
             if not self.io.send_motor_commands(raw):
                 reason, detail = "can_error", str(self.io.can.last_error)
-        if reason is None and (now - self._last_sample_ns) * 1e-9 > self.imu_stale_s:
+        age_ns = now - self._last_sample_ns
+        # a host stall (the whole process frozen, this period starting late) is an overrun of
+        # the loop, reported as such; it is not the IMU going stale, so the period's own
+        # lateness is not held against the IMU
+        late_ns = self.lateness_ns() if self.lateness_ns is not None else 0
+        if reason is None and (age_ns - late_ns) * 1e-9 > self.imu_stale_s:
             reason = "imu_stale"
-            detail = (f"no IMU sample for {(now - self._last_sample_ns) * 1e-6:.0f} ms "
-                      f"(limit {self.imu_stale_s * 1e3:.0f} ms); last error: {self.io.last_imu_error}")
+            detail = (f"no IMU sample for {age_ns * 1e-6:.0f} ms (limit {self.imu_stale_s * 1e3:.0f} ms"
+                      + (f", loop {late_ns * 1e-6:.0f} ms late" if late_ns else "")
+                      + f"); last error: {self.io.last_imu_error}")
         if reason is None:
             age = self.io.oldest_status_age_s(self.escs)
             if age > self.esc_silent_s:

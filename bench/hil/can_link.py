@@ -56,6 +56,8 @@ class CanLink:
         self.recv_errors = 0
         #: last send error as text (for the failsafe reason detail)
         self.last_error: str | None = None
+        #: default send timeout [s]: a bus that cannot take a frame for this long is an error
+        self.send_timeout_s = 0.05
         self._lock = threading.Lock()  # python-can buses are not thread-safe for send
 
     # -- construction ------------------------------------------------------------------------
@@ -89,7 +91,7 @@ class CanLink:
 
     # -- I/O ---------------------------------------------------------------------------------
     def send(self, arbitration_id: int, data: bytes, *, extended: bool = True,
-             timeout: float | None = 0.01) -> bool:
+             timeout: float | None = None) -> bool:
         """Send one frame; never raises on a bus error.
 
         Returns
@@ -101,8 +103,8 @@ class CanLink:
         msg = can.Message(arbitration_id=arbitration_id, data=bytes(data), is_extended_id=extended)
         try:
             with self._lock:
-                self.bus.send(msg, timeout=timeout)
-        except (can.CanError, OSError, ValueError) as exc:
+                self.bus.send(msg, timeout=self.send_timeout_s if timeout is None else timeout)
+        except (can.CanError, OSError, ValueError, AttributeError) as exc:  # AttributeError: closed
             self.send_errors += 1
             self.last_error = f"{type(exc).__name__}: {exc}"
             return False

@@ -53,6 +53,7 @@ class CanConfig(_Strict):
     interface: str = "slcan"
     channel: str | int | None = None
     bitrate: int | None = Field(1_000_000, description="CAN bit rate (DroneCAN: 1 Mbit/s)")
+    send_timeout_s: float = Field(0.05, gt=0, description="a send blocked longer is can_error (ours)")
     options: dict = Field(default_factory=dict, description="passed to can.Bus unchanged")
 
 

@@ -248,7 +248,9 @@ class Rig:
                 break
             wake = next_tick
             if self._serial_q:
-                wake = min(wake, self._serial_q[0][0])
+                # bytes leave when due, woken at most every 0.25 ms (a few bytes at 115200 baud):
+                # waking per byte (87 us) would cost the rig more CPU than the plant
+                wake = min(wake, max(self._serial_q[0][0], now + 0.00025))
             timeout = max(0.0, wake - now)
             live = [fd for fd, port in zip(fds, (self.can, self.ser)) if not port.closed]
             try:
@@ -272,6 +274,8 @@ class Rig:
                 if self.faults.get("can_close") and not self.can.closed:
                     self.can.close()  # a cable pull: the bench's next send fails
                 self.esc.check_timeout(now)
+                if now - next_tick > 0.01:  # the host starved the rig: say so in its log
+                    self.log("rig_late", by_s=round(now - next_tick, 4))
                 # catch up on the absolute grid if the loop fell behind (never skip plant steps)
                 n = 0
                 while next_tick <= now and n < 50:

@@ -211,6 +211,11 @@ class RealtimePacer:
         self.n = i + 1
         self._last_start = now
 
+    def current_lateness_ns(self) -> int:
+        """Lateness [ns] of the period in progress (0 before the first)."""
+        i = self.n - 1
+        return int(self.lateness[i]) if 0 <= i < self.lateness.size else 0
+
     # -- results -----------------------------------------------------------------------------
     def stats(self, rate_hz: float | None = None) -> TimingStats:
         n = min(self.n, self.lateness.size)

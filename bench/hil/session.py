@@ -235,7 +235,9 @@ class Session:
         options = dict(can_cfg.pop("options") or {})
         if can_cfg.get("bitrate") is not None and can_cfg["interface"] not in ("virtual", "udp_multicast"):
             options["bitrate"] = can_cfg["bitrate"]
+        send_timeout = options.pop("send_timeout_s", None)
         self.can = CanLink.open(can_cfg["interface"], can_cfg["channel"], hook=hook_can, **options)
+        self.can.send_timeout_s = cfg.can.send_timeout_s if send_timeout is None else send_timeout
         self.serial = SerialLink.open(imu_port, baudrate=cfg.imu.baud, timeout=0.005, hook=hook_ser)
         if cfg.esc.protocol == "dronecan":
             from bench.hil.dronecan_esc import DroneCanCodec
@@ -271,8 +273,10 @@ class Session:
         # and holds the GIL, so it must stay well inside one period and the IMU staleness window;
         # a killed session loses at most one chunk
         chunk_s = min(0.2, max(0.01, 100.0 / self.cfg.rate_hz))
+        # chunk_bytes bounds a flush by size too: the raw frames of the pre-flight (~1 s of CAN and
+        # serial traffic) must not all land in the first chunk of the flight (a 30 ms flush)
         self.rec = Recorder(path, metadata=meta, attachments={self.case_file.name: self.case_file},
-                            wall_clock=True, chunk_s=chunk_s, chunk_bytes=256 * 1024)
+                            wall_clock=True, chunk_s=chunk_s, chunk_bytes=64 * 1024)
         self.mono0_ns = time.monotonic_ns()  # recorder wall0 ~ now: event log times are wall-clock
         self.raw.mono0_ns = self.mono0_ns
         self.out.record = str(path)
@@ -291,6 +295,8 @@ class Session:
             sample, n = io.latest()
             if n >= pf.imu_samples and io.esc_heard() >= set(escs):
                 break
+            if self.rec is not None:
+                self.raw.drain(self.rec)  # spread the recorder's flushes over the pre-flight
             time.sleep(period)
         sample, n = io.latest()
         g = 9.81
@@ -359,16 +365,16 @@ class Session:
         cfg = self.cfg
         step_s = 1.0 / cfg.rate_hz
         stale_s = cfg.imu.stale_periods * max(step_s, 1.0 / cfg.imu.fusion_rate_hz)
+        n_periods = int(self.duration_s * cfg.rate_hz) + 10
+        self.pacer = RealtimePacer(step_s, grace=10, max_periods=n_periods + 10,
+                                   realtime=cfg.realtime_priority, cpu=cfg.cpu)
         self.bridge = HILBridge("plant", io=self.io, inputs=inputs, outputs=outputs,
                                 armed=self.arm and self.preflight_passed, max_command=cfg.limits.max_command,
                                 ramp_per_s=cfg.limits.ramp_per_s, imu_stale_s=stale_s,
                                 esc_silent_s=cfg.esc.status_timeout_s, stop_flag=self.stop_flag,
-                                on_event=self.event)
+                                on_event=self.event, lateness_ns=self.pacer.current_lateness_ns)
         if output_groups:
             self.bridge.output_groups = output_groups
-        n_periods = int(self.duration_s * cfg.rate_hz) + 10
-        self.pacer = RealtimePacer(step_s, grace=10, max_periods=n_periods + 10,
-                                   realtime=cfg.realtime_priority, cpu=cfg.cpu)
         self.pacer.prepare()  # the GC collection now, not between the bridge's start and its first step
         observers = [_Drain(self.raw, self.rec)]
         if self.rec is not None:

@@ -30,7 +30,8 @@ pytestmark = pytest.mark.timeout(120)
 
 def _session(tmp_path, *, faults=(), arm=True, duration_s=3.0, factory=None, name="hil_test", **hil):
     case = write_case(tmp_path / f"{name}.yaml",
-                      {"rate_hz": 100, "emulated": {"faults": list(faults), "log": str(tmp_path / "rig.jsonl")}, **hil},
+                      {"rate_hz": 100, "emulated": {"faults": list(faults), "log": str(tmp_path / "rig.jsonl"),
+                                                    "command_delay_s": 0.0}, **hil},
                       duration_s=duration_s, name=name)
     keep = []
     out = run_session(case, arm=arm, keep=keep, log=lambda m: None,
@@ -193,13 +194,16 @@ def test_sigkill_of_the_bench_stops_the_emulated_motor_within_its_timeout(tmp_pa
         assert spinning, "the bench never spun the motors"
         bench.send_signal(signal.SIGKILL)
         bench.wait()
-        assert wait_for(lambda: any(e["event"] == "esc_timeout" for e in read_rig_log(rig_log)), 5)
+        assert wait_for(lambda: any(e["event"] == "esc_timeout" and any(e["stopped"])
+                                    for e in read_rig_log(rig_log)), 5)
     finally:
         rig.terminate()
         rig.wait(5)
     log = read_rig_log(rig_log)
-    timeout = next(e for e in log if e["event"] == "esc_timeout")
-    assert any(timeout["stopped"])  # it was spinning when the commands stopped
+    last_spin = max(i for i, e in enumerate(log) if e["event"] == "cmd" and any(e["cmd"]))
+    # the first timeout after the last non-zero command: the motors were spinning when it fired
+    timeout = next(e for e in log[last_spin:] if e["event"] == "esc_timeout")
+    assert any(timeout["stopped"])
     # the rig checks its 100 ms timeout every 1 ms plant tick; allow for scheduling on a loaded host
     assert 0.1 <= timeout["after_s"] <= 0.2
     cmds_after = [e for e in log if e["event"] == "cmd" and e["t"] > timeout["t"]]
