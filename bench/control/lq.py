@@ -20,6 +20,8 @@ The estimate x(t) comes from the Kalman filter fed the *delayed* command, as the
 
 from __future__ import annotations
 
+from operator import mul
+
 import numpy as np
 
 from bench.control.base import RateBlock
@@ -106,22 +108,28 @@ class LQServo(RateBlock):
                                         for j in range(self.n_pred)])
             self.hist = np.zeros(self.n_pred)  # in-flight commands, oldest first (offset removed)
 
-    # Hot path on Python floats (2-3 states: numpy's per-call overhead would be most of the cost)
+    # Hot path on Python floats (2-3 states: numpy's per-call overhead would be most of the cost).
+    # With prediction, x_pred = [Phi | Gam] [x; hist] is only needed through K x_pred and its
+    # first row (the angle the integral uses), so both rows are folded once per run.
     def initialize(self, t0: float) -> None:
         self.xi = 0.0
-        self._k = tuple(self.Kx.tolist())
+        self._k = tuple((-self.Kx).tolist())
         if self.n_pred:
             self.hist = [0.0] * self.n_pred
-            self._pg = tuple(zip(self.Phi.tolist(), self.Gam.tolist()))
+            PG = np.hstack([self.Phi, self.Gam.reshape(len(self.Kx), -1)])
+            self._kpg = tuple((-(self.Kx @ PG)).tolist())
+            self._pg0 = tuple(PG[0].tolist())
 
     def output(self, t: float) -> None:
         x = self.u.tolist()[1:]
         if self.n_pred:
-            hist = self.hist
-            x = [sum(p * xj for p, xj in zip(prow, x)) + sum(g * c for g, c in zip(grow, hist))
-                 for prow, grow in self._pg]
-        self._x = x
-        v = -sum(k * xj for k, xj in zip(self._k, x)) - self.Ki * self.xi
+            z = x + self.hist
+            v = sum(map(mul, self._kpg, z))
+            self._x = (sum(map(mul, self._pg0, z)),)
+        else:
+            v = sum(map(mul, self._k, x))
+            self._x = x
+        v -= self.Ki * self.xi
         self._v = v
         self.y[0] = self.offset + min(max(v, -self.limit), self.limit)
 
