@@ -37,7 +37,8 @@ def _print(out, as_json: bool) -> None:
                        f"{t['lateness_p50_us']:.0f} us p99 {t['lateness_p99_us']:.0f} us max "
                        f"{t['lateness_max_us']:.0f} us, overruns {t['overruns']}", err=True)
         for note in out.notes:
-            click.echo(f"note: {note}", err=True)
+            if not note.startswith("motor test"):
+                click.echo(f"note: {note}", err=True)
         if out.result and out.armed and not out.reason:
             from bench.cases.commands import print_result
             from bench.cases.result import CaseResult
@@ -46,8 +47,9 @@ def _print(out, as_json: bool) -> None:
                 print_result(CaseResult(**out.result))
             except TypeError:
                 click.echo(json.dumps(out.result.get("specs", []), indent=2), err=True)
+        motor = next((n for n in out.notes if n.startswith("motor test")), None)
         status = f"FAILSAFE {out.reason}: {out.detail}" if out.reason else (
-            "dry run complete (not armed)" if not out.armed else "session complete")
+            "dry run complete (not armed)" if not out.armed else f"{motor} complete" if motor else "session complete")
         click.echo(f"{status}; log {out.record or 'not recorded'}", err=True)
     exit_with(out.exit_code)
 

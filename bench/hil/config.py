@@ -72,7 +72,7 @@ class EscConfig(_Strict):
     @classmethod
     def _distinct(cls, v):
         if len(set(v)) != len(v) or min(v) < 0 or max(v) > 19:
-            raise ValueError(f"expected 4 distinct indices in 0..19, got {v}")
+            raise ValueError("expected 4 distinct RawCommand indices in 0..19")
         return v
 
 

@@ -170,7 +170,7 @@ class Session:
     """Devices, recorder, safety state of one ``bench hil`` run (use :func:`run_session`)."""
 
     def __init__(self, case_file, *, arm: bool, record: bool = True, duration_s: float | None = None,
-                 log=None):
+                 log=None, log_suffix: str = "_hil"):
         from bench.cases.schema import load_case
 
         self.case_file = Path(case_file)
@@ -189,6 +189,7 @@ class Session:
         self.raw = RawBuffer(self.mono0_ns)
         self.out = SessionResult(case=self.case.name, armed=arm, exit_code=0)
         self.preflight_passed = False
+        self.log_suffix = log_suffix
 
     # -- events ------------------------------------------------------------------------------
     def t_rel(self) -> float:
@@ -266,7 +267,8 @@ class Session:
         path = record_path(self.case, self.case_file)
         if path is None:
             return
-        path = path.with_name(path.stem + "_hil.mcap") if not str(self.case.record).endswith(".mcap") else path
+        if not str(self.case.record).endswith(".mcap"):
+            path = path.with_name(path.stem + self.log_suffix + ".mcap")
         meta = {"case": self.case.name, "case_file": str(self.case_file), "mode": "hil",
                 "armed": str(self.arm), "hil": self.cfg.model_dump_json()}
         # small chunks (100 loop periods, at most 0.2 s; ours): each flush runs on the loop thread
@@ -525,7 +527,7 @@ def run_motor_test(case_file, *, motor: int, arm: bool, log=None) -> SessionResu
         raise ConfigError(f"--motor: expected 1..4, got {motor}")
     if not arm:
         raise ConfigError("motor-test spins a motor: it needs --arm")
-    s = Session(case_file, arm=arm, record=True, log=log)
+    s = Session(case_file, arm=arm, record=True, log=log, log_suffix="_motor_test")
     s._signals()
     reason = detail = None
     try:
@@ -538,6 +540,7 @@ def run_motor_test(case_file, *, motor: int, arm: bool, log=None) -> SessionResu
                 else:
                     raise HardwareError("pre-flight failed: " + "; ".join(pf["problems"]))
             if reason is None:
+                s.log("pre-flight passed; ARMED for the motor test")
                 reason, detail = _spin(s, motor)
         finally:
             s.hold_zero(s.cfg.failsafe_s)
@@ -545,6 +548,7 @@ def run_motor_test(case_file, *, motor: int, arm: bool, log=None) -> SessionResu
         s.out.devices = s.io.stats() if s.io else {}
         s.event("failsafe" if reason else "session_end", reason=reason, motor=motor)
         s.out.exit_code = 1 if reason else 0
+        s.out.notes.append(f"motor test M{motor}")
     finally:
         s.close()
     return s.out
