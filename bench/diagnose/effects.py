@@ -121,43 +121,30 @@ def apply_static(name: str, value: float, u: np.ndarray, h: float) -> np.ndarray
 def rate_limit(u: np.ndarray, max_step: float) -> np.ndarray:
     """Limit the change between consecutive samples to ``max_step``.
 
-    The Python loop runs only over the stretches where the limiter is active (the output
-    equals the input elsewhere), so a limit that rarely bites costs little.
+    Output equals input up to the first too-fast change; from there one tight Python loop over
+    plain floats (~0.2 us a sample: the fitter calls this a few hundred times per record).
     """
     u = np.asarray(u, float)
     if max_step <= 0:
         return np.full_like(u, u[0])
     lim = float(max_step)
-    jumps = np.flatnonzero(np.abs(np.diff(u)) > lim) + 1
+    jumps = np.flatnonzero(np.abs(np.diff(u)) > lim)
     if jumps.size == 0:
         return u.copy()
-    out = u.copy()
-    x = u.tolist()
-    k = int(jumps[0])
-    n = len(x)
-    ji = 0
-    while k < n:
-        y = out[k - 1]
-        # active stretch: follow with limited slope until the output meets the input
-        while k < n:
-            d = x[k] - y
-            if d > lim:
-                y += lim
-            elif d < -lim:
-                y -= lim
-            else:
-                y = x[k]
-                out[k] = y
-                break
-            out[k] = y
-            k += 1
-        # jump to the next sample where the input itself moves too fast
-        while ji < jumps.size and jumps[ji] <= k:
-            ji += 1
-        if ji >= jumps.size:
-            break
-        k = int(jumps[ji])
-    return out
+    k0 = int(jumps[0]) + 1
+    y = float(u[k0 - 1])
+    out = u[:k0].tolist()
+    append = out.append
+    for x in u[k0:].tolist():
+        d = x - y
+        if d > lim:
+            y += lim
+        elif d < -lim:
+            y -= lim
+        else:
+            y = x
+        append(y)
+    return np.array(out)
 
 
 def rate_limit_mean(u: np.ndarray, max_step: float) -> np.ndarray:

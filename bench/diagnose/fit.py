@@ -53,7 +53,7 @@ def coordinates(r: Replay) -> dict[str, Coord]:
         "input_delay": Coord(0.0, 0.3 / 0.005, False, 0.005, int(0.3 / min(h, 0.005)) + 1),
         "actuator_lag": Coord(np.log(0.5), np.log(min(2000.0, 2.0 / h)), True, 1.0, 31),
         "saturation": Coord(0.05, 1.0, False, r.u_max, 39),
-        "rate_limit": Coord(np.log(0.01 * du), np.log(du), True, 1.0, 31),
+        "rate_limit": Coord(np.log(0.02 * du), np.log(du), True, 1.0, 21),
         "deadzone": Coord(0.0, 0.5, False, us, 41),
         "input_bias": Coord(-0.5, 0.5, False, us, 21),
         "gain_error": Coord(np.log(0.2), np.log(5.0), True, 1.0, 25),
@@ -138,10 +138,12 @@ def fit_set(r: Replay, names: tuple[str, ...], coords: dict[str, Coord], *,
     params = {k: start[k] for k in names}
     n = 0
     sse = r.sse(params, rows)
-    for _ in range(passes):
+    for i in range(passes):
         for name in names:
             others = {k: v for k, v in params.items() if k != name}
-            f = fit_one(r, name, coords, base=others, rows=rows, start=params[name], local=local)
+            # first pass searches each parameter's whole range; later ones refine locally
+            f = fit_one(r, name, coords, base=others, rows=rows, start=params[name],
+                        local=local or i > 0)
             n += f.n_eval
             if f.sse <= sse:
                 params, sse = f.params, f.sse

@@ -253,16 +253,14 @@ def discrete_tf(model: LinearModel, h: float, delay_s: float = 0.0) -> DiscreteT
     # y[k] = C x[k] + D u_delayed(k h): with f > 0 the delayed input at the sample is the older one
     Dd = np.hstack([model.D, np.zeros_like(model.D)]) if f == 0.0 else \
         np.hstack([np.zeros_like(model.D), model.D])
+    # SISO ss -> tf per (output, input): num = poly(Phi - b c) + (d - 1) poly(Phi), the
+    # formula scipy.signal.ss2tf uses, without its per-call validation (it dominated the fits)
+    a = np.poly(Phi)
     b0, b1 = [], []
-    a = None
     for i in range(p):
-        with warnings.catch_warnings():  # tiny leading numerator terms are expected (ZOH zeros)
-            warnings.simplefilter("ignore", signal.BadCoefficients)
-            num0, den = signal.ss2tf(Phi, Bd, model.C[i:i + 1], Dd[i:i + 1], input=0)
-            num1, _ = signal.ss2tf(Phi, Bd, model.C[i:i + 1], Dd[i:i + 1], input=1)
-        b0.append(np.atleast_2d(num0)[0])
-        b1.append(np.atleast_2d(num1)[0])
-        a = den
+        c = model.C[i:i + 1]
+        b0.append(np.poly(Phi - Bd[:, :1] @ c) + (Dd[i, 0] - 1.0) * a)
+        b1.append(np.poly(Phi - Bd[:, 1:2] @ c) + (Dd[i, 1] - 1.0) * a)
     return DiscreteTF(np.vstack(b0), np.vstack(b1) if f > 0.0 else None, np.asarray(a), m)
 
 
@@ -273,13 +271,14 @@ def _cached_basis(key, h: float, length: int):
     C = np.array(C)
     Phi = expm_small(A * h)
     n = A.shape[0]
-    p = C.shape[0]
-    O = np.empty((p, length, n))
-    M = np.eye(n)
-    for j in range(length):
-        O[:, j, :] = C @ M
-        M = M @ Phi
-    return O
+    # Phi^0 .. Phi^(length-1) by doubling: log2(length) batched products
+    pw = np.eye(n)[None]
+    step = Phi
+    while pw.shape[0] < length:
+        pw = np.concatenate([pw, pw @ step])
+        step = step @ step
+    pw = pw[:length]
+    return np.einsum("pn,jnm->pjm", C, pw)  # (p, length, n)
 
 
 def free_response_basis(model: LinearModel, h: float, length: int) -> np.ndarray:
