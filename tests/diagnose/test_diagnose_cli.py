@@ -97,3 +97,24 @@ def test_model_card_schema_class_is_exposed():
 
     s = ModelCard.model_json_schema()
     assert set(s["properties"]["kind"]["enum"]) == {"transfer_function", "state_space", "fmu", "python"}
+
+
+def test_card_shape_errors_are_reported_with_the_file(tmp_path):
+    from bench.errors import ConfigError
+
+    bad = tmp_path / "ss.yaml"
+    bad.write_text("kind: state_space\ninput: u\noutput: [a, b]\nA: [[0, 1], [0, 0]]\n"
+                   "B: [[0], [1]]\nC: [[1, 0]]\n")
+    with pytest.raises(ConfigError, match=r"ss.yaml.*C has 1 rows but 2 output names"):
+        load_card(bad)
+    typo = tmp_path / "typo.yaml"
+    typo.write_text("kind: transfer_function\ninput: u\noutput: y\nnum: [1]\nden: [1, 1]\nefects: []\n")
+    with pytest.raises(ConfigError, match=r"typo.yaml:6: unknown key 'efects' \(did you mean 'effects'\?\)"):
+        load_card(typo)
+
+
+def test_python_card_is_refused_for_diagnosis_in_one_line(tmp_path, capsys, delay_csv):
+    card = tmp_path / "py.yaml"
+    card.write_text("kind: python\nplant: linear_axis\ninput: u\noutput: roll\n")
+    code, _, err = _run(capsys, "diagnose", "--model", str(card), "--data", str(delay_csv))
+    assert code == 2 and "not implemented yet" in err and err.count("\n") == 1
