@@ -75,3 +75,14 @@ def test_state_space_card_with_two_outputs(record):
     assert [e["name"] for e in doc["effects"]] == ["input_delay"]
     assert abs(doc["effects"][0]["parameters"]["delay_s"] - 0.05) <= 0.005
     assert len(doc["record"]["noise_sigma"]) == 2
+
+
+@pytest.mark.slow
+def test_burst_is_located_in_time_and_tagged_with_its_regime(roll_card, record):
+    spec = TruthSpec("g", "test", 5701, {"saturation": 0.05}, reference="burst", duration_s=60.0,
+                     burst=(20.0, 24.0))
+    doc = diagnose(roll_card, record(spec), effects=["saturation", "rate_limit", "gain_error"]).to_json()
+    assert [e["name"] for e in doc["effects"]] == ["saturation"]
+    assert abs(doc["effects"][0]["parameters"]["limit"] - 0.05) <= 0.005
+    assert doc["windows"] and all(19.5 <= w["t0"] and w["t1"] <= 25.0 for w in doc["windows"])
+    assert any("|u| near its extreme" in w["regime"] for w in doc["windows"])
