@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections import deque
 
 import numpy as np
 
@@ -53,9 +52,14 @@ class HilIO:
     imu : Bno055
     motors : sequence of 4 int
         RawCommand index of motors M1..M4.
-    raw_sink : callable(topic, t_ns, dict), optional
-        Receives raw frames/bytes (recording); called from any thread, must be thread-safe
-        (the session passes ``deque.append`` of a buffer it drains from the loop thread).
+    imu_min_interval_s : float
+        Least time between two IMU reads [s]; 0 polls back to back (the freshest sample the
+        UART allows, ~3 ms apart at 115200 baud).
+    realtime : bool
+        Ask for SCHED_FIFO (priority 45, below the loop thread's 50) in the I/O thread.
+
+    Raw frames are recorded by the links' hooks (:class:`~bench.hil.can_link.CanLink`,
+    :class:`~bench.hil.serial_link.SerialLink`), set by the session.
     """
 
     def __init__(self, can, codec, imu: Bno055, *, motors=(0, 1, 2, 3), imu_min_interval_s: float = 0.0,

@@ -77,6 +77,8 @@ class DbcEscCodec:
             if s not in names:
                 raise ConfigError(f"DBC message {command_message}: no signal {s!r}; signals: {', '.join(sorted(names))}")
         self.command_signals = tuple(command_signals)
+        #: the command frame's id kind (the CAN link sends it so)
+        self.extended = bool(self.cmd_msg.is_extended_frame)
         self.errors = 0
 
     def raw_command(self, cmd: Sequence[int]) -> list[tuple[int, bytes]]:

@@ -106,6 +106,7 @@ class DroneCanCodec:
             raise ValueError(f"DroneCAN priority: expected 0..31, got {priority}")
         self.node_id = node_id
         self.priority = priority
+        self.extended = True  # DroneCAN uses 29-bit ids only
         self.status_priority = status_priority
         self._tid: dict[int, int] = {}
         self._partial: dict[tuple[int, int], list] = {}

@@ -26,7 +26,6 @@ from __future__ import annotations
 import base64
 import json
 import math
-import os
 import select
 import signal
 import subprocess
@@ -249,7 +248,6 @@ class Session:
             from bench.hil.dbc_esc import DbcEscCodec
 
             codec = DbcEscCodec(resolve(cfg.esc.dbc, self.case_file) if cfg.esc.dbc else None)
-            codec.extended = codec.cmd_msg.is_extended_frame
         m = cfg.imu.mapping
         mapping = ImuMapping.from_config(m.model_dump())
         imu = Bno055(self.serial, mapping, timeout_s=cfg.imu.timeout_s)

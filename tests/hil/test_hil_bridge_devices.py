@@ -11,7 +11,7 @@ import pytest
 from bench.cosim.block import StopSimulation
 from bench.hil import bno055 as B
 from bench.hil.bridge import MIX, HILBridge
-from bench.hil.dronecan_esc import DroneCanCodec, EscStatus, RawCommandMsg
+from bench.hil.dronecan_esc import DroneCanCodec, EscStatus
 from bench.hil.emu_devices import EmulatedBno055, EmulatedEsc, Fault
 from bench.hil.serial_link import memory_serial_pair
 from bench.errors import ConfigError
@@ -206,3 +206,39 @@ def test_host_driver_times_out_on_a_silent_device():
     with pytest.raises(Exception, match="no response"):
         drv.read(B.CHIP_ID, 1)
     assert drv.timeouts == 2
+
+
+def test_hil_io_with_a_dbc_esc_over_the_memory_can_twin():
+    from bench.hil.bridge import HilIO
+    from bench.hil.can_link import CanLink
+    from bench.hil.dbc_esc import DbcEscCodec
+
+    class FakeImu:
+        def read_sample(self):
+            time.sleep(0.002)
+            return B.ImuSample(0, 0, 0, 0, 0, 0, (0, 0, -9.81), t_ns=time.monotonic_ns())
+
+        def stats(self):
+            return {}
+
+    bench_end, esc_end = CanLink.memory_pair()
+    io = HilIO(bench_end, DbcEscCodec(), FakeImu(), motors=[0, 1, 2, 3])
+    io.start()
+    try:
+        assert io.send_motor_commands([100, 200, 300, 8191])
+        msg = esc_end.recv(1.0)
+        assert msg.arbitration_id == 0x100 and msg.is_extended_id
+        assert bytes(msg.data) == bytes.fromhex("6400c8002c01ff1f")
+        esc = DbcEscCodec()
+        for i in range(4):
+            [(can_id, data)] = esc.esc_status(esc_index=i, rpm=1000 * i)
+            esc_end.send(can_id, data)
+        t_end = time.monotonic() + 2
+        while io.esc_heard() != {0, 1, 2, 3} and time.monotonic() < t_end:
+            time.sleep(0.01)
+        assert io.esc_heard() == {0, 1, 2, 3} and io.status[3].rpm == 3000
+        assert io.oldest_status_age_s([0, 1, 2, 3]) < 1.0 and io.latest()[1] > 0
+    finally:
+        io.stop()
+        bench_end.close()
+        esc_end.close()
