@@ -13,6 +13,7 @@ import os
 import signal
 import subprocess
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -165,12 +166,24 @@ def test_nonfinite_controller_output_triggers_nonfinite_command(tmp_path):
 
 
 def test_sigterm_is_an_operator_stop_with_a_clean_log(tmp_path):
-    timer = threading.Timer(2.2, lambda: os.kill(os.getpid(), signal.SIGTERM))
-    timer.start()
+    rig_log = tmp_path / "rig.jsonl"
+    done = threading.Event()
+
+    def terminate_once_flying():
+        # SIGTERM only while the session's handler is installed and the motors spin
+        flying = wait_for(lambda: done.is_set() or (
+            rig_log.exists() and any(e["event"] == "cmd" and any(e["cmd"]) for e in read_rig_log(rig_log))), 30)
+        time.sleep(0.5)
+        if flying and not done.is_set() and signal.getsignal(signal.SIGTERM) not in (signal.SIG_DFL, None):
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    killer = threading.Thread(target=terminate_once_flying, daemon=True)
+    killer.start()
     try:
-        out, s, rig = _session(tmp_path, duration_s=6.0)
+        out, s, rig = _session(tmp_path, duration_s=8.0)
     finally:
-        timer.cancel()
+        done.set()
+        killer.join(5)
     assert out.exit_code == 1 and out.reason == "operator_stop"
     log = Log(out.record)
     assert log.complete  # closed cleanly: summary written
