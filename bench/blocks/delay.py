@@ -76,6 +76,11 @@ class Delay(Block):
         self.feedthrough = self.n == 0
         size = self.n + (1 if self.frac else 0)
         self._buf = [self.initial] * size
+        # a whole delay of n > 0 periods: the step writes the next output itself, so there is
+        # nothing to refresh at t and the master skips the call (one call per tick, not two)
+        self.__dict__.pop("output", None)
+        if self.n and not self.frac:
+            self.output = Block.output.__get__(self)
         return problems
 
     def initialize(self, t0: float) -> None:
@@ -85,6 +90,8 @@ class Delay(Block):
         for i in range(len(self._buf)):
             self._buf[i] = self.initial
         self._i = 0
+        if self._buf and not self.frac:
+            self.y[0] = self.initial
 
     def output(self, t: float) -> None:
         buf = self._buf
@@ -102,10 +109,14 @@ class Delay(Block):
     def step(self, t: float, h: float) -> None:
         buf = self._buf
         if buf:
-            buf[self._i] = self.u[0]
-            self._i += 1
-            if self._i == len(buf):
-                self._i = 0
+            i = self._i
+            buf[i] = self.u[0]
+            i += 1
+            if i == len(buf):
+                i = 0
+            self._i = i
+            if not self.frac:
+                self.y[0] = buf[i]  # the output at t + h
 
     def get_state(self):
         return (list(self._buf), self._i)
@@ -114,3 +125,5 @@ class Delay(Block):
         buf, i = state
         self._buf[:] = buf
         self._i = int(i)
+        if self._buf and not self.frac:
+            self.y[0] = self._buf[self._i]

@@ -225,6 +225,9 @@ class Master:
             off = self.offset[b.name]
             for i in range(len(b.outputs)):
                 owner[off + i] = b
+            if b.stateless and not b.inputs and getattr(b.output, "__func__", None) is Block.output:
+                # set by initialize and never refreshed (a Constant): copied once, like a default
+                consts.update(range(off, off + len(b.outputs)))
         stepping = [b for b in blocks if not b.stateless]
         self._zoh = {b.name: np.zeros(len(b.outputs)) for b in stepping
                      if not b.feedthrough and b.period_ticks > 1 and len(b.outputs)}
