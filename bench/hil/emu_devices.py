@@ -31,7 +31,8 @@ FAULT_KINDS = ("imu_silent", "garbage", "can_drop", "esc_status_stop", "latency"
 
 @dataclass
 class Fault:
-    """``kind@T[:param]``: ``kind`` starts ``at_s`` seconds after the first non-zero motor command.
+    """``kind@T[:param]``: ``kind`` starts ``at_s`` seconds after the first non-zero motor command
+    (``kind@start``: from the rig's start, e.g. to fail a pre-flight).
 
     kinds: ``imu_silent`` (the IMU stops answering), ``garbage[:noise|prefix]`` (responses replaced
     by random bytes, or random bytes before each response), ``can_drop[:p]`` (CAN frames dropped in
@@ -42,7 +43,7 @@ class Fault:
     """
 
     kind: str
-    at_s: float = 0.0
+    at_s: float | None = 0.0  # None: from the start
     param: str | None = None
     active: bool = False
 
@@ -53,7 +54,7 @@ class Fault:
         if kind not in FAULT_KINDS:
             raise ConfigError(f"fault {text!r}: expected one of {', '.join(FAULT_KINDS)}, got {kind!r}")
         try:
-            at_s = float(at) if at else 0.0
+            at_s = None if at == "start" else float(at) if at else 0.0
         except ValueError:
             raise ConfigError(f"fault {text!r}: expected kind@SECONDS[:param], got time {at!r}") from None
         if kind in ("can_drop", "latency", "overrun") and param:
@@ -63,7 +64,7 @@ class Fault:
                 raise ConfigError(f"fault {text!r}: expected a number after ':', got {param!r}") from None
         if kind == "garbage" and param not in (None, "", "noise", "prefix"):
             raise ConfigError(f"fault {text!r}: garbage mode expected noise or prefix, got {param!r}")
-        return cls(kind, at_s, param or None)
+        return cls(kind, at_s, param or None, active=at_s is None)
 
     def number(self, default: float) -> float:
         return float(self.param) if self.param else default
@@ -74,6 +75,10 @@ class Faults:
 
     def __init__(self, faults: list[Fault], *, seed: int = 0, log=None):
         self.faults = list(faults)
+        if log:
+            for f in self.faults:
+                if f.active:
+                    log("fault", kind=f.kind, param=f.param, at="start")
         self.rng = random.Random(seed)
         self.flight_t0: float | None = None
         self.log = log
@@ -82,7 +87,7 @@ class Faults:
         if self.flight_t0 is None:
             return
         for f in self.faults:
-            if not f.active and now - self.flight_t0 >= f.at_s:
+            if not f.active and f.at_s is not None and now - self.flight_t0 >= f.at_s:
                 f.active = True
                 if self.log:
                     self.log("fault", kind=f.kind, param=f.param)

@@ -20,8 +20,8 @@ def emulate():
 @click.option("--param", "params", multiple=True, metavar="KEY=VALUE",
               help="Plant parameter (YAML value), e.g. --param rig=roll --param phi0=0.1.")
 @click.option("--fault", "faults", multiple=True, metavar="KIND@T[:P]",
-              help="Fault T s after the first non-zero command: imu_silent, garbage[:noise|prefix], "
-                   "can_drop[:p], esc_status_stop, latency[:s], can_close, overrun[:p].")
+              help="Fault T s after the first non-zero command (T = start: from the start): imu_silent, "
+                   "garbage[:noise|prefix], can_drop[:p], esc_status_stop, latency[:s], can_close, overrun[:p].")
 @click.option("--esc-timeout", default=0.1, show_default=True, help="ESC command timeout [s].")
 @click.option("--log", "log_path", type=click.Path(dir_okay=False), help="JSON-lines log of what the devices saw.")
 @click.option("--duration", type=float, help="Stop after this many seconds (default: until SIGTERM/Ctrl-C).")

@@ -362,7 +362,8 @@ def run_rig(*, can: str = "pty", serial: str = "pty", baud: int = 115200, plant:
     info = {"can": {"interface": "slcan", "channel": can_port.path}, "serial": ser_port.path,
             "baud": baud, "pid": os.getpid(), "esc_timeout_s": esc_timeout_s,
             "command_delay_s": command_delay_s,
-            "faults": [f"{f.kind}@{f.at_s:g}" + (f":{f.param}" if f.param else "") for f in fault_list],
+            "faults": [f"{f.kind}@{'start' if f.at_s is None else format(f.at_s, 'g')}"
+                       + (f":{f.param}" if f.param else "") for f in fault_list],
             "realtime": not rt_notes, "notes": rt_notes}
     out.write(json.dumps(info) + "\n")
     out.flush()

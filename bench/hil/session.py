@@ -254,7 +254,13 @@ class Session:
         self.io = HilIO(self.can, codec, imu, motors=cfg.esc.motors, realtime=cfg.realtime_priority)
         # zero commands first: an ESC that was left spinning by a killed session stops now
         self.io.send_zero()
-        imu.configure(MODE_NDOF if cfg.imu.mode == "ndof" else MODE_IMU)
+        try:
+            imu.configure(MODE_NDOF if cfg.imu.mode == "ndof" else MODE_IMU)
+        except HardwareError as exc:
+            problem = f"IMU: {exc}"
+            self.out.preflight = {"passed": False, "problems": [problem]}
+            self.event("preflight", passed=False, problems=[problem])
+            raise HardwareError(f"pre-flight failed: {problem}") from None
         self.event("imu_configured", mode=cfg.imu.mode, mapping=m.model_dump())
         self.io.start()
 

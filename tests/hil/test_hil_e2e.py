@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import base64
 import math
+import re
 import os
 import signal
 import subprocess
@@ -220,3 +221,22 @@ def test_sigkill_of_the_bench_stops_the_emulated_motor_within_its_timeout(tmp_pa
     assert 0.1 <= timeout["after_s"] <= 0.2
     cmds_after = [e for e in log if e["event"] == "cmd" and e["t"] > timeout["t"]]
     assert not cmds_after
+
+
+@pytest.mark.parametrize("fault, problem", [("imu_silent@start", "IMU: BNO055 on "),
+                                            ("esc_status_stop@start", "ESC: no Status from ESC index [0, 1, 2, 3]")])
+def test_failed_preflight_never_arms(tmp_path, fault, problem):
+    from bench.errors import HardwareError
+
+    case = write_case(tmp_path / "pf.yaml", {"rate_hz": 100, "preflight": {"timeout_s": 1.0},
+                                             "emulated": {"faults": [fault], "log": str(tmp_path / "rig.jsonl")}})
+    with pytest.raises(HardwareError, match="pre-flight failed: " + re.escape(problem)):
+        run_session(case, arm=True, log=lambda m: None,
+                    system_factory=lambda b: pd_roll_system(b, rate_hz=100.0))
+    rig = read_rig_log(tmp_path / "rig.jsonl")
+    cmds = _commands(rig)
+    assert cmds and not any(any(c["cmd"]) for c in cmds)  # zeros only: the bench talked, never armed
+    events = Log(tmp_path / "pf.mcap").events()
+    pf = next(e for e in events if e["kind"] == "preflight")
+    assert pf["passed"] is False and any(problem in p for p in pf["problems"])
+    assert "first_nonzero_command" not in [e["kind"] for e in events]
