@@ -490,10 +490,10 @@ def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s
             reason, detail = "nonfinite_command", str(exc)
         except KeyboardInterrupt:
             reason, detail = "operator_stop", "KeyboardInterrupt"
-        except BenchError:
+        except BenchError as exc:
             s.out.reason = "error"
             s.hold_zero(s.cfg.failsafe_s)
-            s.event("failsafe", reason="error", detail="bench error (see stderr)")
+            s.event("failsafe", reason="error", detail=str(exc), zero_for_s=s.cfg.failsafe_s)
             raise
         except Exception as exc:
             s.hold_zero(s.cfg.failsafe_s)
