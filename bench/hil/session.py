@@ -413,11 +413,14 @@ class Session:
                               plant_override=bridge, observers=observers, pacer=self.pacer)
         except (BenchError, NonFiniteError, KeyboardInterrupt):
             raise
-        except Exception:
-            # a failsafe can end the run before the case's step event, where the spec evaluation
-            # has nothing to measure: the failsafe is the outcome, not the evaluation's error
-            if not bridge.failsafe_reason:
+        except Exception as exc:
+            # a failsafe, a dry run or a --duration shorter than the case can end the run before
+            # the case's step event, where the spec evaluation has nothing to measure: the
+            # session's outcome stands, the specs are reported as not evaluated
+            if not (bridge.failsafe_reason or not bridge.armed or self.duration_s < case.duration_s):
                 raise
+            self.out.notes.append(f"specs not evaluated: the run ended before the step event could be "
+                                  f"measured ({type(exc).__name__})")
             result = None
         finally:
             self.pacer.stop()
