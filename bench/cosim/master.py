@@ -34,13 +34,15 @@ from bench.errors import BenchError, NonFiniteError, SimulationError
 
 #: longest hyperperiod [ticks] tabulated in advance (beyond it, due blocks are found per tick)
 _MAX_SCHEDULE = 100_000
+#: up to this many driven inputs are copied one by one (cheaper than ndarray.take below ~5)
+_MAX_SCALAR_COPIES = 4
 
 
 class _Entry(NamedTuple):
     """What the stepping loop needs of one block, resolved once (no attribute lookups per tick)."""
 
     block: Block
-    gather: tuple | None   # (buffer indices, destination view of u) copied per tick, or None
+    gather: tuple | None   # (buffer indices or None, destination of u, scalar copies), or None
     output: object         # bound output(t), or None when there is nothing to refresh
     step: object           # bound step(t, h)
     h: float               # the block's own step: period_ticks * master step [s]
@@ -278,11 +280,14 @@ class Master:
             if view:
                 b.u = self._buffer[int(idx[0]):int(idx[0]) + idx.size]
             # per-tick copy: only the driven inputs; a contiguous run of them is one take()
+            # (a few scalar copies, ~0.2 us each, beat one ndarray.take(out=), ~1 us)
             dyn = [i for i, j in enumerate(idx) if int(j) not in consts] if not view else []
-            if dyn and dyn == list(range(dyn[0], dyn[-1] + 1)):
-                gather = (idx[dyn[0]:dyn[-1] + 1].copy(), b.u[dyn[0]:dyn[-1] + 1])
+            if 0 < len(dyn) <= _MAX_SCALAR_COPIES:
+                gather = (None, None, tuple((b.u, i, int(idx[i])) for i in dyn))
+            elif dyn and dyn == list(range(dyn[0], dyn[-1] + 1)):
+                gather = (idx[dyn[0]:dyn[-1] + 1].copy(), b.u[dyn[0]:dyn[-1] + 1], ())
             elif dyn:
-                gather = (idx, b.u)
+                gather = (idx, b.u, ())
             else:
                 gather = None
             output = None if getattr(b.output, "__func__", None) is Block.output else b.output
@@ -303,12 +308,14 @@ class Master:
         publish = tuple((self.Y[self.offset[e.block.name]:][:e.private.size], e.private)
                         for e in due if e.private is not None)
         outs = tuple((e.block, *(e.gather if e.gather is not None and e.block.feedthrough
-                                 else (None, None)), e.output)
+                                 else (None, None, ())), e.output)
                      for e in due if e.output is not None or (e.gather is not None and e.block.feedthrough))
         stepping = sorted((e for e in due if not e.block.stateless),
                           key=lambda e: self._step_rank[e.block.name])
-        gathers = tuple(e.gather for e in stepping if e.gather is not None
-                        and (not e.block.feedthrough or e.block.name in self._late))
+        pre = [e.gather for e in stepping if e.gather is not None
+               and (not e.block.feedthrough or e.block.name in self._late)]
+        gathers = (tuple((g[0], g[1]) for g in pre if g[0] is not None),
+                   tuple(c for g in pre for c in g[2]))
         steps = tuple((e.block, e.step, e.h) for e in stepping)
         return publish, outs, gathers, steps
 
@@ -374,9 +381,11 @@ class Master:
                     for dst, src in publish:  # held outputs computed p ticks ago become visible
                         dst[:] = src
                     # output pass, Gauss-Seidel order (tuple unpacking: the cheapest field access)
-                    for blk, idx, u, output in outs:
+                    for blk, idx, u, copies, output in outs:
                         if idx is not None:
                             take(idx, out=u)
+                        for a, d, i in copies:
+                            a[d] = buf[i]
                         if output is not None:
                             output(t)
                     blk = None
@@ -388,8 +397,11 @@ class Master:
                         ob.tick(kk, t, Y)
                     if k == N:
                         break
-                    for idx, u in gathers:  # inputs at t of the blocks without feedthrough
+                    takes, copies = gathers  # inputs at t of the blocks without feedthrough
+                    for idx, u in takes:
                         take(idx, out=u)
+                    for a, d, i in copies:
+                        a[d] = buf[i]
                     try:
                         for sb, step, hb in steps:  # each due block advances by its own step
                             step(t, hb)
@@ -481,9 +493,11 @@ class Master:
         publish, outs, _, _ = due
         for dst, src in publish:
             dst[:] = src
-        for _, idx, u, output in outs:
+        for _, idx, u, copies, output in outs:
             if idx is not None:
                 self._buffer.take(idx, out=u)
+            for a, d, i in copies:
+                a[d] = self._buffer[i]
             if output is not None:
                 output(t)
 
