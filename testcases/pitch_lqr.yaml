@@ -14,4 +14,10 @@ sensors:
     rate: {sigma: 5.236e-3}      # gyro noise, BNO055 datasheet (Sec. 3.2.1); R(2,2) is a tuning value
 stimulus: {kind: step, amplitude_deg: 10, time_s: 1.0}
 duration_s: 6.0
+expect: fail
+reason: >-
+  A design that is stable only when the delay is ignored: the 3-weight LQR (Table 8, Q = diag(30, 0, 800)) is designed without motor or delay and has a -12 deg phase margin with 60 ms; flown with the delay it diverges, while the no_delay variant settles.
 specs: pitch
+variants:                        # the same design with the delay ignored (what its model assumes)
+  - name: no_delay
+    delay_s: 0.0

@@ -24,4 +24,7 @@ sensors:
     y: {sigma: 0.02}             # ours
 stimulus: {kind: square, side_m: 1.0, leg_s: 8.0, time_s: 1.0}
 duration_s: 33.0
+expect: fail
+reason: >-
+  Same lightly damped Table 10 integrator loop as position_lqg_step: each leg overshoots and keeps swinging outside the 2 cm band before the next corner.
 specs: position

@@ -24,4 +24,7 @@ sensors:
     y: {sigma: 0.02}             # ours
 stimulus: {kind: step, amplitude: 1.0, time_s: 1.0}
 duration_s: 12.0
+expect: fail
+reason: >-
+  Over the real attitude loop the Table 10 integrator design is lightly damped: about 7 % overshoot and a slow ±4 % swing that stays outside the 2 cm settling band for the whole 11 s window.
 specs: position

@@ -17,6 +17,9 @@ sensors:
     rate: {sigma: 5.236e-3}      # gyro, datasheet (Sec. 3.2.1)
 stimulus: {kind: step, amplitude_deg: 10, time_s: 1.0}
 duration_s: 6.0
+expect: fail
+reason: >-
+  On the detailed plant the eq. (32)-(33) compensator overshoots about 8.6 % and settles in about 1.2 s (Table 5: < 5 %, <= 1 s); the simplified plants (variants) respond differently, which is the paper's Fig. 38 point.
 specs: roll
 variants:
   - name: no_delay

@@ -14,4 +14,7 @@ sensors:
     rate: {sigma: 5.236e-3}      # gyro noise, BNO055 datasheet (Sec. 3.2.1); R(2,2) is a tuning value
 stimulus: {kind: step, amplitude_deg: 10, time_s: 1.0}
 duration_s: 6.0
+expect: fail
+reason: >-
+  Unstable with the 60 ms delay: the Table 6 gains leave a -2 deg phase margin on eq. (28) with the delay (bench design controllers/roll_pid.yaml --delay 0.06), and the simulation diverges into the ±0.5 command limit. The paper tuned these gains online on the real vehicle.
 specs: roll

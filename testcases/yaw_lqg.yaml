@@ -14,4 +14,7 @@ sensors:
     rate: {sigma: 5.236e-3}      # gyro noise, BNO055 datasheet (Sec. 3.2.1); R(2,2) is a tuning value
 stimulus: {kind: step, amplitude_deg: 10, time_s: 1.0}
 duration_s: 8.0
+expect: fail
+reason: >-
+  Table 9's printed weights (Q = diag(40, 0, 0, 3000)) overshoot about 11 % on the FMU with the 60 ms delay (7.6 % on the linear plant); the printed Table 9 poles reproduce only with an integral weight of 100 (bench design --paper-tables).
 specs: yaw

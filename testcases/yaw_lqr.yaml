@@ -14,4 +14,7 @@ sensors:
     rate: {sigma: 5.236e-3}      # gyro noise, BNO055 datasheet (Sec. 3.2.1); R(2,2) is a tuning value
 stimulus: {kind: step, amplitude_deg: 10, time_s: 1.0}
 duration_s: 8.0
+expect: fail
+reason: >-
+  The 3-weight yaw LQR (Table 9, Q = diag(40, 0, 800)) overshoots about 5.9 % with the 60 ms delay, just outside Table 5's < 5 %.
 specs: yaw

@@ -14,4 +14,7 @@ sensors:
     rate: {sigma: 5.236e-3}      # gyro noise, BNO055 datasheet (Sec. 3.2.1); R(2,2) is a tuning value
 stimulus: {kind: step, amplitude_deg: 10, time_s: 1.0}
 duration_s: 8.0
+expect: fail
+reason: >-
+  The Table 7 gains with the 60 ms delay overshoot about 23 % and settle in about 5.5 s, outside the Table 5 yaw row (the paper reports an overdamped flight response).
 specs: yaw

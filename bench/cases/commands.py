@@ -31,7 +31,11 @@ def print_result(result, console=None) -> None:
         t.add_row(s["metric"], v, lim, f"[{colour}]{s['verdict']}[/]", s.get("note", ""))
     console.print(t)
     for name, var in (result.variants or {}).items():
-        console.print(f"  variant {name}: NRMSE vs main {var['nrmse_vs_main']:.3g}, "
+        ev = (var.get("events") or [{}])[0]
+        st, ov = ev.get("settling_time_s"), ev.get("overshoot_pct")
+        console.print(f"  variant {name}: settling {'n/a' if st is None else f'{st:.3g} s'}, "
+                      f"overshoot {'n/a' if ov is None else f'{ov:.3g} %'}, "
+                      f"NRMSE vs the case's plant {var['nrmse_vs_main']:.3g}, "
                       f"peak |response| {var['peak_abs_response']:.3g}")
     if result.stopped_by:
         console.print(f"  [yellow]run ended early at {result.sim_time_s:g} s: {result.stopped_by}[/]")

@@ -105,7 +105,9 @@ def step_metrics(t, y, *, t0: float, r0: float, r1: float, t_end: float | None =
         raise ValueError(f"t and y must be 1-D of equal length, got {t.shape} and {y.shape}")
     t_end = float(t[-1]) if t_end is None else float(t_end)
     pre = (t >= t0 - PRE_WINDOW_S) & (t < t0)
-    yinit = float(np.mean(y[pre])) if pre.any() else float(y[np.searchsorted(t, t0)])
+    # math.fsum, not np.mean/np.sum: numpy's SIMD pairwise sums depend on memory alignment, so the
+    # same run would give metrics differing in the last bits between processes (regression workers)
+    yinit = math.fsum(y[pre]) / int(pre.sum()) if pre.any() else float(y[np.searchsorted(t, t0)])
     win = (t >= t0) & (t <= t_end + 1e-12)
     if not win.any():
         raise ValueError(f"no samples in the window [{t0}, {t_end}] s")
@@ -132,7 +134,7 @@ def step_metrics(t, y, *, t0: float, r0: float, r1: float, t_end: float | None =
     if u is not None:
         uw = np.asarray(u, dtype=float)[win] - u_ref
         m.control_effort = float(np.max(np.abs(uw)))
-        m.effort_variation = float(np.sum(np.abs(np.diff(uw))))
+        m.effort_variation = math.fsum(np.abs(np.diff(uw)))
         if u_limit is not None:
             at = np.abs(uw) >= u_limit * (1 - 1e-9)
             m.saturation_fraction = float(at.mean())

@@ -130,7 +130,7 @@ def run_case(case_file: str | Path, *, record: bool = True, progress: bool = Fal
         if case.variants:
             result.variants = _run_variants(case, case_file, res, built)
         if rec is not None:
-            _record_events(rec, result)
+            _record_events(rec, case, result)
             rec.metrics(result.as_dict())
             result.record = str(rec_path)
     finally:
@@ -167,9 +167,15 @@ def _recorder(path: Path, case: Case, case_file, built, master):
     return Recorder(path, metadata=metadata, attachments=attachments)
 
 
-def _record_events(rec, result: CaseResult) -> None:
+def _record_events(rec, case: Case, result: CaseResult) -> None:
+    """Step events, faults and disturbances on /bench/events (at their simulated times)."""
     for ev in result.events:
         rec.event(ev["t0"], "step", signal=ev["signal"], r0=ev["r0"], r1=ev["r1"])
+    for f in case.faults:
+        rec.event(f.time_s, "fault", motor=f.motor, efficiency=f.efficiency)
+    for d in case.disturbances:
+        rec.event(d.time_s, "disturbance_on", force_n=list(d.force_n), torque_nm=list(d.torque_nm))
+        rec.event(d.time_s + d.duration_s, "disturbance_off")
 
 
 def evaluate(case: Case, case_file, built, res, row_name: str, row: SpecRow) -> CaseResult:

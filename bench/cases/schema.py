@@ -82,6 +82,8 @@ class Stimulus(_Strict):
     duration_s: float = Field(10.0, gt=0, description="chirp duration")
     side_m: float = Field(1.0, gt=0, description="square: side length")
     leg_s: float = Field(8.0, gt=0, description="square: time per side")
+    window_s: float | None = Field(None, gt=0, description="metrics window after each step "
+                                                           "(default: until the next step or the end)")
 
     @model_validator(mode="after")
     def _amp(self):

@@ -72,6 +72,14 @@ def reference_changes(stim, duration_s: float) -> tuple[dict[str, list[tuple[flo
         ``{"ref": [...]}`` for one axis, ``{"x": [...], "y": [...]}`` for the square trajectory.
     events : list of StepEvent
     """
+    changes, events = _reference_changes(stim, duration_s)
+    if stim.window_s is not None:
+        for ev in events:
+            ev.t_end = min(ev.t_end, ev.t0 + stim.window_s)
+    return changes, events
+
+
+def _reference_changes(stim, duration_s: float):
     a, t1 = stim.amplitude_si, stim.time_s
     if stim.kind == "step":
         return {"ref": [(t1, a)]}, [StepEvent("ref", t1, 0.0, a, duration_s)]
