@@ -9,11 +9,16 @@ stepping loop does no name lookups and no allocation; the schedule of due blocks
 over one hyperperiod.
 
 One tick (see :mod:`bench.cosim.block` for the block side):
-output pass in Gauss-Seidel order → NaN/Inf check → observers see ``Y`` at ``t`` → step pass →
-``k += 1``.  A block with ``period_ticks = p`` is due when ``k % p == 0`` and steps by ``p * h``;
-its outputs are held in between (zero-order hold).  Every step integrates the inputs *at t*: a
-block that reads a source placed after it in the order gathers its inputs again before stepping.
-Blocks marked ``stateless`` are not stepped.
+publish held outputs → output pass in Gauss-Seidel order → NaN/Inf check → observers see ``Y`` at
+``t`` → step pass → ``k += 1``.  A block with ``period_ticks = p`` is due when ``k % p == 0`` and
+steps by ``p * h``; its outputs are held in between (zero-order hold).  For a block without
+feedthrough and p > 1 the value its step at tick k computes (the output at ``t + p*h``) is
+published at tick k + p, when the block is next due -- never earlier (the master gives such a
+block a private ``y``).  Every step integrates the inputs *at t*: blocks without feedthrough copy
+their inputs just before the step pass, a feedthrough block whose source comes later in the order
+copies again, and the step pass runs a block that reads its inputs in place (``input_views``)
+before the blocks that write what it reads.  Blocks marked ``stateless`` are not stepped, and a
+block whose ``output`` is :meth:`Block.output` is not called in the output pass.
 
 A system is run by one master at a time (the master rebinds the blocks' ``y`` and some ``u``).
 """
