@@ -16,5 +16,5 @@ stimulus: {kind: step, amplitude_deg: 10, time_s: 1.0}
 duration_s: 6.0
 expect: fail
 reason: >-
-  The eq. (32)-(33) compensator reaches the final value with fluctuation, as the paper says of Fig. 35: with the 60 ms delay it overshoots about 8.6 % and settles in about 1.2 s, outside the Table 5 roll row.
+  The eq. (32)-(33) compensator reaches the final value with fluctuation, as the paper says of Fig. 35: with the 60 ms delay it overshoots about 8.6 % and settles in about 1.2 s, outside the Table 5 roll/pitch row.
 specs: pitch
