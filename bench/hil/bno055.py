@@ -202,42 +202,57 @@ class RequestParser:
 
 
 # -- axes and Euler convention ---------------------------------------------------------------
+_EULER_NAMES = ("heading", "roll", "pitch")
+
+
 @dataclass(frozen=True)
 class ImuMapping:
     """How the BNO055's axes and Euler angles map to the bench's body frame (NED: x forward,
     y right, z down) and its Euler angles (phi, theta, psi, eq. 1-4).
 
-    The default assumes the chip mounted flat with its x axis forward, y left and z up, so the
-    body vector is ``axes @ sensor`` with ``axes = diag(1, -1, -1)`` (a 180 deg turn about x).
-    A turn about the shared x axis keeps its sign (roll +1); body y is minus sensor y (pitch -1);
-    the BNO055 heading grows clockwise seen from above, as NED yaw does (heading +1), and is
-    0..360 deg, so psi is wrapped to (-pi, pi].  Change ``axes`` and the signs for another
-    mounting; check on the rig that tilting right wing down gives phi > 0.
+    The BNO055 names its angles unlike aircraft: its *pitch* is the rotation about the chip's x
+    axis (range +-180 deg), its *roll* about the chip's y axis (+-90 deg), its *heading* about z
+    (0..360 deg, growing clockwise seen from above; Bosch forum and datasheet Table 3-13).  The
+    default assumes the chip flat with x forward, y left, z up: the body vector is
+    ``axes @ sensor`` with ``axes = diag(1, -1, -1)``, phi = pitch (chip x is body x),
+    theta = -roll (chip y is minus body y), psi = heading wrapped to (-pi, pi] (clockwise from
+    above is positive NED yaw).  The datasheet's "clockwise" leaves the sense of pitch and roll
+    open, so the tilt signs assume the right-hand rule about the chip axes: **check on the rig**
+    that right wing down gives phi > 0 and nose up theta > 0, and flip a sign with a leading
+    ``-`` if not.  A chip turned 90 deg about z (x to the right, y forward) is
+    ``axes = ((0, 1, 0), (1, 0, 0), (0, 0, -1))``, ``euler = ("roll", "pitch", "heading")``.
 
     Parameters
     ----------
     axes : 3x3 nested sequence
-        Rotation (signed permutation) from sensor to body axes, applied to gyro and accelerometer.
-    roll_sign, pitch_sign, heading_sign : float
-        Sign of the BNO055 Euler roll, pitch and heading in phi, theta and psi.
+        Rotation (signed permutation, determinant +1) from sensor to body axes, applied to the
+        gyro and accelerometer vectors.
+    euler : (str, str, str)
+        The BNO055 angle giving phi, theta and psi: each ``heading``, ``roll`` or ``pitch``,
+        optionally with a leading ``-``; each chip angle used once.
     offsets_rad : (phi, theta, psi)
-        Mounting offsets subtracted after the sign.
+        Mounting offsets subtracted after the mapping.
     """
 
     axes: tuple = ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0))
-    roll_sign: float = 1.0
-    pitch_sign: float = -1.0
-    heading_sign: float = 1.0
+    euler: tuple = ("pitch", "-roll", "heading")
     offsets_rad: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         R = np.asarray(self.axes, dtype=float)
-        if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-9):
-            raise ConfigError(f"IMU axes: expected a 3x3 rotation (rows orthonormal), got {self.axes!r}")
-        for name in ("roll_sign", "pitch_sign", "heading_sign"):
-            if getattr(self, name) not in (1.0, -1.0, 1, -1):
-                raise ConfigError(f"IMU {name}: expected 1 or -1, got {getattr(self, name)!r}")
+        if R.shape != (3, 3) or not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise ConfigError(f"IMU axes: expected a 3x3 rotation (orthonormal rows, determinant +1), "
+                              f"got {self.axes!r}")
+        picks = []
+        for name in self.euler:
+            sign, base = (-1.0, name[1:]) if str(name).startswith("-") else (1.0, str(name))
+            if base not in _EULER_NAMES:
+                raise ConfigError(f"IMU euler: expected heading, roll or pitch (optionally '-'), got {name!r}")
+            picks.append((_EULER_NAMES.index(base), sign))
+        if len(picks) != 3 or len({i for i, _ in picks}) != 3:
+            raise ConfigError(f"IMU euler: expected each of heading, roll, pitch once, got {self.euler!r}")
         object.__setattr__(self, "_R", R)
+        object.__setattr__(self, "_picks", tuple(picks))
 
     @property
     def matrix(self) -> np.ndarray:
@@ -245,17 +260,17 @@ class ImuMapping:
 
     def euler_to_body(self, heading: float, roll: float, pitch: float) -> tuple[float, float, float]:
         """BNO055 (heading, roll, pitch) [rad] -> (phi, theta, psi) [rad], psi in (-pi, pi]."""
-        phi = self.roll_sign * roll - self.offsets_rad[0]
-        theta = self.pitch_sign * pitch - self.offsets_rad[1]
-        psi = _wrap(self.heading_sign * heading - self.offsets_rad[2])
-        return phi, theta, psi
+        chip = (heading, roll, pitch)
+        phi, theta, psi = (sign * chip[i] - off for (i, sign), off in zip(self._picks, self.offsets_rad))
+        return phi, theta, _wrap(psi)
 
     def body_to_euler(self, phi: float, theta: float, psi: float) -> tuple[float, float, float]:
-        """Inverse of :meth:`euler_to_body` (used by the emulated BNO055); heading in [0, 2 pi)."""
-        roll = _wrap((phi + self.offsets_rad[0]) * self.roll_sign)
-        pitch = _wrap((theta + self.offsets_rad[1]) * self.pitch_sign)
-        heading = ((psi + self.offsets_rad[2]) * self.heading_sign) % (2 * math.pi)
-        return heading, roll, pitch
+        """Inverse of :meth:`euler_to_body` (the emulated BNO055); heading in [0, 2 pi), tilts wrapped."""
+        chip = [0.0, 0.0, 0.0]
+        for (i, sign), v, off in zip(self._picks, (phi, theta, psi), self.offsets_rad):
+            chip[i] = (v + off) * sign
+        heading = chip[0] % (2 * math.pi)
+        return heading, _wrap(chip[1]), _wrap(chip[2])
 
     @classmethod
     def from_config(cls, cfg: dict | None) -> "ImuMapping":
@@ -264,9 +279,14 @@ class ImuMapping:
         kw = dict(cfg)
         if "axes" in kw:
             kw["axes"] = tuple(tuple(float(v) for v in row) for row in kw["axes"])
+        if "euler" in kw:
+            kw["euler"] = tuple(str(v) for v in kw["euler"])
         if "offsets_rad" in kw:
             kw["offsets_rad"] = tuple(float(v) for v in kw["offsets_rad"])
-        return cls(**kw)
+        try:
+            return cls(**kw)
+        except TypeError as exc:
+            raise ConfigError(f"IMU mapping: {exc}") from None
 
 
 def _wrap(a: float) -> float:

@@ -79,10 +79,16 @@ class EscConfig(_Strict):
 class MappingConfig(_Strict):
     """BNO055 axes -> NED body frame (see :class:`bench.hil.bno055.ImuMapping`)."""
 
+    @model_validator(mode="after")
+    def _valid(self):
+        from bench.hil.bno055 import ImuMapping
+
+        ImuMapping.from_config(self.model_dump())  # rotation and Euler picks checked once, here
+        return self
+
     axes: list[list[float]] = Field(default_factory=lambda: [[1, 0, 0], [0, -1, 0], [0, 0, -1]])
-    roll_sign: Literal[1, -1] = 1
-    pitch_sign: Literal[1, -1] = -1
-    heading_sign: Literal[1, -1] = 1
+    euler: list[str] = Field(default_factory=lambda: ["pitch", "-roll", "heading"], min_length=3,
+                             max_length=3, description="BNO055 angle (optionally '-') giving phi, theta, psi")
     offsets_rad: list[float] = Field(default_factory=lambda: [0.0, 0.0, 0.0], min_length=3, max_length=3)
 
 

@@ -25,11 +25,13 @@ def emulate():
 @click.option("--esc-timeout", default=0.1, show_default=True, help="ESC command timeout [s].")
 @click.option("--log", "log_path", type=click.Path(dir_okay=False), help="JSON-lines log of what the devices saw.")
 @click.option("--duration", type=float, help="Stop after this many seconds (default: until SIGTERM/Ctrl-C).")
+@click.option("--imu-mapping", "mapping", metavar="JSON",
+              help='BNO055 axes/Euler mapping as in a case\'s hil.imu.mapping, e.g. \'{"axes": [[0,1,0],[1,0,0],[0,0,-1]], "euler": ["-pitch", "-roll", "heading"]}\'.')
 @click.option("--command-delay", type=float, default=None,
               help="Delay [s] between the ESC and the plant (default: the vehicle's delay_s for the rig axis).")
 @click.option("--realtime/--no-realtime", default=True, show_default=True,
               help="Ask for SCHED_FIFO (the JSON line says whether it was granted).")
-def rig(can_url, serial_url, baud, plant, params, faults, esc_timeout, log_path, duration, command_delay, realtime):
+def rig(can_url, serial_url, baud, plant, params, faults, esc_timeout, log_path, duration, mapping, command_delay, realtime):
     """Run a plant in real time behind an emulated DroneCAN ESC and BNO055.
 
     Prints the device paths as one JSON line on stdout, e.g.
@@ -45,6 +47,16 @@ def rig(can_url, serial_url, baud, plant, params, faults, esc_timeout, log_path,
         if not sep or not key:
             raise ConfigError(f"--param {item!r}: expected KEY=VALUE")
         plant_params[key] = load_yaml_text(value, source=f"--param {key}")
+    imu_mapping = None
+    if mapping:
+        import json
+
+        from bench.hil.bno055 import ImuMapping
+
+        try:
+            imu_mapping = ImuMapping.from_config(json.loads(mapping))
+        except (json.JSONDecodeError, TypeError) as exc:
+            raise ConfigError(f"--imu-mapping: expected a JSON mapping (axes, euler, offsets_rad): {exc}") from None
     run_rig(can=can_url, serial=serial_url, baud=baud, plant=plant, plant_params=plant_params,
             faults=list(faults), log_path=log_path, esc_timeout_s=esc_timeout, duration_s=duration,
-            realtime=realtime, command_delay_s=command_delay)
+            realtime=realtime, command_delay_s=command_delay, mapping=imu_mapping)

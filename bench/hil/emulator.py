@@ -339,7 +339,8 @@ def vehicle_delay(block, *, fusion_rate_hz: float = 100.0, baud: int = 115200) -
 def run_rig(*, can: str = "pty", serial: str = "pty", baud: int = 115200, plant: str = "quadrotor",
             plant_params: dict | None = None, faults: list[str] = (), log_path=None,
             esc_timeout_s: float = 0.1, duration_s: float | None = None, realtime: bool = True,
-            command_delay_s: float | None = None, out=sys.stdout) -> None:
+            command_delay_s: float | None = None, mapping: B.ImuMapping | None = None,
+            out=sys.stdout) -> None:
     """Open the ports, print their paths as one JSON line, run until stopped."""
     fault_list = [Fault.parse(f) for f in faults]
     block = make_plant(plant, plant_params)
@@ -348,7 +349,7 @@ def run_rig(*, can: str = "pty", serial: str = "pty", baud: int = 115200, plant:
     if command_delay_s is None:
         command_delay_s = vehicle_delay(block, baud=baud)
     rig = Rig(can_port, ser_port, block, baud=baud, esc_timeout_s=esc_timeout_s, faults=fault_list,
-              log_path=log_path, command_delay_s=command_delay_s)
+              log_path=log_path, command_delay_s=command_delay_s, mapping=mapping)
 
     def _stop(signum, frame):
         rig.running = False

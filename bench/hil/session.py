@@ -67,11 +67,13 @@ class SessionResult:
 class RigProcess:
     """``bench emulate rig`` in its own process; :attr:`info` is its JSON line."""
 
-    def __init__(self, cfg, *, log_path: Path, baud: int):
+    def __init__(self, cfg, *, log_path: Path, baud: int, mapping: dict | None = None):
         cmd = [sys.executable, "-m", "bench.cli", "emulate", "rig", "--baud", str(baud),
                "--plant", cfg.plant, "--esc-timeout", repr(cfg.esc_timeout_s), "--log", str(log_path)]
         if not cfg.realtime:
             cmd.append("--no-realtime")
+        if mapping is not None:  # the emulated chip is mounted as the case says the real one is
+            cmd += ["--imu-mapping", json.dumps(mapping)]
         if cfg.command_delay_s is not None:
             cmd += ["--command-delay", repr(cfg.command_delay_s)]
         for f in cfg.faults:
@@ -223,7 +225,8 @@ class Session:
             log_path = Path(cfg.emulator.log) if cfg.emulator.log else ROOT / "logs" / f"{self.case.name}_rig.jsonl"
             if log_path.exists():
                 log_path.unlink()
-            self.rig = RigProcess(cfg.emulator, log_path=log_path, baud=cfg.imu.baud)
+            self.rig = RigProcess(cfg.emulator, log_path=log_path, baud=cfg.imu.baud,
+                                  mapping=cfg.imu.mapping.model_dump())
             self.out.rig_log = str(log_path)
             can_cfg.update(interface="slcan", channel=self.rig.info["can"]["channel"])
             imu_port = self.rig.info["serial"]

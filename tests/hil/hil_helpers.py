@@ -35,6 +35,29 @@ def start_rig(log: Path, *args: str) -> tuple[subprocess.Popen, dict]:
     return proc, info
 
 
+def host_starved(rig_log) -> bool:
+    """Whether the emulated rig logged that the host starved it (>= 10 ms late on its 1 ms grid).
+
+    This machine is a shared 2-vCPU VM with CPU steal: a 30 ms IMU watchdog (3 periods at
+    100 Hz) can trip because the rig process did not run, not because of a bench bug.
+    """
+    try:
+        return any(e["event"] == "rig_late" and e["by_s"] >= 0.01 for e in read_rig_log(rig_log))
+    except FileNotFoundError:
+        return False
+
+
+def retry_if_starved(run, rig_log, is_stale):
+    """``run()`` once more when it ended in imu_stale while the host starved the rig (warned)."""
+    import warnings
+
+    out = run()
+    if is_stale(out) and host_starved(rig_log):
+        warnings.warn("imu_stale while the host starved the emulated rig (CPU steal); ran again")
+        out = run()
+    return out
+
+
 def wait_for(predicate, timeout_s: float) -> bool:
     t_end = time.monotonic() + timeout_s
     while time.monotonic() < t_end:

@@ -24,7 +24,7 @@ from bench.hil.loops import pd_roll_system
 from bench.hil.session import run_session
 from bench.recording.reader import Log
 
-from hil_helpers import PY, ROOT, read_rig_log, start_rig, wait_for, write_case
+from hil_helpers import PY, ROOT, read_rig_log, retry_if_starved, start_rig, wait_for, write_case
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -35,8 +35,16 @@ def _session(tmp_path, *, faults=(), arm=True, duration_s=3.0, factory=None, nam
                                                     "command_delay_s": 0.0}, **hil},
                       duration_s=duration_s, name=name)
     keep = []
-    out = run_session(case, arm=arm, keep=keep, log=lambda m: None,
-                      system_factory=factory or (lambda b: pd_roll_system(b, rate_hz=100.0)))
+
+    def run():
+        keep.clear()
+        return run_session(case, arm=arm, keep=keep, log=lambda m: None,
+                           system_factory=factory or (lambda b: pd_roll_system(b, rate_hz=100.0)))
+
+    if any(f.startswith(("imu_", "garbage", "latency")) for f in faults):
+        out = run()  # the fault under test is itself an IMU failure: no second chance
+    else:
+        out = retry_if_starved(run, tmp_path / "rig.jsonl", lambda o: o.reason == "imu_stale")
     return out, keep[0], read_rig_log(tmp_path / "rig.jsonl")
 
 
@@ -240,3 +248,20 @@ def test_failed_preflight_never_arms(tmp_path, fault, problem):
     pf = next(e for e in events if e["kind"] == "preflight")
     assert pf["passed"] is False and any(problem in p for p in pf["problems"])
     assert "first_nonzero_command" not in [e["kind"] for e in events]
+
+
+def test_a_chip_turned_90_deg_is_mapped_and_the_emulated_chip_mounted_alike(tmp_path):
+    mapping = {"axes": [[0, 1, 0], [1, 0, 0], [0, 0, -1]], "euler": ["roll", "pitch", "heading"]}
+    out, s, rig = _session(tmp_path, duration_s=2.5, imu={"mapping": mapping})
+    assert out.exit_code == 0 and out.reason is None, out.detail
+    phi, t = s.run_result["plant.phi"], s.run_result.time
+    assert abs(np.mean(phi[t > 2.2]) - math.radians(10)) < 0.1 * math.radians(10)
+    # on the wire the tilt really arrived in the chip's roll register (0x1C), not its pitch
+    log = Log(out.record)
+    _, ser = log.messages("/hil/serial")
+    import struct
+
+    bursts = [base64.b64decode(m["data"]) for m in ser if m["dir"] == "rx"]
+    last = next(b for b in reversed(bursts) if len(b) == 26 and b[0] == 0xBB)
+    heading, roll, pitch = struct.unpack("<3h", last[2 + 18:2 + 24])
+    assert abs(roll / 900 - math.radians(10)) < 0.03 and abs(pitch / 900) < 0.03

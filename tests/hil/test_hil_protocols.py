@@ -116,11 +116,14 @@ def test_bno055_frames_per_datasheet():
 
 def test_bno055_datasheet_scaling_default_units():
     # default UNIT_SEL 0: gyro 16 LSB/dps, Euler 16 LSB/deg; accel 100 LSB per m/s^2
-    raw = struct.pack("<12h", 981, 0, 0, 0, 0, 0, 16 * 90, 0, 0, 16 * 30, 16 * 10, 0)
+    # EUL registers in the order heading, roll, pitch: 30, 10, 20 deg
+    raw = struct.pack("<12h", 981, 0, 0, 0, 0, 0, 16 * 90, 0, 0, 16 * 30, 16 * 10, 16 * 20)
     s = B.decode_burst(raw, B.ImuMapping(), unit_sel=0)
     assert s.acc[0] == pytest.approx(9.81)
     assert s.p == pytest.approx(math.radians(90))
-    assert s.psi == pytest.approx(math.radians(30)) and s.phi == pytest.approx(math.radians(10))
+    assert s.psi == pytest.approx(math.radians(30))
+    # the BNO055's pitch turns about its x (body x): phi; its roll about its y (minus body y): -theta
+    assert s.phi == pytest.approx(math.radians(20)) and s.theta == pytest.approx(math.radians(-10))
 
 
 def test_mapping_heading_wraps_and_inverts():
@@ -133,9 +136,15 @@ def test_mapping_heading_wraps_and_inverts():
     assert B.decode_burst(raw, m).acc[2] == pytest.approx(-9.81)
 
 
-def test_mapping_rejects_non_rotation():
+def test_mapping_rejects_non_rotation_and_bad_euler_picks():
     with pytest.raises(ValueError, match="rotation"):
         B.ImuMapping(axes=((1, 0, 0), (1, 0, 0), (0, 0, 1)))
+    with pytest.raises(ValueError, match="determinant"):
+        B.ImuMapping(axes=((1, 0, 0), (0, 1, 0), (0, 0, -1)))  # a mirror: a left-handed mounting
+    with pytest.raises(ValueError, match="each of heading, roll, pitch once"):
+        B.ImuMapping(euler=("roll", "roll", "heading"))
+    with pytest.raises(ValueError, match="expected heading, roll or pitch"):
+        B.ImuMapping(euler=("yaw", "pitch", "heading"))
 
 
 @settings(max_examples=300, deadline=None)
@@ -207,3 +216,17 @@ def test_status_fast_path_checks_crc_and_decodes_every_nth():
     assert [bench.feed(*f) for f in (frames[0], (i, bytes([d[0] ^ 1]) + d[1:]), frames[2])][-1] is None
     assert bench.errors == 1
     assert isinstance(EscHeartbeat(1, 2), EscHeartbeat)
+
+
+def test_mapping_for_a_chip_turned_90_deg_swaps_the_tilts():
+    # chip x points to the body's right, chip y to the body's front, chip z up
+    m = B.ImuMapping(axes=((0, 1, 0), (1, 0, 0), (0, 0, -1)), euler=("roll", "pitch", "heading"))
+    s = B.ImuSample(0.2, -0.1, 1.0, 0.3, -0.4, 0.5, (1.0, -2.0, -9.0))
+    got = B.decode_burst(B.encode_burst(s, m), m)
+    assert (got.phi, got.theta, got.psi) == pytest.approx((0.2, -0.1, 1.0), abs=2e-3)
+    assert (got.p, got.q, got.r) == pytest.approx((0.3, -0.4, 0.5), abs=2e-3)
+    assert got.acc == pytest.approx((1.0, -2.0, -9.0), abs=0.01)
+    # the chip's x reads the body's y rate, its y the body's x; its pitch (about chip x) is the
+    # body's pitch, its roll (about chip y) the body's roll
+    assert got.raw["gyr"][0] == pytest.approx(-0.4, abs=2e-3) and got.raw["gyr"][1] == pytest.approx(0.3, abs=2e-3)
+    assert got.raw["pitch"] == pytest.approx(-0.1, abs=2e-3) and got.raw["roll"] == pytest.approx(0.2, abs=2e-3)
