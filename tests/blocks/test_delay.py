@@ -6,18 +6,10 @@ import pytest
 from bench.blocks.delay import Delay
 from bench.blocks.math import Gain, Sum
 from bench.blocks.sources import Ramp, Sine, Step
-from bench.cosim.master import Master
 from bench.cosim.system import System
 from bench.errors import ValidationErrors
 
-
-def run(blocks, connections, stop=1.0, step=1e-3, rates=None):
-    s = System(step_s=step)
-    for b in blocks:
-        s.add(b, rate_hz=(rates or {}).get(b.name))
-    for a, b in connections:
-        s.connect(a, b)
-    return Master(s).run(stop)
+from blocks_support import run
 
 
 def test_60_ms_delay_is_exactly_60_ticks():

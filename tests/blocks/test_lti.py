@@ -8,18 +8,10 @@ import pytest
 
 from bench.blocks.lti import LTI
 from bench.blocks.sources import Sine, Step
-from bench.cosim.master import Master
 from bench.cosim.system import System
 from bench.errors import ConfigError, ValidationErrors
 
-
-def run(blocks, connections, stop=1.0, step=1e-3, rates=None):
-    s = System(step_s=step)
-    for b in blocks:
-        s.add(b, rate_hz=(rates or {}).get(b.name))
-    for a, b in connections:
-        s.connect(a, b)
-    return Master(s).run(stop)
+from blocks_support import run
 
 
 def test_first_order_lag_matches_the_exponential_exactly():

@@ -9,14 +9,7 @@ from bench.cosim.master import Master
 from bench.cosim.system import System
 from bench.errors import ConfigError
 
-
-def run(blocks, connections, stop=1.0, step=1e-3, rates=None):
-    s = System(step_s=step)
-    for b in blocks:
-        s.add(b, rate_hz=(rates or {}).get(b.name))
-    for a, b in connections:
-        s.connect(a, b)
-    return Master(s).run(stop)
+from blocks_support import run
 
 
 def test_variance_is_a_variance_and_adds_to_the_input():

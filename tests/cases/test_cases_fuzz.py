@@ -5,7 +5,6 @@ import random
 import re
 from pathlib import Path
 
-import pytest
 import yaml
 
 from bench.cli import main
