@@ -6,8 +6,9 @@ loop rate without the case and controller stack:
 
     tau_x_cmd = kp (ref - phi) - kd p,   f_t_cmd = hover (eq. 13)
 
-With kp = 0.25, kd = 0.06 on the paper's roll rig (2687 / (s^2 (s + 15.36)), eq. 28) it settles
-a 10 deg step in about a second.
+With kp = 0.25, kd = 0.06 on the paper's roll rig (2687 / (s^2 (s + 15.36)), eq. 28) *without*
+the vehicle's 60 ms command delay (emulated ``command_delay_s: 0``) it settles a 10 deg step in
+about a second; with the delay it oscillates (the case's LQG predicts across the delay).
 """
 
 from __future__ import annotations
