@@ -35,6 +35,8 @@ class Diagnosis:
     nrmse_after: float
     runtime_s: float
     cpu_s: float = 0.0
+    #: fmu/python cards: how the linear model was obtained (source, linearize_s, states)
+    model_info: dict | None = None
 
     @property
     def verdict(self) -> str:
@@ -82,7 +84,8 @@ class Diagnosis:
             "residual_checks": {"before": self.checks_before, "after": self.checks_after},
             "dropped_on_heldout": ex.dropped,
             "model": {"name": self.card.name, "kind": self.card.kind,
-                      "input": self.record.input_name, "outputs": self.record.output_names},
+                      "input": self.record.input_name, "outputs": self.record.output_names,
+                      **(self.model_info or {})},
             "record": {"samples": int(self.record.n), "step_s": self.record.h,
                        "duration_s": float(self.record.t[-1] - self.record.t[0] + self.record.h),
                        "noise_sigma": [float(s) for s in self.replay.sigma]},
@@ -91,8 +94,24 @@ class Diagnosis:
         }
 
     def augmented_card(self) -> ModelCard:
-        """The input card with the found effects appended (the best candidate if tied)."""
-        card = self.card.model_copy(deep=True)
+        """The input card with the found effects appended (the best candidate if tied).
+
+        An fmu/python card is written as the ``state_space`` card of its linearisation (with the
+        fixed effects the linearisation needed), since that is the model the effects were
+        fitted to, and card blocks simulate effects on linear cards only.
+        """
+        if self.card.kind in ("transfer_function", "state_space"):
+            card = self.card.model_copy(deep=True)
+        else:
+            m = self.replay.model
+            card = ModelCard(kind="state_space", name=f"{self.card.name}_linear",
+                             description=f"linearisation of {self.card.kind} card "
+                                         f"{self.card.name!r}: {(self.model_info or {}).get('linearized_from', '')}",
+                             input=self.card.input, output=self.card.output,
+                             A=m.A.tolist(), B=m.B.tolist(), C=m.C.tolist(), D=m.D.tolist(),
+                             output_order=m.order,
+                             effects=[EffectSpec(name=k, parameters={CATALOGUE[k].key: float(v)})
+                                      for k, v in self.replay.base.items()])
         best = self.explanation.best
         for name in best.names:
             card.effects.append(EffectSpec(name=name,
@@ -144,17 +163,20 @@ def diagnose(card: ModelCard, signals, *, input_name: str | None = None,
     """
     t0 = time.perf_counter()
     c0 = time.process_time()
-    if card.kind not in ("transfer_function", "state_space"):
-        raise ConfigError(f"model card {card.name!r}: diagnosis of {card.kind} cards is not "
-                          f"implemented yet; linearise it into a transfer_function or "
-                          f"state_space card")
-    model = card.linear_model()
+    info: dict = {}
+    fixed: dict[str, float] = {}
+    if card.kind in ("transfer_function", "state_space"):
+        model = card.linear_model()
+    else:  # fmu / python: replayed through the plant's linearisation (plant_cards.py)
+        from bench.diagnose.plant_cards import linearize_card
+
+        model, fixed, info = linearize_card(card)
     outs = output_names or card.outputs
     if len(outs) != model.n_outputs:
         raise ConfigError(f"model card {card.name!r} has {model.n_outputs} output(s), "
                           f"got {len(outs)} record signal(s): {', '.join(outs)}")
     rec = prepare_record(signals, input_name or card.input, list(outs))
-    base = card.effect_values
+    base = {**fixed, **card.effect_values}
     names = [n for n in (effects or CATALOGUE) if n not in base]
     if effects:
         for n in effects:
@@ -186,4 +208,4 @@ def diagnose(card: ModelCard, signals, *, input_name: str | None = None,
     nr0 = float(np.sqrt(ex.heldout["sse_before"] / denom))
     nr1 = float(np.sqrt(ex.heldout["sse_after"] / denom))
     return Diagnosis(card, rec, r, ex, wins, bands, checks0, checks1, nr0, nr1,
-                     time.perf_counter() - t0, time.process_time() - c0)
+                     time.perf_counter() - t0, time.process_time() - c0, info)

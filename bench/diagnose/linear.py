@@ -88,7 +88,9 @@ def from_ss(A, B, C, D, *, order: int | None = None) -> LinearModel:
     D = np.asarray(D, float).reshape(C.shape[0], -1) if np.size(D) else np.zeros((C.shape[0], 1))
     if order is None:
         eig = np.linalg.eigvals(A) if A.size else np.array([])
-        order = min(int(np.sum(np.abs(eig) < 1e-9)), 2)
+        # numerical linearisations leave their integrators at ~1e-8 rather than exactly 0
+        tol = 1e-6 * max(1.0, float(np.max(np.abs(eig)))) if eig.size else 0.0
+        order = min(int(np.sum(np.abs(eig) < tol)), 2)
     return LinearModel(A, B, C, D, order)
 
 

@@ -113,8 +113,28 @@ def test_card_shape_errors_are_reported_with_the_file(tmp_path):
         load_card(typo)
 
 
-def test_python_card_is_refused_for_diagnosis_in_one_line(tmp_path, capsys, delay_csv):
+def test_unsupported_python_plant_is_refused_in_one_line(tmp_path, capsys, delay_csv):
     card = tmp_path / "py.yaml"
-    card.write_text("kind: python\nplant: linear_axis\ninput: u\noutput: roll\n")
+    card.write_text("kind: python\nplant: some_rig\ninput: u\noutput: roll\n")
     code, _, err = _run(capsys, "diagnose", "--model", str(card), "--data", str(delay_csv))
-    assert code == 2 and "not implemented yet" in err and err.count("\n") == 1
+    assert code == 2 and "not implemented" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("plant", ["linear_axis", "quadrotor"])
+def test_python_plant_cards_are_replayed_through_their_linearisation(tmp_path, capsys, delay_csv, plant):
+    card = tmp_path / "py.yaml"
+    card.write_text(f"kind: python\nname: roll\nplant: {plant}\nparameters: "
+                    f"{{{'axis: roll' if plant == 'linear_axis' else ''}}}\n"
+                    "input: tau_x_cmd\noutput: phi\n")
+    aug = tmp_path / "aug.yaml"
+    code, out, err = _run(capsys, "diagnose", "--model", str(card), "--data", str(delay_csv),
+                          "--input", "u", "--output", "roll", "--json", "-o", str(aug),
+                          "--effects", "input_delay,actuator_lag")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert [e["name"] for e in doc["effects"]] == ["input_delay"]
+    assert abs(doc["effects"][0]["parameters"]["delay_s"] - 0.06) <= 0.005
+    assert doc["model"]["linearize_s"] >= 0 and doc["model"]["states"] == 3
+    written = load_card(aug)  # the linearisation, as a card a test case can fly
+    assert written.kind == "state_space" and written.effects[-1].name == "input_delay"
+    assert [p.name for p in card_block("plant", aug).inputs] == ["tau_x_cmd"]
