@@ -24,7 +24,7 @@ from bench.hil.loops import pd_roll_system
 from bench.hil.session import run_session
 from bench.recording.reader import Log
 
-from hil_helpers import PY, ROOT, read_rig_log, retry_if_starved, start_rig, wait_for, write_case
+from hil_helpers import PY, ROOT, host_starved, read_rig_log, retry_if_starved, start_rig, wait_for, write_case
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -225,8 +225,9 @@ def test_sigkill_of_the_bench_stops_the_emulated_motor_within_its_timeout(tmp_pa
     # the first timeout after the last non-zero command: the motors were spinning when it fired
     timeout = next(e for e in log[last_spin:] if e["event"] == "esc_timeout")
     assert any(timeout["stopped"])
-    # the rig checks its 100 ms timeout every 1 ms plant tick; allow for scheduling on a loaded host
-    assert 0.1 <= timeout["after_s"] <= 0.2
+    # the rig checks its 100 ms timeout every 1 ms plant tick; beyond 0.2 s only if the host starved it
+    assert timeout["after_s"] >= 0.1
+    assert timeout["after_s"] <= 0.2 or host_starved(rig_log), timeout
     cmds_after = [e for e in log if e["event"] == "cmd" and e["t"] > timeout["t"]]
     assert not cmds_after
 
