@@ -239,7 +239,8 @@ def run_all(quick: bool, only: list[str] | None = None) -> dict:
     return out
 
 
-def print_table(out: dict, stream=sys.stdout) -> None:
+def print_table(out: dict, stream=None) -> None:
+    stream = stream or sys.stdout
     m = out["machine"]
     print(f"bench performance, {out['date']}{' (quick)' if out['quick'] else ''}: {m['cpus']} CPUs, "
           f"{m['platform']}, Python {m['python']}, load {m['loadavg_at_start']}; "
