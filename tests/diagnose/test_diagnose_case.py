@@ -40,7 +40,9 @@ den: [1.0, 15.36, 0.0, 0.0]
 def test_case_record_against_its_own_model_and_a_card_without_the_delay(tmp_path, capsys):
     case = tmp_path / "case.yaml"
     case.write_text(CASE.format(root=ROOT, tmp=tmp_path))
-    assert main(["run", str(case), "-o", str(tmp_path / "res.json")]) in (0, 1)
+    from bench.cases.runner import run_case
+
+    run_case(case, record=True, write_json=False)  # nothing written under the repo's logs/
     mcap = tmp_path / "diag_roll.mcap"
     assert mcap.exists()
     capsys.readouterr()
