@@ -106,7 +106,45 @@ def main(argv=None) -> int:
     if forty:
         print(f"40 s / 200 Hz records, full catalogue: CPU {statistics.median(forty):.2f} s median, "
               f"{max(forty):.2f} s max (target <= 10 s on one core)")
+    if not args.only:
+        card_kinds()
     return 0
+
+
+def card_kinds() -> None:
+    """Cost per card kind on one 40 s / 200 Hz record (seed 4400, not in the set)."""
+    from pathlib import Path
+
+    from bench.truthsim import TruthSpec
+
+    root = Path(__file__).resolve().parents[1]
+    spec = TruthSpec("kinds", "perf", 4400, {"input_delay": 0.06, "actuator_lag": 15.0})
+    data = simulate(spec)
+    sig = Signals(spec.name, {k: (data["time"], v) for k, v in data.items() if k != "time"})
+    cards = {
+        "transfer_function": CARD,
+        "state_space": ModelCard(kind="state_space", input="u", output="roll",
+                                 A=[[0, 1, 0], [0, 0, 1], [0, 0, -15.36]], B=[[0], [0], [2687.0]],
+                                 C=[[1, 0, 0]]),
+        "python linear_axis": ModelCard(kind="python", plant="linear_axis", parameters={"axis": "roll"},
+                                        input="tau_x_cmd", output="phi"),
+        "python quadrotor": ModelCard(kind="python", plant="quadrotor", input="tau_x_cmd", output="phi"),
+        "fmu quadrotor": ModelCard(kind="fmu", fmu=str(root / "fmus" / "quadrotor.fmu"),
+                                   input="tau_x_cmd", output="phi"),
+    }
+    print("card kind            verdict     effects                                   cpu s  wall s  linearize s")
+    for label, card in cards.items():
+        t0 = time.perf_counter()
+        try:
+            d = diagnose(card, sig, input_name="u", output_names=["roll"])
+        except Exception as exc:  # an FMU that cannot be built here: say so, keep going
+            print(f"{label:<20} unavailable: {exc}")
+            continue
+        doc = d.to_json()
+        eff = ", ".join(f"{e['name']}={next(iter(e['parameters'].values())):.4g}" for e in doc["effects"])
+        lin = doc["model"].get("linearize_s")
+        print(f"{label:<20} {doc['verdict']:<11} {eff:<41} {doc['cpu_s']:>5.2f}  "
+              f"{time.perf_counter() - t0:>6.2f}  {'' if lin is None else f'{lin:.3f}'}")
 
 
 if __name__ == "__main__":
