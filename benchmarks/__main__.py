@@ -44,12 +44,12 @@ RESULTS = ROOT / "benchmarks" / "results.json"
 
 #: part -> (budget full [s], budget quick [s]); budgets sum to < 10 min (full), < 2 min (quick)
 BUDGETS = {
-    "fmu": (50, 10),
-    "closed": (80, 15),
+    "fmu": (50, 8),
+    "closed": (80, 12),
     "recording": (50, 10),
-    "scale": (180, 32),
+    "scale": (180, 40),
     "sweep": (120, 28),
-    "diagnose": (60, 17),
+    "diagnose": (60, 12),
     "hil": (40, 8),
 }
 
