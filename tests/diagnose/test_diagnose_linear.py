@@ -88,3 +88,16 @@ def test_deadzone_and_quantization():
     u = np.array([-0.3, -0.05, 0.0, 0.04, 0.2])
     assert np.allclose(apply_static("deadzone", 0.05, u, 0.005), [-0.25, 0, 0, 0, 0.15])
     assert np.allclose(apply_static("quantization", 0.1, u, 0.005), [-0.3, -0.0, 0, 0, 0.2])
+
+
+def test_truth_simulator_does_not_import_the_diagnosis():
+    """The concealed data must come from an independent implementation (issue 9)."""
+    import ast
+    from pathlib import Path
+
+    pkg = Path(__file__).parents[2] / "bench" / "truthsim"
+    for f in pkg.glob("*.py"):
+        for node in ast.walk(ast.parse(f.read_text())):
+            mods = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            assert not any(m.startswith("bench.diagnose") for m in mods), f"{f.name} imports {mods}"
