@@ -83,9 +83,16 @@ def bands(u: np.ndarray, resid: np.ndarray, yhat: np.ndarray, *, h: float) -> li
     """
     n = u.size
     nper = int(min(256, max(32, 2 ** int(np.log2(max(n // 8, 32))))))
-    if n < 2 * nper:
-        return []
+    if n < 2 * nper or np.ptp(u) == 0 or np.ptp(resid) == 0:
+        return []  # nothing to be coherent with
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _bands(u, resid, yhat, h=h, nper=nper)
+
+
+def _bands(u, resid, yhat, *, h: float, nper: int) -> list[dict]:
+    n = u.size
     f, coh = signal.coherence(u, resid, fs=1.0 / h, nperseg=nper)
+    coh = np.nan_to_num(coh)
     k_seg = max(2 * n // nper - 1, 2)  # 50 % overlap
     thr = 1.0 - 0.01 ** (1.0 / (k_seg - 1))
     _, Puu = signal.welch(u, fs=1.0 / h, nperseg=nper)
