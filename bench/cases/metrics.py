@@ -107,6 +107,8 @@ def step_metrics(t, y, *, t0: float, r0: float, r1: float, t_end: float | None =
     pre = (t >= t0 - PRE_WINDOW_S) & (t < t0)
     # math.fsum, not np.mean/np.sum: numpy's SIMD pairwise sums depend on memory alignment, so the
     # same run would give metrics differing in the last bits between processes (regression workers)
+    if t.size == 0 or t0 > t[-1]:
+        raise ValueError(f"the record ends at {t[-1] if t.size else 0:g} s, before the step at {t0:g} s")
     yinit = math.fsum(y[pre]) / int(pre.sum()) if pre.any() else float(y[np.searchsorted(t, t0)])
     win = (t >= t0) & (t <= t_end + 1e-12)
     if not win.any():

@@ -182,6 +182,8 @@ def evaluate(case: Case, case_file, built, res, row_name: str, row: SpecRow) -> 
     """Metrics of every step event, spec verdicts of the first one, expectation."""
     events = []
     for ev in built.events:
+        if ev.t0 >= res.stop_time:  # the run ended early (an FMU asked to stop): nothing to measure
+            continue
         y_addr, u_addr, u_ref = built.measured["ref" if ev.signal == "ref" else ev.signal]
         y, u = res[y_addr], res[u_addr]
         m = step_metrics(res.time, y, t0=ev.t0, r0=ev.r0, r1=ev.r1, t_end=ev.t_end, u=u, u_ref=u_ref,
@@ -194,7 +196,11 @@ def evaluate(case: Case, case_file, built, res, row_name: str, row: SpecRow) -> 
     if events:
         metrics = {k: v for k, v in events[0].items() if k not in ("signal",)}
         specs = [s.as_dict() for s in check(row, metrics, row_name=row_name)]
-    verdict = "pass" if all(s["verdict"] == "pass" for s in specs) else "fail"
+    else:  # a chirp, or a run that stopped before its step: say so instead of passing silently
+        specs = [{"name": f"{row_name}.step_event", "metric": "step_event", "value": None, "min": None,
+                  "max": None, "verdict": "fail",
+                  "note": "no step event inside the run to measure the specs on"}]
+    verdict = "pass" if specs and all(s["verdict"] == "pass" for s in specs) else "fail"
     if res.stopped_by:
         verdict = "fail"
     ok = verdict == case.expect
