@@ -19,14 +19,15 @@ def print_result(result, console=None) -> None:
     """The human table of one case: spec, measured, limit, verdict (stderr)."""
     from rich.table import Table
 
+    from bench.cases.specs import limit_text
+
     console = console or _console()
     t = Table(title=f"{result.case}  ({result.spec_row} specs, expect {result.expect})", title_justify="left")
     for col in ("spec", "measured", "limit", "verdict", "note"):
         t.add_column(col)
     for s in result.specs:
         v = "n/a" if s["value"] is None else f"{s['value']:.4g}"
-        lim = (f"{s['min']:g}~{s['max']:g}" if s.get("min") is not None and s.get("max") is not None
-               else f"<= {s['max']:g}" if s.get("max") is not None else f">= {s['min']:g}")
+        lim = limit_text(s)
         colour = "green" if s["verdict"] == "pass" else "red"
         t.add_row(s["metric"], v, lim, f"[{colour}]{s['verdict']}[/]", s.get("note", ""))
     console.print(t)

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bench.cases.result import CaseResult
+from bench.cases.specs import limit_text
 from bench.errors import ConfigError
 
 
@@ -217,7 +218,7 @@ def junit_xml(results: list[CaseResult], *, drifts: list[Drift] = ()) -> str:
             st = ET.Element("testcase", classname=cls, name=s["name"], time="0")
             if s["verdict"] != "pass":
                 v = "n/a" if s["value"] is None else f"{s['value']:.4g}"
-                msg = f"{s['metric']} = {v}, limit {_limit(s)}" + (" (expected to fail)" if r.expect == "fail" else "")
+                msg = f"{s['metric']} = {v}, limit {limit_text(s)}" + (" (expected to fail)" if r.expect == "fail" else "")
                 if r.expect == "fail":
                     ET.SubElement(st, "skipped", message=msg)
                 else:
@@ -238,14 +239,6 @@ def junit_xml(results: list[CaseResult], *, drifts: list[Drift] = ()) -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
-def _limit(s: dict) -> str:
-    if s.get("min") is not None and s.get("max") is not None:
-        return f"{s['min']:g}~{s['max']:g}"
-    if s.get("max") is not None:
-        return f"<= {s['max']:g}"
-    return f">= {s['min']:g}"
-
-
 def html_summary(results: list[CaseResult], *, drifts: list[Drift] = (), title: str = "bench regression") -> str:
     """A self-contained HTML page: one row per case, its specs, drift, and links to logs."""
     esc = html.escape
@@ -254,7 +247,7 @@ def html_summary(results: list[CaseResult], *, drifts: list[Drift] = (), title: 
         colour = "#d4edda" if r.ok else ("#f8d7da" if r.verdict != "error" else "#fff3cd")
         specs = "<br>".join(
             f"{esc(s['metric'])}: {'n/a' if s['value'] is None else format(s['value'], '.4g')} "
-            f"({esc(_limit(s))}) <b>{esc(s['verdict'])}</b>" for s in r.specs)
+            f"({esc(limit_text(s))}) <b>{esc(s['verdict'])}</b>" for s in r.specs)
         rows.append(
             f"<tr style='background:{colour}'><td>{esc(r.case)}</td><td>{esc(r.expect)}</td>"
             f"<td>{esc(r.verdict)}</td><td>{'yes' if r.ok else 'NO'}</td><td>{specs or esc(r.error or '')}</td>"

@@ -101,13 +101,20 @@ class SpecResult:
     def as_dict(self) -> dict:
         return dict(self.__dict__)
 
-    @property
-    def limit_text(self) -> str:
-        if self.min is not None and self.max is not None:
-            return f"{self.min:g}~{self.max:g}"
-        if self.max is not None:
-            return f"<= {self.max:g}"
-        return f">= {self.min:g}"
+
+
+def limit_text(spec: dict) -> str:
+    """``0.7~1``, ``<= 5``, ``>= 2`` (or ``-``) for a spec result dict (``min``/``max``, or ``limit``)."""
+    if spec.get("limit") is not None:
+        return str(spec["limit"])
+    lo, hi = spec.get("min"), spec.get("max")
+    if lo is not None and hi is not None:
+        return f"{lo:g}~{hi:g}"
+    if hi is not None:
+        return f"<= {hi:g}"
+    if lo is not None:
+        return f">= {lo:g}"
+    return "-"
 
 
 def check(row: SpecRow, metrics: dict[str, float | None], *, row_name: str = "") -> list[SpecResult]:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.cases.specs import limit_text
 from bench.errors import DataError
 from bench.recording.schemas import EVENTS_TOPIC, METRICS_TOPIC
 
@@ -71,20 +72,6 @@ def _spec(metrics: dict | None, metric: str) -> dict | None:
         if s.get("metric") == metric:
             return s
     return None
-
-
-def limit_text(spec: dict) -> str:
-    """``<= 1``, ``0.7~1`` or ``>= 2`` from a spec dict (``min``/``max``, or ``limit``)."""
-    if "limit" in spec and spec["limit"] is not None:
-        return str(spec["limit"])
-    lo, hi = spec.get("min"), spec.get("max")
-    if lo is not None and hi is not None:
-        return f"{lo:g}~{hi:g}"
-    if hi is not None:
-        return f"<= {hi:g}"
-    if lo is not None:
-        return f">= {lo:g}"
-    return "-"
 
 
 def command_limit(log, metrics: dict | None, addresses=()) -> tuple[float, float] | None:
