@@ -149,10 +149,14 @@ class _Loop:
     def build(self, axis: str, controller_file: str, ref: str, *, suffix: str = "",
               delay_s: float | None = None) -> str:
         """Add controller, estimator, delay and sensors for ``axis``; return the command address."""
-        from bench.control.loader import controller_block, estimator_block
+        from bench.control.loader import controller_block, estimator_block, load_controller
 
         s, case = self.s, self.case
         cfile = str(resolve(controller_file, self.case_file))
+        designed_for = load_controller(cfile).axis
+        if designed_for != axis:
+            raise ConfigError(f"{self.case_file}: controller {controller_file} is designed for the "
+                              f"{designed_for} axis, but it is asked to fly {axis}")
         ctrl = controller_block(f"controller{suffix}", cfile)
         s.add(ctrl, rate_hz=_rate(ctrl))
         est = estimator_block(f"estimator{suffix}", cfile) if case.estimator else None
