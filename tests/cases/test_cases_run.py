@@ -77,3 +77,12 @@ def test_paper_comparisons_report_agreement_and_disagreement():
     assert by["LQG has the smoothest roll effort (Fig. 44)"].agrees is False
     assert by["LQG altitude effort is smoother than lead-lag (Fig. 46)"].agrees is True
     assert by["similar altitude settling time (Fig. 46)"].agrees is True
+
+
+def test_controller_for_another_axis_is_refused(make_case, tmp_path, capsys):
+    case = make_case("altitude_lqg", tmp_path / "alt.yaml", plant={"python": "quadrotor"})
+    text = case.read_text().replace("controllers/altitude_lqg.yaml", "controllers/roll_lqg.yaml")
+    case.write_text(text)
+    assert main(["run", str(case), "--check"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "designed for the roll axis" in err and "alt.yaml" in err
