@@ -31,7 +31,9 @@ class LocList(list):
     lines: list
 
 
-class _Loader(yaml.SafeLoader):
+# libyaml's parser when PyYAML has it (about 10x faster; the marks it gives are the same), else the
+# pure-Python one; both with the safe constructor below
+class _Loader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
     pass
 
 
