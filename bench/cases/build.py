@@ -225,17 +225,12 @@ def _build_case(case: Case, case_file: str | Path, *, plant_override=None,
     else:
         plant, vehicle = plant_block(plant_spec or case.plant, case_file=case_file, axis=case.axis)
     s.add(plant)
-    changes, events = reference_changes(case.stimulus, case.duration_s)
+    changes, events = reference_changes(case.stimulus, case.duration_s, position=case.axis == "position")
     loop = _Loop(case, case_file, s, vehicle, plant, "plant", 0)
     built = Built(system=s, vehicle=vehicle, events=events)
     if case.axis == "position":
         for sig in ("x", "y"):
             s.add(Schedule(f"ref_{sig}", changes=changes.get(sig, []), unit="m"))
-        if case.stimulus.kind == "step":  # a 1 m step in x
-            s.blocks["ref_x"].values = [0.0, case.stimulus.amplitude_si]
-            s.blocks["ref_x"].times = [case.stimulus.time_s]
-            events = [StepEvent("x", e.t0, e.r0, e.r1, e.t_end) for e in events]
-            built.events = events
         from bench.control.loader import controller_block
 
         outer = controller_block("controller", str(resolve(case.controller, case_file)))

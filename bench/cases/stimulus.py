@@ -63,8 +63,14 @@ class StepEvent:
     t_end: float
 
 
-def reference_changes(stim, duration_s: float) -> tuple[dict[str, list[tuple[float, float]]], list[StepEvent]]:
+def reference_changes(stim, duration_s: float, *, position: bool = False
+                      ) -> tuple[dict[str, list[tuple[float, float]]], list[StepEvent]]:
     """Schedules per reference signal and the step events they create.
+
+    Parameters
+    ----------
+    position : bool
+        A position case: steps and doublets move the x (north) reference.
 
     Returns
     -------
@@ -73,6 +79,10 @@ def reference_changes(stim, duration_s: float) -> tuple[dict[str, list[tuple[flo
     events : list of StepEvent
     """
     changes, events = _reference_changes(stim, duration_s)
+    if position and "ref" in changes:  # a position step or doublet moves north (x); y holds 0
+        changes = {"x": changes["ref"], "y": []}
+        for ev in events:
+            ev.signal = "x"
     if stim.window_s is not None:
         for ev in events:
             ev.t_end = min(ev.t_end, ev.t0 + stim.window_s)
