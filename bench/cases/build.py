@@ -121,11 +121,9 @@ class _Loop:
                               f"(the controller or estimator asks for it)")
         noise = case.sensors.noise.get(signal)
         name = f"sensor_{key}"
-        params = {"seed": case.sensors.seed + self.seed + len(self.sensors)}
-        if noise is not None:
-            params["sigma"] = noise.std
-        else:
-            params["sigma"] = 0.0
+        # one seed per sensor, fixed by the order sensors are built: same case + seed, same noise
+        params = {"seed": case.sensors.seed + self.seed + len(self.sensors),
+                  "sigma": noise.std if noise is not None else 0.0}
         self.s.add(make_block("noise", name, params), rate_hz=case.sensors.rate_hz)
         self.s.connect(src, f"{name}.u")
         self.sensors[key] = f"{name}.y"
@@ -162,7 +160,7 @@ class _Loop:
         est = estimator_block(f"estimator{suffix}", cfile) if case.estimator else None
         if delay_s is None:
             delay_s = self.v.delay_s.model_dump()[axis] if case.delay_s == "paper" else float(case.delay_s)
-        cmd_port = AXES[axis]["cmd"] if axis in AXES else None
+        cmd_port = AXES[axis]["cmd"]
         delay = f"delay{suffix}"
         s.add(make_block("delay", delay, {"delay_s": delay_s}))
         s.connect(f"controller{suffix}.cmd", f"{delay}.u")
