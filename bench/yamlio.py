@@ -160,6 +160,16 @@ def _first_model(ann):
     return None
 
 
+def _nearest_key(key: str, valid: list[str]) -> str | None:
+    """The valid key the user most likely meant: one it abbreviates (``ixx`` -> ``ixx_kg_m2``),
+    else a close spelling; ``None`` rather than a far-fetched guess."""
+    prefixed = [v for v in valid if v.startswith(key) or key.startswith(v)]
+    if len(key) >= 2 and prefixed:
+        return min(prefixed, key=len)
+    match = difflib.get_close_matches(key, valid, n=1, cutoff=0.6)
+    return match[0] if match else None
+
+
 def format_errors(exc, *, source: str, data: Any, model=None) -> list[str]:
     """One line per pydantic error: ``file:line: field: expected ..., got ...``."""
     out = []
@@ -171,8 +181,8 @@ def format_errors(exc, *, source: str, data: Any, model=None) -> list[str]:
         typ = err["type"]
         if typ == "extra_forbidden":
             valid = _fields_at(model, loc) if model is not None else []
-            match = difflib.get_close_matches(str(loc[-1]), valid, n=1, cutoff=0.4)
-            hint = f" (did you mean {match[0]!r}?)" if match else ""
+            match = _nearest_key(str(loc[-1]), valid)
+            hint = f" (did you mean {match!r}?)" if match else ""
             out.append(f"{where}: unknown key {path!r}{hint}")
         elif typ == "missing":
             out.append(f"{where}: missing required key {path!r}")
