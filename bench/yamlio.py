@@ -216,5 +216,27 @@ def validate(model, data: Any, *, source: str, lines_from: Any = None):
         return model.model_validate(data)
     except ValidationError as exc:
         lines = lines_from if lines_from is not None else data
-        raise ValidationErrors(format_errors(exc, source=source, data=lines, model=model),
-                               what=source) from None
+        problems = format_errors(exc, source=source, data=lines, model=model)
+        unknown = sum(e["type"] == "extra_forbidden" and len(e["loc"]) == 1 for e in exc.errors())
+        kind = _other_kind(data, model) if unknown >= 3 else None
+        if kind:
+            problems.insert(0, f"{source}: every key is a key of a {kind} file: is this the wrong "
+                               f"file? (`bench schema {kind}` describes that kind)")
+        raise ValidationErrors(problems, what=source) from None
+
+
+def _other_kind(data: dict, model) -> str | None:
+    """The bench file kind whose top-level keys cover all of ``data``'s, other than ``model``."""
+    import importlib
+
+    from bench.schema_commands import KINDS
+
+    keys = {k for k in data if isinstance(k, str)}
+    for kind, (module, attr) in KINDS.items():
+        try:
+            other = getattr(importlib.import_module(module), attr)
+        except (ImportError, AttributeError):
+            continue
+        if other is not model and keys and keys <= set(other.model_fields):
+            return kind
+    return None

@@ -86,3 +86,10 @@ def test_controller_for_another_axis_is_refused(make_case, tmp_path, capsys):
     assert main(["run", str(case), "--check"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "designed for the roll axis" in err and "alt.yaml" in err
+
+
+def test_a_file_of_another_kind_is_named(capsys):
+    """A controller file given to `bench run` says it looks like a controller file."""
+    assert main(["run", str(ROOT / "controllers" / "roll_lqg.yaml"), "--check"]) == 2
+    err = capsys.readouterr().err
+    assert "every key is a key of a controller file" in err
