@@ -291,6 +291,20 @@ class Session:
         self.out.record = str(path)
 
     # -- pre-flight --------------------------------------------------------------------------
+    def open_checked(self) -> tuple[str, str] | None:
+        """Open the devices and run the pre-flight checks.
+
+        Returns ``None`` when they passed, ``("operator_stop", detail)`` when SIGINT/SIGTERM came
+        during them; raises :class:`HardwareError` when they failed.
+        """
+        self.open()
+        pf = self.preflight()
+        if pf["passed"]:
+            return None
+        if self.stop_flag.is_set():
+            return "operator_stop", "SIGINT/SIGTERM during pre-flight"
+        raise HardwareError("pre-flight failed: " + "; ".join(pf["problems"]))
+
     def preflight(self) -> dict:
         """Zero commands at the loop rate until the IMU and every ESC are heard, then check plausibility."""
         cfg, io = self.cfg, self.io
@@ -478,13 +492,9 @@ def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s
     sys.setswitchinterval(0.001)
     try:
         try:
-            s.open()
-            pf = s.preflight()
-            if not pf["passed"]:
-                if s.stop_flag.is_set():
-                    reason, detail = "operator_stop", "SIGINT/SIGTERM during pre-flight"
-                else:
-                    raise HardwareError("pre-flight failed: " + "; ".join(pf["problems"]))
+            stopped = s.open_checked()
+            if stopped:
+                reason, detail = stopped
             elif arm:
                 s.log("pre-flight passed; ARMED")
             else:
@@ -542,14 +552,10 @@ def run_motor_test(case_file, *, motor: int, arm: bool, log=None) -> SessionResu
     reason = detail = None
     try:
         try:
-            s.open()
-            pf = s.preflight()
-            if not pf["passed"]:
-                if s.stop_flag.is_set():
-                    reason, detail = "operator_stop", "during pre-flight"
-                else:
-                    raise HardwareError("pre-flight failed: " + "; ".join(pf["problems"]))
-            if reason is None:
+            stopped = s.open_checked()
+            if stopped:
+                reason, detail = stopped
+            else:
                 s.log("pre-flight passed; ARMED for the motor test")
                 reason, detail = _spin(s, motor)
         finally:
