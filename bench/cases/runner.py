@@ -128,7 +128,7 @@ def run_case(case_file: str | Path, *, record: bool = True, progress: bool = Fal
         result = evaluate(case, case_file, built, res, row_name, row)
         result.wall_s = time.perf_counter() - t_wall
         if case.variants:
-            result.variants = _run_variants(case, case_file, res, built)
+            result.variants = _run_variants(case, case_file, res, built, row)
         if rec is not None:
             _record_events(rec, case, result)
             rec.metrics(result.as_dict())
@@ -178,19 +178,23 @@ def _record_events(rec, case: Case, result: CaseResult) -> None:
         rec.event(d.time_s + d.duration_s, "disturbance_off")
 
 
-def evaluate(case: Case, case_file, built, res, row_name: str, row: SpecRow) -> CaseResult:
-    """Metrics of every step event, spec verdicts of the first one, expectation."""
+def event_metrics(built, res, row: SpecRow) -> list[dict]:
+    """:class:`StepMetrics` dicts (with ``signal``) of every step event inside the run ``res``."""
     events = []
     for ev in built.events:
         if ev.t0 >= res.stop_time:  # the run ended early (an FMU asked to stop): nothing to measure
             continue
         y_addr, u_addr, u_ref = built.measured["ref" if ev.signal == "ref" else ev.signal]
-        y, u = res[y_addr], res[u_addr]
-        m = step_metrics(res.time, y, t0=ev.t0, r0=ev.r0, r1=ev.r1, t_end=ev.t_end, u=u, u_ref=u_ref,
-                         u_limit=row.command_limit, abs_tol=row.settling_abs_tol)
-        d = m.as_dict()
-        d["signal"] = y_addr
-        events.append(d)
+        m = step_metrics(res.time, res[y_addr], t0=ev.t0, r0=ev.r0, r1=ev.r1, t_end=ev.t_end,
+                         u=res[u_addr], u_ref=u_ref, u_limit=row.command_limit,
+                         abs_tol=row.settling_abs_tol)
+        events.append({**m.as_dict(), "signal": y_addr})
+    return events
+
+
+def evaluate(case: Case, case_file, built, res, row_name: str, row: SpecRow) -> CaseResult:
+    """Metrics of every step event, spec verdicts of the first one, expectation."""
+    events = event_metrics(built, res, row)
     specs = []
     metrics = {}
     if events:
@@ -211,7 +215,7 @@ def evaluate(case: Case, case_file, built, res, row_name: str, row: SpecRow) -> 
                       stopped_by=res.stopped_by)
 
 
-def _run_variants(case: Case, case_file, main_res, built) -> dict:
+def _run_variants(case: Case, case_file, main_res, built, row: SpecRow) -> dict:
     """Fly each variant and report its metrics and how far its response is from the main run."""
     out = {}
     y_addr = next(iter(built.measured.values()))[0]
@@ -223,14 +227,6 @@ def _run_variants(case: Case, case_file, main_res, built) -> dict:
         diverged = not np.all(np.isfinite(y))
         denom = float(np.linalg.norm(y_main - y_main.mean()))
         nrmse = math.inf if diverged else float(np.linalg.norm(y - y_main)) / denom if denom else math.nan
-        ev_metrics = []
-        row = case.specs if isinstance(case.specs, SpecRow) else None
-        for ev in vb.events:
-            ya, ua, u_ref = vb.measured["ref" if ev.signal == "ref" else ev.signal]
-            m = step_metrics(vr.time, vr[ya], t0=ev.t0, r0=ev.r0, r1=ev.r1, t_end=ev.t_end,
-                             u=vr[ua], u_ref=u_ref, u_limit=row.command_limit if row else None,
-                             abs_tol=row.settling_abs_tol if row else 0.0)
-            ev_metrics.append(m.as_dict())
         out[var.name] = {"nrmse_vs_main": nrmse, "peak_abs_response": float(np.max(np.abs(y))),
-                         "events": ev_metrics}
+                         "events": event_metrics(vb, vr, row)}
     return out
