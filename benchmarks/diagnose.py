@@ -53,13 +53,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-v", "--verbose", action="store_true")
     ap.add_argument("--only", help="one category")
-    ap.add_argument("--dev", action="store_true",
-                    help="the development twin: same specs, other seeds (tune on this, never on the set)")
+    ap.add_argument("--dev", type=int, nargs="?", const=1, default=0, metavar="K",
+                    help="development twin K (default 1): same specs, seeds + K * 100000 "
+                         "(tune on these, never on the set)")
     args = ap.parse_args(argv)
     rows = defaultdict(list)
     items = SET
     if args.dev:
-        items = tuple(Concealed(replace(c.spec, seed=c.spec.seed + 100000, name="dev_" + c.spec.name),
+        items = tuple(Concealed(replace(c.spec, seed=c.spec.seed + 100000 * args.dev,
+                                        name=f"dev{args.dev}_" + c.spec.name),
                                 c.expect) for c in SET)
     for item in items:
         if args.only and item.spec.category != args.only:

@@ -15,7 +15,7 @@ from bench.diagnose import locate
 from bench.diagnose.cards import EffectSpec, ModelCard
 from bench.diagnose.effects import CATALOGUE
 from bench.diagnose.replay import Record, Replay, noise_sigma, prepare_record
-from bench.diagnose.select import EQUIVALENT, THRESHOLD, Candidate, Explanation, explain
+from bench.diagnose.select import EQUIVALENT, RELEVANCE_MIN, THRESHOLD, Candidate, Explanation, explain
 from bench.errors import ConfigError
 
 
@@ -83,6 +83,7 @@ class Diagnosis:
                             "delta_bic": _round(c.delta_bic), "valid": c.valid} for c in table],
             "residual_checks": {"before": self.checks_before, "after": self.checks_after},
             "dropped_on_heldout": ex.dropped,
+            "negligible": {k: _round(v, 6) for k, v in ex.negligible.items()},
             "model": {"name": self.card.name, "kind": self.card.kind,
                       "input": self.record.input_name, "outputs": self.record.output_names,
                       **(self.model_info or {})},
@@ -90,6 +91,7 @@ class Diagnosis:
                        "duration_s": float(self.record.t[-1] - self.record.t[0] + self.record.h),
                        "noise_sigma": [float(s) for s in self.replay.sigma]},
             "settings": {"window_s": self.replay.L * self.record.h, "bic_threshold": THRESHOLD,
+                         "relevance_min": RELEVANCE_MIN,
                          "evaluations": ex.n_eval},
         }
 

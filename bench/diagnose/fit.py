@@ -119,15 +119,18 @@ def fit_one(r: Replay, name: str, coords: dict[str, Coord], *, base: dict | None
             n += res.nfev
             if res.fun < cb:
                 zb, cb = float(res.x), float(res.fun)
-    elif not c.smooth and len(zs) > 2:  # jagged: a finer grid around the best point
-        lo = zs[max(i - 1, 0)]
-        hi = zs[min(i + 1, len(zs) - 1)]
-        fine = np.linspace(lo, hi, 21)
-        fc = np.array([_cost(r, base, name, c, rows, z) for z in fine])
-        n += fine.size
-        j = int(np.argmin(fc))
-        if fc[j] < cb:
-            zb, cb = float(fine[j]), float(fc[j])
+    elif not c.smooth and len(zs) > 2:  # jagged: zoom in with finer grids around the best point
+        # three zooms of 20x: a quantiser's step must be found to ~1e-6 of its range, or a
+        # second effect (a 0.08 % gain error) gets "support" by realigning the rounding levels
+        half = float(zs[1] - zs[0])
+        for _ in range(3):
+            fine = np.linspace(max(zb - half, c.lo), min(zb + half, c.hi), 21)
+            fc = np.array([_cost(r, base, name, c, rows, z) for z in fine])
+            n += fine.size
+            j = int(np.argmin(fc))
+            if fc[j] < cb:
+                zb, cb = float(fine[j]), float(fc[j])
+            half = float(fine[1] - fine[0])
     base[name] = c.value(zb)
     return Fit(base, cb, n)
 

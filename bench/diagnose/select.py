@@ -17,6 +17,13 @@
   autocorrelation above ``RHO_MIN`` (a misfit the catalogue cannot express), all candidates are
   rescored with the AR(1) effective sample size N (1 - rho) / (1 + rho), so small extra effects
   do not get "significant" by soaking up that misfit.
+* Relevance floor: statistical support alone is not enough on a record whose signal is
+  hundreds of times the noise -- there any model imperfection at the 0.3 % level is
+  "significant" (a 0.35 % gain error found next to an 8 rad/s lag, mimicking a half-step
+  timing difference of the actuator).  An effect is *negligible* when, in every window, it
+  changes the prediction by less than ``RELEVANCE_MIN`` of the window's own signal variation;
+  such an effect is within the accuracy the nominal model's parameters are known to, not
+  missing physics, and a set containing one is not valid.
 * Other valid sets within ``TIE`` of the best BIC are *alternatives*: the verdict is then
   ``indistinguishable`` (e.g. a 60 ms delay vs a 15 rad/s lag when nothing excites above
   ~10 rad/s).
@@ -38,6 +45,10 @@ TIE = 10.0
 TOP_K = 5
 HELDOUT_MIN = 2.0
 RHO_MIN = 0.1  # residual lag-1 correlation above which BIC uses the effective sample size (ours)
+#: smallest per-window change of the prediction, relative to the window's signal variation, for
+#: an effect to count as missing physics (ours: 1 %, about the accuracy a nominal model's own
+#: parameters are identified to -- bench identify recovers I_xx to 1 %, b_T to 0.5 %)
+RELEVANCE_MIN = 0.01
 
 #: in single-input output-error replay of a linear model, an actuator lag and a sensor lag of
 #: the same cutoff have the same transfer function (they commute): only the noise path differs.
@@ -56,6 +67,8 @@ class Candidate:
     delta_bic: float  # vs the nominal model
     member_delta_bic: dict[str, float] = field(default_factory=dict)
     valid: bool = False
+    #: member -> largest per-window relative change of the prediction (see :func:`relevance`)
+    relevance: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -70,11 +83,13 @@ class Explanation:
     heldout: dict  # sse/nrmse before and after on held-out blocks, per-effect held-out gains
     dropped: list[str]
     n_eval: int
+    #: effects of otherwise supported sets that were set aside as negligible: name -> relevance
+    negligible: dict = field(default_factory=dict)
     rho: float = 0.0  # lag-1 autocorrelation of the best candidate's residual
     n_eff: float = 0.0  # sample size BIC used (N, or the AR(1) effective size when rho > RHO_MIN)
 
 
-def bic(sse: float, n: int, k: int) -> float:
+def bic(sse: float, n: float, k: int) -> float:
     return float(n * np.log(max(sse, 1e-300) / n) + k * np.log(n))
 
 
@@ -113,7 +128,7 @@ def explain(r: Replay, *, names=None, top_k: int = TOP_K) -> Explanation:
         n_eval += f.n_eval
         b = bic(f.sse, N, 1)
         d = nominal.bic - b
-        singles[name] = Candidate((name,), f.params, f.sse, b, d, {name: d}, d > THRESHOLD)
+        singles[name] = Candidate((name,), f.params, f.sse, b, d, {name: d})
     ranked = sorted(singles.values(), key=lambda c: c.bic)
     screened = [c for c in ranked if c.delta_bic > 0][:top_k]
     combos = list(itertools.combinations(screened, 2))
@@ -131,12 +146,10 @@ def explain(r: Replay, *, names=None, top_k: int = TOP_K) -> Explanation:
         start = {a.names[0]: a.params[a.names[0]], b_.names[0]: b_.params[b_.names[0]]}
         f = fit_set(r, names2, coords, start=start)
         n_eval += f.n_eval
-        bb = bic(f.sse, N, 2)
-        member = {n: singles[m].bic - bb for n in names2 for m in names2 if m != n}
-        pairs.append(Candidate(names2, f.params, f.sse, bb, nominal.bic - bb, member,
-                               all(v > THRESHOLD for v in member.values())))
+        pairs.append(Candidate(names2, f.params, f.sse, 0.0, 0.0))
     cands = [nominal] + ranked + pairs
-    valid = sorted([c for c in cands if c.valid], key=lambda c: c.bic)
+    negligible: dict[str, float] = {}
+    valid = _score(r, cands, nominal, N, negligible)
     best = valid[0]
     # misspecification guard: BIC assumes white residuals.  When even the best candidate leaves
     # a correlated residual (a systematic misfit the catalogue cannot express), every further
@@ -145,16 +158,19 @@ def explain(r: Replay, *, names=None, top_k: int = TOP_K) -> Explanation:
     n_eff = N
     if rho > RHO_MIN:
         n_eff = N * (1.0 - rho) / (1.0 + rho)
-        _rescore(cands, singles, nominal, n_eff)
-        valid = sorted([c for c in cands if c.valid], key=lambda c: c.bic)
+        negligible = {}
+        valid = _score(r, cands, nominal, n_eff, negligible)
         best = valid[0]
     dropped: list[str] = []
     heldout, best, more, d = _confirm(r, best, singles, nominal, coords, n_eff / N)
     n_eval += more
     dropped += d
     if best.names:
+        # neither a part of the best set nor the best set plus effects the held-out check
+        # rejected is an alternative explanation
         alternatives = [c for c in valid if c is not best and c.names and c.bic - best.bic < TIE
-                        and not set(c.names) < set(best.names)]
+                        and not set(c.names) < set(best.names)
+                        and not set(c.names) > set(best.names)]
     else:
         alternatives = []
     if not best.names:
@@ -164,7 +180,25 @@ def explain(r: Replay, *, names=None, top_k: int = TOP_K) -> Explanation:
     else:
         verdict = "mismatch"
     return Explanation(verdict, best, nominal, alternatives, cands, heldout, dropped, n_eval,
-                       rho, n_eff)
+                       negligible, rho, n_eff)
+
+
+def relevance(r: Replay, cand: Candidate, name: str) -> float:
+    """How much member ``name`` of ``cand`` changes the prediction.
+
+    The largest, over windows, of ``||yhat(cand) - yhat(cand without name)|| / ||y - mean(y)||``
+    within the window (a burst effect counts where it acts; each window keeps its own free
+    response, so the ratio is of what the effect itself changes).
+    """
+    rest = {k: v for k, v in cand.params.items() if k != name}
+    d = r.prediction(cand.params) - r.prediction(rest)
+    y = r.rec.Y[:, :r.n_used]
+    L = r.L
+    dw = d.reshape(d.shape[0], r.nw, L)
+    yw = y.reshape(y.shape[0], r.nw, L)
+    num = np.sqrt(np.sum(dw * dw, axis=(0, 2)))
+    den = np.sqrt(np.sum((yw - yw.mean(axis=2, keepdims=True)) ** 2, axis=(0, 2)))
+    return float(np.max(num / np.maximum(den, 1e-300)))
 
 
 def lag1(r: Replay, cand: Candidate) -> float:
@@ -173,20 +207,44 @@ def lag1(r: Replay, cand: Candidate) -> float:
     return float(np.sum(R[:, 1:] * R[:, :-1]) / max(np.sum(R * R), 1e-300))
 
 
-def _rescore(cands: list[Candidate], singles, nominal: Candidate, n_eff: float) -> None:
-    """Recompute BIC, support and validity of every candidate with ``n_eff`` samples."""
-    def b(c):
-        return n_eff * np.log(max(c.sse, 1e-300)) + len(c.names) * np.log(n_eff)
+def _score(r: Replay, cands: list[Candidate], nominal: Candidate, n: float,
+           negligible: dict[str, float]) -> list[Candidate]:
+    """BIC with ``n`` samples, support and validity of every candidate; the valid ones by BIC.
 
+    A member's support (``member_delta_bic``, the issue's ``delta_bic``) is BIC(set without
+    it) - BIC(set).  Validity asks more: each member must beat the rest of the set *refined
+    within the nominal model's accuracy*, i.e. the best BIC of that rest extended by an effect
+    that is negligible (:func:`relevance`).  Otherwise an effect can pass only because it
+    soaks up a tiny imperfection that a sub-percent gain or damping change fits better.
+    Members found negligible in an otherwise supported set are recorded in ``negligible``.
+    """
+    by_names = {c.names: c for c in cands}
     for c in cands:
-        c.bic = float(b(c))
+        c.bic = bic(c.sse, n, len(c.names))
     for c in cands:
         c.delta_bic = nominal.bic - c.bic
-        if len(c.names) == 1:
-            c.member_delta_bic = {c.names[0]: c.delta_bic}
-        elif len(c.names) == 2:
-            c.member_delta_bic = {n: singles[m].bic - c.bic for n in c.names for m in c.names if m != n}
-        c.valid = not c.names or all(v > THRESHOLD for v in c.member_delta_bic.values())
+        c.member_delta_bic = {m: by_names[tuple(x for x in c.names if x != m)].bic - c.bic
+                              for m in c.names}
+    # refined BIC of each set: itself, or itself plus one negligible effect
+    refined = {c.names: c.bic for c in cands}
+    for c in cands:
+        c.relevance = {}
+        if not c.names or c.delta_bic <= 0:
+            continue
+        c.relevance = {m: relevance(r, c, m) for m in c.names}
+        for m, rel in c.relevance.items():
+            if rel < RELEVANCE_MIN:
+                rest = tuple(x for x in c.names if x != m)
+                refined[rest] = min(refined[rest], c.bic)
+    for c in cands:
+        low = {m: v for m, v in c.relevance.items() if v < RELEVANCE_MIN}
+        supported = all(refined[tuple(x for x in c.names if x != m)] - c.bic > THRESHOLD
+                        for m in c.names)
+        c.valid = not c.names or (not low and supported)
+        if low and supported:
+            for m, v in low.items():
+                negligible[m] = min(v, negligible.get(m, np.inf))
+    return sorted([c for c in cands if c.valid], key=lambda c: c.bic)
 
 
 def _folds(r: Replay) -> list[np.ndarray]:
