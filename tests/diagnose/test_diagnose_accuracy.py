@@ -86,3 +86,51 @@ def test_burst_is_located_in_time_and_tagged_with_its_regime(roll_card, record):
     assert abs(doc["effects"][0]["parameters"]["limit"] - 0.05) <= 0.005
     assert doc["windows"] and all(19.5 <= w["t0"] and w["t1"] <= 25.0 for w in doc["windows"])
     assert any("|u| near its extreme" in w["regime"] for w in doc["windows"])
+
+
+def test_high_snr_lag_gets_no_sub_percent_companion(roll_card, record):
+    # an 8 rad/s lag makes the loop swing 300x the noise; the truth simulator's 1 ms actuator
+    # update then leaves a tiny misfit that a 0.35 % gain error (or 0.03 1/s of damping) "fits"
+    # with huge BIC support.  Such effects are within the nominal model's accuracy.
+    doc = diagnose(roll_card, record(TruthSpec("h", "test", 4501, {"actuator_lag": 8.0},
+                                               duration_s=20.0))).to_json()
+    assert doc["verdict"] == "mismatch"
+    assert [e["name"] for e in doc["effects"]] == ["actuator_lag"]
+    assert abs(doc["effects"][0]["parameters"]["cutoff_rad_s"] - 8.0) <= 0.08
+    pair = [c for c in doc["candidates"] if c["effects"] == ["actuator_lag", "gain_error"]][0]
+    assert abs(pair["parameters"]["gain_error"] - 1.0) < 0.01 and pair["delta_bic"] > 1000
+    assert not pair["valid"]
+
+
+def test_relevance_is_the_share_of_the_signal_an_effect_changes(roll_card, record):
+    from bench.diagnose.replay import Replay, prepare_record
+    from bench.diagnose.select import Candidate, relevance
+
+    sig = record(TruthSpec("i", "test", 4502, {}, duration_s=10.0))
+    r = Replay(roll_card.linear_model(), prepare_record(sig, "u", ["roll"]))
+
+    def rel(factor):
+        return relevance(r, Candidate(("gain_error",), {"gain_error": factor}, 0.0, 0.0, 0.0),
+                         "gain_error")
+
+    # a gain error changes the forced part of the response by its size; the window's own
+    # free response adds to the signal, so the share is at most the gain error
+    assert 0.002 < rel(1.005) <= 0.005
+    assert rel(1.01) == pytest.approx(2 * rel(1.005), rel=1e-6)
+
+
+def test_quantiser_found_without_a_gain_companion(roll_card, record):
+    # with a coarse step search the quantiser's levels were off by 1e-4 and a 0.08 % gain
+    # error got "support" by realigning them
+    doc = diagnose(roll_card, record(TruthSpec("j", "test", 209107, {"quantization": 0.015}))).to_json()
+    assert [e["name"] for e in doc["effects"]] == ["quantization"]
+    assert abs(doc["effects"][0]["parameters"]["step"] - 0.015) <= 1e-4
+
+
+def test_effects_rejected_on_heldout_do_not_make_a_tie(roll_card, record):
+    # the pair (bias, quantization) wins in-sample, the held-out check drops quantization: the
+    # pair must not then come back as an "alternative" to the bias alone
+    doc = diagnose(roll_card, record(TruthSpec("k", "test", 209101, {"input_bias": 0.015}))).to_json()
+    assert doc["verdict"] == "mismatch"
+    assert [e["name"] for e in doc["effects"]] == ["input_bias"]
+    assert doc["alternatives"] == []
