@@ -86,8 +86,23 @@ def _table(doc: dict) -> None:
       f"(fit {doc['fit_percent_before']:.1f} % -> {doc['fit_percent_after']:.1f} %)", err=True)
     e(f"flagged windows: {len(doc['windows'])}, coherent bands: {len(doc['bands'])}, "
       f"run time {doc['runtime_s']:.2f} s", err=True)
+    warning = leftover_misfit(doc)
+    if warning:
+        e(f"note: {warning}", err=True)
     e("candidates (best first):", err=True)
+    why = {"valid": "", "unsupported": "  (not significant)",
+           "negligible": f"  (negligible: < {100 * doc['settings']['relevance_min']:g} % of the signal)"}
     for c in doc["candidates"][:8]:
         label = " + ".join(c["effects"]) or "(nominal)"
-        e(f"  {label:<36} ΔBIC {c['delta_bic']:>10.1f}{'' if c['valid'] else '  (not significant)'}",
-          err=True)
+        e(f"  {label:<36} ΔBIC {c['delta_bic']:>10.1f}{why[c['status']]}", err=True)
+
+
+def leftover_misfit(doc: dict) -> str:
+    """A warning when the chosen model's residual is still not white (empty when it is)."""
+    after = doc["residual_checks"]["after"]
+    if after["white"]:
+        return ""
+    return (f"the residual {'after the found effects' if doc['effects'] else 'of the model'} is "
+            f"not white ({after['autocorr_outside']} of {after['lags']} autocorrelation lags "
+            f"outside the 99 % band, largest {after['autocorr_max']:.2f}): a misfit remains "
+            f"that no catalogue effect explains")

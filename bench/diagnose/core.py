@@ -80,7 +80,10 @@ class Diagnosis:
             "cpu_s": _round(self.cpu_s, 3),
             "candidates": [{"effects": list(c.names),
                             "parameters": {n: _round(v, 9) for n, v in c.params.items()},
-                            "delta_bic": _round(c.delta_bic), "valid": c.valid} for c in table],
+                            "delta_bic": _round(c.delta_bic), "valid": c.valid,
+                            "status": _status(c),
+                            "relevance": {n: _round(v, 6) for n, v in c.relevance.items()}}
+                           for c in table],
             "residual_checks": {"before": self.checks_before, "after": self.checks_after},
             "dropped_on_heldout": ex.dropped,
             "negligible": {k: _round(v, 6) for k, v in ex.negligible.items()},
@@ -122,6 +125,16 @@ class Diagnosis:
         card.source = (f"bench diagnose: {self.verdict} on {self.record.n} samples "
                        f"({self.record.input_name} -> {', '.join(self.record.output_names)})")
         return card
+
+
+def _status(c: Candidate) -> str:
+    """``valid``, ``negligible`` (a member changes < RELEVANCE_MIN of the signal) or
+    ``unsupported`` (a member's BIC support is below the threshold)."""
+    if c.valid:
+        return "valid"
+    if any(v < RELEVANCE_MIN for v in c.relevance.values()):
+        return "negligible"
+    return "unsupported"
 
 
 def _round(v, nd: int = 3):

@@ -92,17 +92,20 @@ def write_report(d, out_dir) -> Path:
         (out / k).write_bytes(v)
     with (out / "candidates.csv").open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["effects", "parameters", "delta_bic", "valid"])
+        w.writerow(["effects", "parameters", "delta_bic", "valid", "status", "relevance"])
         for c in doc["candidates"]:
             w.writerow(["+".join(c["effects"]) or "nominal", json.dumps(c["parameters"]),
-                        c["delta_bic"], c["valid"]])
+                        c["delta_bic"], c["valid"], c["status"], json.dumps(c["relevance"])])
     (out / "diagnosis.json").write_text(json.dumps(doc, indent=2))
 
     rows = "".join(
         f"<tr><td>{html.escape(' + '.join(c['effects']) or '(nominal)')}</td>"
         f"<td>{html.escape(', '.join(f'{k}={v:.4g}' for k, v in c['parameters'].items()))}</td>"
-        f"<td>{c['delta_bic']:.1f}</td><td>{'yes' if c['valid'] else ''}</td></tr>"
+        f"<td>{c['delta_bic']:.1f}</td><td>{'yes' if c['valid'] else c['status']}</td></tr>"
         for c in doc["candidates"])
+    from bench.diagnose.commands import leftover_misfit
+
+    warning = leftover_misfit(doc)
     effs = "".join(f"<li><b>{html.escape(e['name'])}</b>: {html.escape(e['evidence']['summary'])}</li>"
                    for e in doc["effects"]) or "<li>none</li>"
     alts = "".join(f"<li>{html.escape(' + '.join(x['name'] for x in a['effects']))} "
@@ -120,7 +123,7 @@ at {doc['record']['step_s'] * 1e3:.2f} ms.</p>
 <p>Held-out NRMSE {doc['nrmse_before']:.4f} &rarr; {doc['nrmse_after']:.4f}
 (fit {doc['fit_percent_before']:.1f} % &rarr; {doc['fit_percent_after']:.1f} %).
 Run time {doc['runtime_s']:.2f} s.</p>
-<h2>Effects</h2><ul>{effs}</ul>{'<h2>Tied alternatives</h2><ul>' + alts + '</ul>' if alts else ''}
+<h2>Effects</h2><ul>{effs}</ul>{f'<p><b>Note:</b> {html.escape(warning)}.</p>' if warning else ''}{'<h2>Tied alternatives</h2><ul>' + alts + '</ul>' if alts else ''}
 {imgs}
 <h2>Candidates (best BIC first)</h2><table><tr><th>effects</th><th>parameters</th><th>&Delta;BIC vs nominal</th>
 <th>significant</th></tr>{rows}</table>

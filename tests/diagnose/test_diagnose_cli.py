@@ -138,3 +138,23 @@ def test_python_plant_cards_are_replayed_through_their_linearisation(tmp_path, c
     written = load_card(aug)  # the linearisation, as a card a test case can fly
     assert written.kind == "state_space" and written.effects[-1].name == "input_delay"
     assert [p.name for p in card_block("plant", aug).inputs] == ["tau_x_cmd"]
+
+
+def test_negligible_candidates_and_a_leftover_misfit_are_explained(tmp_path, capsys, card_file):
+    from bench.truthsim import TruthSpec, simulate, write_csv
+
+    csv = write_csv(tmp_path / "lag8.csv", simulate(TruthSpec("h", "test", 4501, {"actuator_lag": 8.0},
+                                                              duration_s=20.0)))
+    rep = tmp_path / "rep"
+    code, out, err = _run(capsys, "diagnose", "--model", str(card_file), "--data", str(csv),
+                          "--json", "--report", str(rep),
+                          "--effects", "actuator_lag,gain_error,input_delay")
+    assert code == 0, err
+    doc = json.loads(out)
+    jsonschema.validate(doc, SCHEMA)
+    assert [e["name"] for e in doc["effects"]] == ["actuator_lag"]
+    pair = [c for c in doc["candidates"] if c["effects"] == ["actuator_lag", "gain_error"]][0]
+    assert pair["status"] == "negligible" and pair["relevance"]["gain_error"] < 0.01
+    assert "actuator_lag + gain_error" in err and "(negligible: < 1 % of the signal)" in err
+    assert "note: the residual after the found effects is not white" in err
+    assert "a misfit remains" in (rep / "index.html").read_text()
