@@ -5,7 +5,8 @@
     .venv/bin/python benchmarks/diagnose.py --only clean
 
 Prints, per category: right effect set, false alarms, parameter errors (delay in ms, others in
-% of the truth), held-out NRMSE before/after, run time (wall and CPU).  Never asserts: the
+% of the truth), how many true parameters lie inside the reported 95 % profile interval,
+held-out NRMSE before/after, run time (wall and CPU).  Never asserts: the
 figures are what they are (targets: right set >= 95 %, no false alarm on clean, delay +-5 ms,
 others within 10 %, a 40 s / 200 Hz record with the full catalogue <= 10 s on one core).
 The set (bench/truthsim/concealed.py) was frozen before any tuning on it.
@@ -43,10 +44,15 @@ def score(item, doc) -> dict:
         right = v == "mismatch" and set(found) == set(truth)
     false = [n for n in found if n not in truth] if item.expect != "tie" else []
     errs = {}
+    covered = []  # truth inside the reported 95 % profile interval, per found true parameter
+    ci = {e["name"]: e["evidence"].get("ci95") for e in doc["effects"]}
     for n, val in truth.items():
         if n in found and found[n] is not None:
             errs[n] = abs(found[n] - val) * 1e3 if n == "input_delay" else 100 * abs(found[n] - val) / abs(val)
-    return {"right": right, "false": false, "errs": errs, "found": found, "alts": sorted(alts)}
+            if ci.get(n):
+                covered.append(ci[n][0] <= val <= ci[n][1])
+    return {"right": right, "false": false, "errs": errs, "found": found, "alts": sorted(alts),
+            "covered": covered}
 
 
 def main(argv=None) -> int:
@@ -78,10 +84,12 @@ def main(argv=None) -> int:
             print(f"{item.spec.name:<16} truth {item.spec.effects} -> {doc['verdict']} "
                   f"{ {k: round(v, 4) for k, v in s['found'].items()} } alts {s['alts']} "
                   f"{'OK' if s['right'] else 'MISS'} err {({k: round(v, 1) for k, v in s['errs'].items()})} "
+                  f"ci {({e['name']: e['evidence']['ci95'] for e in doc['effects']})} "
                   f"nrmse {doc['nrmse_before']:.3f}->{doc['nrmse_after']:.3f} cpu {doc['cpu_s']:.2f}s",
                   file=sys.stderr, flush=True)
     print(f"{'category':<12} {'n':>3} {'right':>7} {'false':>6} {'delay err ms':>14} "
-          f"{'other err %':>13} {'NRMSE before':>13} {'after':>7} {'cpu s mean/max':>15} {'wall s max':>10}")
+          f"{'other err %':>13} {'in 95% CI':>9} {'NRMSE before':>13} {'after':>7} {'cpu s mean/max':>15} "
+          f"{'wall s max':>10}")
     tot_n = tot_r = 0
     for cat in ("closed_loop", "heavy_noise", "burst", "two_effects", "mimic", "clean"):
         rs = rows.get(cat)
@@ -99,10 +107,14 @@ def main(argv=None) -> int:
         cpu = [r["doc"]["cpu_s"] for r in rs]
         wall = [r["wall"] for r in rs]
         fmt = lambda xs: f"{max(xs):.1f} max" if xs else "-"  # noqa: E731
-        print(f"{cat:<12} {n:>3} {right:>3}/{n:<3} {false:>6} {fmt(de):>14} {fmt(oe):>13} "
+        cov = [c for r in rs for c in r["covered"]]
+        cov_s = f"{sum(cov)}/{len(cov)}" if cov else "-"
+        print(f"{cat:<12} {n:>3} {right:>3}/{n:<3} {false:>6} {fmt(de):>14} {fmt(oe):>13} {cov_s:>9} "
               f"{nb:>13.4f} {na:>7.4f} {statistics.mean(cpu):>7.2f}/{max(cpu):<7.2f} {max(wall):>10.2f}")
     if tot_n:
-        print(f"{'all':<12} {tot_n:>3} {tot_r:>3}/{tot_n:<3} ({100 * tot_r / tot_n:.1f} % right effect set)")
+        cov = [c for rs in rows.values() for r in rs for c in r["covered"]]
+        print(f"{'all':<12} {tot_n:>3} {tot_r:>3}/{tot_n:<3} ({100 * tot_r / tot_n:.1f} % right effect set; "
+              f"{sum(cov)}/{len(cov)} true parameters inside the 95 % interval)")
     forty = [r["doc"]["cpu_s"] for rs in rows.values() for r in rs
              if abs(r["doc"]["record"]["duration_s"] - 40.0) < 1e-6]
     if forty:

@@ -14,8 +14,10 @@ import numpy as np
 from bench.diagnose import locate
 from bench.diagnose.cards import EffectSpec, ModelCard
 from bench.diagnose.effects import CATALOGUE
+from bench.diagnose.fit import coordinates
 from bench.diagnose.replay import Record, Replay, noise_sigma, prepare_record
 from bench.diagnose.select import EQUIVALENT, RELEVANCE_MIN, THRESHOLD, Candidate, Explanation, explain
+from bench.diagnose.uncertainty import profile_interval
 from bench.errors import ConfigError
 
 
@@ -37,6 +39,8 @@ class Diagnosis:
     cpu_s: float = 0.0
     #: fmu/python cards: how the linear model was obtained (source, linearize_s, states)
     model_info: dict | None = None
+    #: 95 % profile interval of each found parameter (bench.diagnose.uncertainty)
+    intervals: dict | None = None
 
     @property
     def verdict(self) -> str:
@@ -47,8 +51,10 @@ class Diagnosis:
         out = []
         for name in cand.names:
             k = CATALOGUE[name].key
+            ci = (self.intervals or {}).get(name) if cand is ex.best else None
             ev = {
-                "summary": _summary(name, cand, ex),
+                "summary": _summary(name, cand, ex, ci),
+                "ci95": [_round(ci[0], 9), _round(ci[1], 9)] if ci else None,
                 "heldout_gain_chi2": _round(ex.heldout.get("gain_chi2", {}).get(name))
                 if cand is ex.best else None,
                 "equivalent": EQUIVALENT.get(name, []),
@@ -146,12 +152,17 @@ def _round(v, nd: int = 3):
     return round(v, nd)
 
 
-def _summary(name: str, cand: Candidate, ex: Explanation) -> str:
+def _summary(name: str, cand: Candidate, ex: Explanation, ci=None) -> str:
     k = CATALOGUE[name]
-    v = cand.params[name]
-    val = f"{v * 1e3:.1f} ms" if name == "input_delay" else f"{v:.4g} {k.unit}"
+
+    def val(v):
+        return f"{v * 1e3:.1f} ms" if name == "input_delay" else f"{v:.4g} {k.unit}"
+
     d = cand.member_delta_bic.get(name, cand.delta_bic)
-    s = f"{k.description}: {k.key} = {val}; BIC drops by {d:.1f} when it is added"
+    s = f"{k.description}: {k.key} = {val(cand.params[name])}"
+    if ci:
+        s += f" (95 % interval {val(ci[0])} to {val(ci[1])})"
+    s += f"; BIC drops by {d:.1f} when it is added"
     if len(cand.names) > 1:
         s += f" (fitted jointly with {', '.join(n for n in cand.names if n != name)})"
     return s
@@ -214,6 +225,10 @@ def diagnose(card: ModelCard, signals, *, input_name: str | None = None,
         for b in locate.bands(uu, res0[i], yhat0[i], h=rec.h):
             b["signal"] = name
             bands.append(b)
+    coords = coordinates(r)
+    intervals = {name: profile_interval(r, ex.best.params, ex.best.sse, name, coords,
+                                        n_eff=ex.n_eff or None)
+                 for name in ex.best.names}
     checks0 = locate.residual_checks(res0[0], uu)
     checks1 = locate.residual_checks(res1[0], uu)
     # NRMSE on held-out blocks: each fold scored with parameters fitted on the other fold
@@ -223,4 +238,4 @@ def diagnose(card: ModelCard, signals, *, input_name: str | None = None,
     nr0 = float(np.sqrt(ex.heldout["sse_before"] / denom))
     nr1 = float(np.sqrt(ex.heldout["sse_after"] / denom))
     return Diagnosis(card, rec, r, ex, wins, bands, checks0, checks1, nr0, nr1,
-                     time.perf_counter() - t0, time.process_time() - c0, info)
+                     time.perf_counter() - t0, time.process_time() - c0, info, intervals)
