@@ -38,6 +38,7 @@ class CardBlock(Block):
         m = card.linear_model()
         self.order = m.order
         c = self.eff.get("viscous_damping", 0.0)
+        m = linear.with_pole_factor(m, self.eff.get("pole_error", 1.0))
         m = linear.with_damping(m, c) if c else m
         m = linear.with_actuator_lag(m, self.eff.get("actuator_lag", np.inf))
         m = linear.with_sensor_lag(m, self.eff.get("sensor_lag", np.inf))

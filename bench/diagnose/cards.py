@@ -31,7 +31,7 @@ from bench.errors import ConfigError
 
 EffectName = Literal["input_delay", "actuator_lag", "saturation", "rate_limit", "deadzone",
                      "input_bias", "gain_error", "viscous_damping", "sensor_lag",
-                     "coulomb_friction", "backlash", "quantization"]
+                     "coulomb_friction", "backlash", "quantization", "pole_error"]
 
 
 class EffectSpec(BaseModel):
@@ -55,7 +55,8 @@ class EffectSpec(BaseModel):
         if self.name in ("input_delay", "deadzone", "backlash", "quantization",
                          "viscous_damping", "coulomb_friction") and v < 0:
             raise ValueError(f"effect {self.name!r}: {key} must be >= 0, got {v}")
-        if self.name in ("actuator_lag", "sensor_lag", "saturation", "rate_limit", "gain_error") \
+        if self.name in ("actuator_lag", "sensor_lag", "saturation", "rate_limit", "gain_error",
+                         "pole_error") \
                 and not v > 0:
             raise ValueError(f"effect {self.name!r}: {key} must be > 0, got {v}")
         return self

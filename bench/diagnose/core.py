@@ -70,7 +70,7 @@ class Diagnosis:
         ex = self.explanation
         best = ex.best
         alts = [{"effects": self.effect_dicts(c), "delta_bic": _round(c.delta_bic),
-                 "bic_gap": _round(c.bic - best.bic)} for c in ex.alternatives]
+                 "bic_gap": _round(c.score - best.score)} for c in ex.alternatives]
         table = sorted(ex.candidates, key=lambda c: c.bic)
         return {
             "verdict": ex.verdict,

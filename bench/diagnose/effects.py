@@ -7,7 +7,7 @@ which the augmented model equals the nominal one.  Effects act at one of three p
   deadzone, bias, gain, backlash, quantization), in the physical order of
   :data:`INPUT_ORDER` (command electronics first, then transport delay, then the actuator);
 * ``plant``: inside the rigid body, added to the angular acceleration (viscous damping,
-  Coulomb friction);
+  Coulomb friction), or a nominal parameter of the plant itself (``pole_error``);
 * ``output``: on the measurement (sensor lag).
 
 Sample-level implementations of the memoryless and rate-type nonlinearities live here; the
@@ -68,6 +68,10 @@ CATALOGUE: dict[str, EffectKind] = {e.name: e for e in (
                "-level * sign(rate) added to the angular acceleration"),
     EffectKind("backlash", "width", "*", "input", 0.0, "play of total width on the input"),
     EffectKind("quantization", "step", "*", "input", 0.0, "input rounded to multiples of step"),
+    # not missing physics but a wrong nominal parameter: fitted so that a card whose motor is
+    # slower or faster than stated is not reported as an extra lag plus a gain error
+    EffectKind("pole_error", "factor", "1", "plant", 1.0,
+               "the model's slowest stable real pole (w_m) at factor x its value, unit DC gain kept"),
 )}
 
 #: physical order of the input-side effects: command electronics (bias, gain, quantisation),

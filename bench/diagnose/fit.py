@@ -61,6 +61,7 @@ def coordinates(r: Replay) -> dict[str, Coord]:
         "coulomb_friction": Coord(0.0, 1.0, False, acc, 21),
         "backlash": Coord(0.0, 1.0, False, span, 41),
         "quantization": Coord(0.0, 0.5, False, r.u_max, 201, smooth=False),
+        "pole_error": Coord(np.log(0.3), np.log(3.0), True, 1.0, 25),
     }
 
 

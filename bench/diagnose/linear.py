@@ -126,6 +126,38 @@ def with_damping(model: LinearModel, c: float) -> LinearModel:
     return replace(out, order=model.order)
 
 
+def nominal_pole(model: LinearModel) -> float | None:
+    """The slowest stable real pole of a single-output model [rad/s] (None when it has none).
+
+    For the paper's axes K/(s^2 (s + w_m)) this is the motor's w_m (eq. 28-31).
+    """
+    if model.n_outputs != 1:
+        return None
+    _, den = to_tf(model)
+    roots = np.roots(np.trim_zeros(den, "f"))
+    scale = max(1.0, float(np.max(np.abs(roots)))) if roots.size else 1.0
+    real = [-float(r.real) for r in roots
+            if abs(r.imag) <= 1e-9 * scale and r.real < -1e-9 * scale]
+    return min(real) if real else None
+
+
+def with_pole_factor(model: LinearModel, factor: float) -> LinearModel:
+    """Move the slowest stable real pole ``w`` to ``factor * w``, keeping that factor's unit DC
+    gain: ``w / (s + w)`` becomes ``factor w / (s + factor w)`` (a first-order actuator whose
+    bandwidth is off, as when the card's w_m is wrong)."""
+    if factor == 1.0:
+        return model
+    w = nominal_pole(model)
+    if w is None:
+        raise ConfigError("pole_error needs a single-output model with a stable real pole")
+    num, den = to_tf(model)
+    den = np.trim_zeros(den, "f")
+    rest, rem = np.polydiv(den, [1.0, w])
+    new_den = np.polymul(rest, [1.0, factor * w])
+    out = from_tf(np.asarray(num) * factor, new_den, order=model.order)
+    return replace(out, order=model.order)
+
+
 def plant_accel_path(model: LinearModel, c: float = 0.0) -> LinearModel:
     """The path from an added angular acceleration to the output: ``s^-order`` (with damping)."""
     den = np.zeros(model.order + 1)

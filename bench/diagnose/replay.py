@@ -153,29 +153,33 @@ class Replay:
         return Z / self.w[:, None]
 
     # -- model pieces ------------------------------------------------------------------------
-    def plant(self, damping: float) -> linear.LinearModel:
-        m = linear.with_damping(self.model, damping) if damping else self.model
+    def plant(self, damping: float, pole: float = 1.0) -> linear.LinearModel:
+        """The nominal plant with a moved pole (``pole_error``) and damping, in that order."""
+        m = linear.with_pole_factor(self.model, pole) if pole != 1.0 else self.model
+        m = linear.with_damping(m, damping) if damping else m
         if "sensor_lag" in self.base:  # an augmented card's sensor lag: part of the plant states
             m = linear.with_sensor_lag(m, self.base["sensor_lag"])
         return m
 
-    def _q(self, damping: float) -> np.ndarray:
-        key = round(float(damping), 12)
+    def _q(self, damping: float, pole: float = 1.0) -> np.ndarray:
+        key = (round(float(damping), 12), round(float(pole), 12))
         q = self._q_cache.get(key)
         if q is None:
-            O = linear.free_response_basis(self.plant(damping), self.h, self.L)  # (p, L, n)
+            if len(self._q_cache) > 256:
+                self._q_cache.clear()
+            O = linear.free_response_basis(self.plant(damping, pole), self.h, self.L)  # (p, L, n)
             M = (O * self.w[:, None, None]).reshape(-1, O.shape[2])
             U, s, _ = np.linalg.svd(M, full_matrices=False)
             q = U[:, s > s[0] * 1e-10]
             self._q_cache[key] = q
         return q
 
-    def _dtf(self, delay: float, cutoff: float, damping: float) -> linear.DiscreteTF:
+    def _dtf(self, delay: float, cutoff: float, damping: float, pole: float = 1.0) -> linear.DiscreteTF:
         key = (round(float(delay), 12), round(float(cutoff), 9) if np.isfinite(cutoff) else None,
-               round(float(damping), 12))
+               round(float(damping), 12), round(float(pole), 12))
         d = self._tf_cache.get(key)
         if d is None:
-            m = linear.with_actuator_lag(self.plant(damping), cutoff)
+            m = linear.with_actuator_lag(self.plant(damping, pole), cutoff)
             d = linear.discrete_tf(m, self.h, delay)
             if len(self._tf_cache) > 2048:
                 self._tf_cache.clear()
@@ -195,27 +199,28 @@ class Replay:
         effects = {**self.base, **effects} if self.base else effects
         u = self.input_after(effects)
         d = self._dtf(effects.get("input_delay", 0.0), effects.get("actuator_lag", np.inf),
-                      effects.get("viscous_damping", 0.0))
+                      effects.get("viscous_damping", 0.0), effects.get("pole_error", 1.0))
         return d.simulate(u)
 
     # -- scoring -----------------------------------------------------------------------------
-    def _project(self, E: np.ndarray, damping: float) -> np.ndarray:
-        q = self._q(damping)
+    def _project(self, E: np.ndarray, damping: float, pole: float = 1.0) -> np.ndarray:
+        q = self._q(damping, pole)
         return E - (E @ q) @ q.T
 
     def residual(self, effects: dict[str, float]) -> np.ndarray:
         """Weighted residual after the free initial response of each window, (nw, p*L)."""
         effects = {**self.base, **effects} if self.base else effects
         damping = effects.get("viscous_damping", 0.0)
+        pole = effects.get("pole_error", 1.0)
         F = self.forced(effects)
-        E = self._project(self.Yw - self._windows(F), damping)
+        E = self._project(self.Yw - self._windows(F), damping, pole)
         level = effects.get("coulomb_friction", 0.0)
         if level:
             for _ in range(2):  # rate from the fitted trajectory, refined once
                 yhat = self.rec.Y[:, :self.n_used] - self._unwindow(E)
                 rate = self._rate(yhat[0])
                 G = self._friction_regressor(rate, damping)
-                E = self._project(self.Yw - self._windows(F - level * G), damping)
+                E = self._project(self.Yw - self._windows(F - level * G), damping, pole)
         return E
 
     def _rate(self, y: np.ndarray) -> np.ndarray:

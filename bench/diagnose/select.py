@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bench.diagnose import linear
 from bench.diagnose.effects import CATALOGUE
 from bench.diagnose.fit import Fit, coordinates, fit_one, fit_set
 from bench.diagnose.replay import Replay
@@ -69,6 +70,8 @@ class Candidate:
     valid: bool = False
     #: member -> largest per-window relative change of the prediction (see :func:`relevance`)
     relevance: dict[str, float] = field(default_factory=dict)
+    #: BIC of the set refined within the nominal model's accuracy (ranking score, see _score)
+    score: float = 0.0
 
 
 @dataclass
@@ -101,6 +104,8 @@ def catalogue_for(r: Replay, names=None) -> list[str]:
         if n == "sensor_lag" and "actuator_lag" in names:
             continue
         if CATALOGUE[n].stage == "plant" and (r.model.order < 1 or r.model.n_outputs != 1):
+            continue
+        if n == "pole_error" and linear.nominal_pole(r.model) is None:
             continue
         out.append(n)
     return out
@@ -168,7 +173,7 @@ def explain(r: Replay, *, names=None, top_k: int = TOP_K) -> Explanation:
     if best.names:
         # neither a part of the best set nor the best set plus effects the held-out check
         # rejected is an alternative explanation
-        alternatives = [c for c in valid if c is not best and c.names and c.bic - best.bic < TIE
+        alternatives = [c for c in valid if c is not best and c.names and c.score - best.score < TIE
                         and not set(c.names) < set(best.names)
                         and not set(c.names) > set(best.names)]
     else:
@@ -183,14 +188,18 @@ def explain(r: Replay, *, names=None, top_k: int = TOP_K) -> Explanation:
                        negligible, rho, n_eff)
 
 
-def relevance(r: Replay, cand: Candidate, name: str) -> float:
+def relevance(r: Replay, cand: Candidate, name: str, rest: dict[str, float] | None = None) -> float:
     """How much member ``name`` of ``cand`` changes the prediction.
 
-    The largest, over windows, of ``||yhat(cand) - yhat(cand without name)|| / ||y - mean(y)||``
-    within the window (a burst effect counts where it acts; each window keeps its own free
-    response, so the ratio is of what the effect itself changes).
+    The largest, over windows, of ``||yhat(cand) - yhat(rest)|| / ||y - mean(y)||`` within the
+    window (a burst effect counts where it acts; each window keeps its own free response, so
+    the ratio is of what the effect itself changes).  ``rest`` is the set without ``name``,
+    *re-fitted* when given: a pair that merely re-parametrises one effect (an 8 rad/s lag as
+    a motor pole moved to 8 plus a lag at the old 15.36) changes little against the re-fitted
+    single, though much against the pair's own other member alone.
     """
-    rest = {k: v for k, v in cand.params.items() if k != name}
+    if rest is None:
+        rest = {k: v for k, v in cand.params.items() if k != name}
     d = r.prediction(cand.params) - r.prediction(rest)
     y = r.rec.Y[:, :r.n_used]
     L = r.L
@@ -212,10 +221,12 @@ def _score(r: Replay, cands: list[Candidate], nominal: Candidate, n: float,
     """BIC with ``n`` samples, support and validity of every candidate; the valid ones by BIC.
 
     A member's support (``member_delta_bic``, the issue's ``delta_bic``) is BIC(set without
-    it) - BIC(set).  Validity asks more: each member must beat the rest of the set *refined
-    within the nominal model's accuracy*, i.e. the best BIC of that rest extended by an effect
-    that is negligible (:func:`relevance`).  Otherwise an effect can pass only because it
-    soaks up a tiny imperfection that a sub-percent gain or damping change fits better.
+    it) - BIC(set).  Validity and ranking ask more: every set is scored *refined within the
+    nominal model's accuracy* (``score``: the best BIC of the set itself or the set extended by
+    an effect that is negligible, :func:`relevance`), and each member must beat the refined rest
+    of its set.  Otherwise an effect can pass only because it soaks up a tiny imperfection that
+    a sub-percent gain or damping change fits better, and a two-effect set can out-rank the
+    true single effect by fitting that imperfection too.
     Members found negligible in an otherwise supported set are recorded in ``negligible``.
     """
     by_names = {c.names: c for c in cands}
@@ -231,20 +242,23 @@ def _score(r: Replay, cands: list[Candidate], nominal: Candidate, n: float,
         c.relevance = {}
         if not c.names or c.delta_bic <= 0:
             continue
-        c.relevance = {m: relevance(r, c, m) for m in c.names}
+        c.relevance = {m: relevance(r, c, m, by_names[tuple(x for x in c.names if x != m)].params)
+                       for m in c.names}
         for m, rel in c.relevance.items():
             if rel < RELEVANCE_MIN:
                 rest = tuple(x for x in c.names if x != m)
                 refined[rest] = min(refined[rest], c.bic)
     for c in cands:
+        c.score = refined[c.names]
+    for c in cands:
         low = {m: v for m, v in c.relevance.items() if v < RELEVANCE_MIN}
-        supported = all(refined[tuple(x for x in c.names if x != m)] - c.bic > THRESHOLD
+        supported = all(refined[tuple(x for x in c.names if x != m)] - c.score > THRESHOLD
                         for m in c.names)
         c.valid = not c.names or (not low and supported)
         if low and supported:
             for m, v in low.items():
                 negligible[m] = min(v, negligible.get(m, np.inf))
-    return sorted([c for c in cands if c.valid], key=lambda c: c.bic)
+    return sorted([c for c in cands if c.valid], key=lambda c: c.score)
 
 
 def _folds(r: Replay) -> list[np.ndarray]:

@@ -2,7 +2,8 @@
 
 Plant (paper eq. 22 / 28): ``phi' = p``, ``p' = a - c p - F sign(p)``, ``a' = -w_m a + b u_act``
 with ``b = 2 r b_T w_m / Ixx = 2687`` and ``w_m = 15.36 rad/s``; ``c`` (viscous damping) and
-``F`` (Coulomb friction) are hidden effects, zero when absent.  The command ``u`` from the
+``F`` (Coulomb friction) are hidden effects, zero when absent, and ``pole_error`` scales
+``w_m`` (and ``b`` with it: the motor keeps unit DC gain) -- a wrong nominal parameter.  The command ``u`` from the
 controller passes, every 1 ms, through: bias, gain, quantisation, transport delay (whole
 milliseconds), deadzone, backlash, saturation, rate limit, first-order actuator lag.  The
 measured roll angle may lag (sensor lag) and both measurements carry white noise.
@@ -37,7 +38,7 @@ NOISE = {
 }
 EFFECT_NAMES = ("input_delay", "actuator_lag", "saturation", "rate_limit", "deadzone", "input_bias",
                 "gain_error", "viscous_damping", "sensor_lag", "coulomb_friction", "backlash",
-                "quantization")
+                "quantization", "pole_error")
 
 
 @dataclass
@@ -131,8 +132,10 @@ def simulate(spec: TruthSpec) -> dict[str, np.ndarray]:
         f_rate = rng.normal(0.0, fr, n_rec)
 
     c = e.get("viscous_damping", 0.0)
-    A = np.array([[0, 1, 0], [0, -c, 1], [0, 0, -W_M]], float)
-    B = np.array([[0, 0], [0, 1], [B_ROLL, 0]], float)
+    # pole_error: the motor's bandwidth is factor x w_m (unit DC gain kept: b scales with it)
+    pole = e.get("pole_error", 1.0)
+    A = np.array([[0, 1, 0], [0, -c, 1], [0, 0, -W_M * pole]], float)
+    B = np.array([[0, 0], [0, 1], [B_ROLL * pole, 0]], float)
     M = np.zeros((5, 5))
     M[:3, :3] = A
     M[:3, 3:] = B

@@ -134,3 +134,22 @@ def test_effects_rejected_on_heldout_do_not_make_a_tie(roll_card, record):
     assert doc["verdict"] == "mismatch"
     assert [e["name"] for e in doc["effects"]] == ["input_bias"]
     assert doc["alternatives"] == []
+
+
+def test_a_wrong_motor_pole_is_named_as_such_not_as_lag_plus_gain(roll_card, record):
+    # the card says w_m = 15.36 rad/s, the vehicle's motor is at 12: without pole_error in the
+    # catalogue this came out as a 76 rad/s actuator lag plus a 0.96 gain error
+    doc = diagnose(roll_card, record(TruthSpec("l", "test", 4701, {"pole_error": 12.0 / 15.36},
+                                               duration_s=30.0))).to_json()
+    assert doc["verdict"] == "mismatch"
+    assert [e["name"] for e in doc["effects"]] == ["pole_error"]
+    assert abs(doc["effects"][0]["parameters"]["factor"] - 12.0 / 15.36) < 0.02
+
+
+@pytest.mark.slow
+def test_a_wrong_motor_pole_and_a_delay_are_fitted_jointly(roll_card, record):
+    doc = diagnose(roll_card, record(TruthSpec("m", "test", 4706, {"pole_error": 0.8, "input_delay": 0.05},
+                                               duration_s=30.0))).to_json()
+    found = {e["name"]: next(iter(e["parameters"].values())) for e in doc["effects"]}
+    assert set(found) == {"pole_error", "input_delay"}
+    assert abs(found["input_delay"] - 0.05) <= 0.005 and abs(found["pole_error"] - 0.8) < 0.02

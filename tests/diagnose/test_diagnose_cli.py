@@ -49,7 +49,9 @@ def test_augmented_card_as_a_plant_reproduces_the_replay(tmp_path, card_file, de
     aug = tmp_path / "aug.yaml"
     text = card_file.read_text() + ("effects:\n- name: input_delay\n  parameters: {delay_s: 0.0375}\n"
                                     "- name: actuator_lag\n  parameters: {cutoff_rad_s: 12.0}\n"
-                                    "- name: saturation\n  parameters: {limit: 0.02}\n")
+                                    "- name: saturation\n  parameters: {limit: 0.02}\n"
+                                    "- name: pole_error\n  parameters: {factor: 0.8}\n"
+                                    "- name: viscous_damping\n  parameters: {coefficient: 1.5}\n")
     aug.write_text(text)
     card = load_card(aug)
     block = card_block("plant", aug)

@@ -44,6 +44,18 @@ def test_actuator_lag_and_damping_transfer_functions():
     assert damp.order == 2
 
 
+def test_pole_error_moves_the_motor_pole_and_keeps_its_unit_dc_gain():
+    m = linear.from_tf(*ROLL)
+    assert linear.nominal_pole(m) == pytest.approx(15.36)
+    moved = linear.with_pole_factor(m, 0.5)
+    num, den = linear.to_tf(moved)
+    # 2687/(s^2 (s+15.36)) = (2687/15.36) * 15.36/(s+15.36) / s^2 -> (2687/15.36) * 7.68/(s+7.68) / s^2
+    assert np.allclose(den / den[0], [1, 7.68, 0, 0], atol=1e-9)
+    assert np.isclose(num[-1] / den[0], 2687 * 0.5)
+    assert moved.order == 2
+    assert linear.nominal_pole(linear.from_tf([1.0], [1.0, 0.0, 0.0])) is None  # no such pole
+
+
 def test_expm_small_matches_scipy():
     M = np.array([[0, 1, 0, 0], [0, -3, 1, 0], [0, 0, -15.36, 2687], [0, 0, 0, 0]]) * 0.0037
     assert np.allclose(linear.expm_small(M), linalg.expm(M), rtol=1e-12, atol=1e-12)
