@@ -55,7 +55,9 @@ def coordinates(r: Replay) -> dict[str, Coord]:
         "saturation": Coord(0.05, 1.0, False, r.u_max, 39),
         "rate_limit": Coord(np.log(0.02 * du), np.log(du), True, 1.0, 21),
         "deadzone": Coord(0.0, 0.5, False, us, 41),
-        "input_bias": Coord(-0.5, 0.5, False, us, 21),
+        # a compensated bias shifts the whole command (its median sits at -bias), so the range
+        # is the input's full magnitude, not its excursion about the median
+        "input_bias": Coord(-1.0, 1.0, False, r.u_max, 41),
         "gain_error": Coord(np.log(0.2), np.log(5.0), True, 1.0, 25),
         "viscous_damping": Coord(0.0, 40.0, False, 1.0, 41),
         "coulomb_friction": Coord(0.0, 1.0, False, acc, 21),

@@ -153,3 +153,11 @@ def test_a_wrong_motor_pole_and_a_delay_are_fitted_jointly(roll_card, record):
     found = {e["name"]: next(iter(e["parameters"].values())) for e in doc["effects"]}
     assert set(found) == {"pole_error", "input_delay"}
     assert abs(found["input_delay"] - 0.05) <= 0.005 and abs(found["pole_error"] - 0.8) < 0.02
+
+
+def test_a_bias_larger_than_the_command_excursion_is_in_range(roll_card, record):
+    # the loop holds the command's median at -bias with small excursions about it; a bias
+    # range scaled by the excursion stopped at 0.0143 and a spurious deadzone took up the rest
+    doc = diagnose(roll_card, record(TruthSpec("n", "test", 609101, {"input_bias": 0.015}))).to_json()
+    assert [e["name"] for e in doc["effects"]] == ["input_bias"]
+    assert abs(doc["effects"][0]["parameters"]["bias"] - 0.015) < 0.0003
