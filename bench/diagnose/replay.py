@@ -133,6 +133,7 @@ class Replay:
         self.w = 1.0 / self.sigma
         self._tf_cache: dict = {}
         self._q_cache: dict = {}
+        self._plant_cache: dict = {}
         Yc = record.Y[:, :self.n_used]
         self.Yw = self._windows(Yc)
         self.u = record.u
@@ -154,11 +155,19 @@ class Replay:
 
     # -- model pieces ------------------------------------------------------------------------
     def plant(self, damping: float, pole: float = 1.0) -> linear.LinearModel:
-        """The nominal plant with a moved pole (``pole_error``) and damping, in that order."""
+        """The nominal plant with a moved pole (``pole_error``) and damping, in that order
+        (cached: the free-response basis and the discretisation both ask for it)."""
+        key = (float(damping), float(pole))
+        m = self._plant_cache.get(key)
+        if m is not None:
+            return m
         m = linear.with_pole_factor(self.model, pole) if pole != 1.0 else self.model
         m = linear.with_damping(m, damping) if damping else m
         if "sensor_lag" in self.base:  # an augmented card's sensor lag: part of the plant states
             m = linear.with_sensor_lag(m, self.base["sensor_lag"])
+        if len(self._plant_cache) > 256:
+            self._plant_cache.clear()
+        self._plant_cache[key] = m
         return m
 
     def _q(self, damping: float, pole: float = 1.0) -> np.ndarray:
