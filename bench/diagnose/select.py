@@ -23,8 +23,10 @@
   timing difference of the actuator).  An effect is *negligible* when, in every window, it
   changes the prediction by less than ``RELEVANCE_MIN`` of the window's own signal variation;
   such an effect is within the accuracy the nominal model's parameters are known to, not
-  missing physics, and a set containing one is not valid.
-* Other valid sets within ``TIE`` of the best BIC are *alternatives*: the verdict is then
+  missing physics, and a set containing one is not valid.  Every set is then ranked by its
+  BIC *refined* by its best negligible extension, and each member must beat the refined rest
+  of its set, so an effect cannot win by fitting what a sub-percent refinement fits better.
+* Other valid sets within ``TIE`` of the best refined BIC are *alternatives*: the verdict is then
   ``indistinguishable`` (e.g. a 60 ms delay vs a 15 rad/s lag when nothing excites above
   ~10 rad/s).
 """
@@ -93,6 +95,7 @@ class Explanation:
 
 
 def bic(sse: float, n: float, k: int) -> float:
+    """``n ln(sse / n) + k ln n`` (Gaussian residuals, ``k`` effect parameters)."""
     return float(n * np.log(max(sse, 1e-300) / n) + k * np.log(n))
 
 
