@@ -152,7 +152,7 @@ def with_pole_factor(model: LinearModel, factor: float) -> LinearModel:
         raise ConfigError("pole_error needs a single-output model with a stable real pole")
     num, den = to_tf(model)
     den = np.trim_zeros(den, "f")
-    rest, rem = np.polydiv(den, [1.0, w])
+    rest, _ = np.polydiv(den, [1.0, w])  # exact: w is a root of den
     new_den = np.polymul(rest, [1.0, factor * w])
     out = from_tf(np.asarray(num) * factor, new_den, order=model.order)
     return replace(out, order=model.order)

@@ -70,8 +70,11 @@ def profile_interval(r: Replay, params: dict[str, float], sse: float, name: str,
                 break
             z = z_next
             if cost(z) > level:
-                ends.append(optimize.brentq(lambda q: cost(q) - level, min(z_in, z), max(z_in, z),
-                                            xtol=1e-3 * step))
+                a, b = min(z_in, z), max(z_in, z)
+                if (cost(a) - level) * (cost(b) - level) < 0:
+                    ends.append(optimize.brentq(lambda q: cost(q) - level, a, b, xtol=1e-3 * step))
+                else:  # a jagged (quantiser) cost re-crossed inside the step: keep the outer end
+                    ends.append(z)
                 break
             z_in = z
             step *= 1.5  # walk out faster on flat profiles
