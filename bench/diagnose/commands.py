@@ -78,7 +78,12 @@ def _table(doc: dict) -> None:
     e(f"verdict: {doc['verdict']}", err=True)
     for eff in doc["effects"]:
         (k, v), = eff["parameters"].items()
-        e(f"  {eff['name']:<18} {k} = {v:<12g} ΔBIC {eff['delta_bic']:.1f}", err=True)
+        ci = eff["evidence"].get("ci95")
+        band = f"[{ci[0]:.4g}, {ci[1]:.4g}]" if ci else ""
+        e(f"  {eff['name']:<18} {k} = {v:<12.6g} 95 % {band:<22} ΔBIC {eff['delta_bic']:.1f}",
+          err=True)
+        if eff["name"] == "pole_error":
+            e(f"    {eff['evidence']['summary'].split(' -- ')[-1]}", err=True)
     for alt in doc["alternatives"]:
         names = " + ".join(f"{x['name']}({next(iter(x['parameters'].values())):g})" for x in alt["effects"])
         e(f"  tied: {names}  (BIC gap {alt['bic_gap']:.1f})", err=True)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.diagnose import locate
+from bench.diagnose import linear, locate
 from bench.diagnose.cards import EffectSpec, ModelCard
 from bench.diagnose.effects import CATALOGUE
 from bench.diagnose.fit import coordinates
@@ -52,8 +52,13 @@ class Diagnosis:
         for name in cand.names:
             k = CATALOGUE[name].key
             ci = (self.intervals or {}).get(name) if cand is ex.best else None
+            summary = _summary(name, cand, ex, ci)
+            if name == "pole_error":
+                w = linear.nominal_pole(self.replay.model)
+                summary += (f" -- a nominal parameter, not missing physics: the model's pole at "
+                            f"{w:.4g} rad/s is at {w * cand.params[name]:.4g} rad/s")
             ev = {
-                "summary": _summary(name, cand, ex, ci),
+                "summary": summary,
                 "ci95": [_round(ci[0], 9), _round(ci[1], 9)] if ci else None,
                 "heldout_gain_chi2": _round(ex.heldout.get("gain_chi2", {}).get(name))
                 if cand is ex.best else None,

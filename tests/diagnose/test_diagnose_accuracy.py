@@ -144,6 +144,8 @@ def test_a_wrong_motor_pole_is_named_as_such_not_as_lag_plus_gain(roll_card, rec
     assert doc["verdict"] == "mismatch"
     assert [e["name"] for e in doc["effects"]] == ["pole_error"]
     assert abs(doc["effects"][0]["parameters"]["factor"] - 12.0 / 15.36) < 0.02
+    assert "not missing physics: the model's pole at 15.36 rad/s is at 12." in \
+        doc["effects"][0]["evidence"]["summary"]
 
 
 @pytest.mark.slow
