@@ -231,26 +231,26 @@ def build_all(src_dir: str | os.PathLike, *, fmi_versions=(2, 3), werror: bool =
     return [build_fmu(src_dir, fmi_version=v, werror=werror) for v in fmi_versions]
 
 
-_stepper_cache: dict[str, Path | None] = {}
+_library_cache: dict[tuple[str, str], Path | None] = {}
 
 
-def stepper_library() -> Path | None:
-    """The compiled importer-side accelerator ``fmus/common/stepper.c`` (``None`` if unavailable).
+def shared_library(src: Path, build_dir: Path) -> Path | None:
+    """Compile the C source ``src`` into a shared library once per source version.
 
-    Built once per source version into ``fmus/common/build/`` (or the temp folder when that is
-    not writable) and reused; without a C compiler the FMU block uses plain ctypes calls.
+    Built into ``build_dir`` (or the temp folder when that is not writable) and reused; ``None``
+    without a C compiler or when the build fails, so callers keep a pure-Python path.
     """
     import hashlib
 
-    src = COMMON_DIR / "stepper.c"
     if not src.is_file():
         return None
     digest = hashlib.sha1(src.read_bytes()).hexdigest()[:12]
-    if digest in _stepper_cache:
-        return _stepper_cache[digest]
+    key = (str(src), digest)
+    if key in _library_cache:
+        return _library_cache[key]
     lib = None
-    for folder in (COMMON_DIR / "build", Path(tempfile.gettempdir()) / "bench-stepper"):
-        target = folder / f"stepper-{digest}{_shared_suffix()}"
+    for folder in (build_dir, Path(tempfile.gettempdir()) / "bench-native"):
+        target = folder / f"{src.stem}-{digest}{_shared_suffix()}"
         if target.is_file():
             lib = target
             break
@@ -271,5 +271,14 @@ def stepper_library() -> Path | None:
             break
         Path(part).unlink(missing_ok=True)
         break
-    _stepper_cache[digest] = lib
+    _library_cache[key] = lib
     return lib
+
+
+def stepper_library() -> Path | None:
+    """The compiled importer-side accelerator ``fmus/common/stepper.c`` (``None`` if unavailable).
+
+    Built once per source version into ``fmus/common/build/`` (see :func:`shared_library`);
+    without a C compiler the FMU block uses plain ctypes calls.
+    """
+    return shared_library(COMMON_DIR / "stepper.c", COMMON_DIR / "build")

@@ -3,8 +3,8 @@
 Per step (ZOH input over ``h``): the sample-level input effects in physical order (bias,
 gain, quantisation, deadzone, backlash, saturation, rate limit), then the fractional input
 delay, actuator lag, plant (with viscous damping), sensor lag -- all exact ZOH -- and Coulomb
-friction as an added angular acceleration held over the step with the sign of the rate at the
-step start.  The same discretisation as the diagnosis (:mod:`bench.diagnose.linear`), so a
+friction with sticking as an added angular acceleration held over the step
+(:func:`bench.diagnose.replay.friction_sample` on the step's mean applied acceleration).  The same discretisation as the diagnosis (:mod:`bench.diagnose.linear`), so a
 written card reproduces the fit it came from.
 """
 
@@ -15,6 +15,7 @@ import numpy as np
 from bench.cosim.block import Block, Port
 from bench.diagnose import linear
 from bench.diagnose.effects import CATALOGUE
+from bench.diagnose.replay import friction_sample
 
 _STATIC = ("input_bias", "gain_error", "quantization", "deadzone", "backlash", "saturation",
            "rate_limit")
@@ -61,9 +62,10 @@ class CardBlock(Block):
         if self.friction:
             self.fPhi, self.fG, _, _, _ = linear.discretize(self.fpath, h, 0.0)
             self.fx = np.zeros(self.fpath.n_states)
+            self.rate_C = linear.rate_output(self.model).C[0]
+            self.p = 0.0  # the body's rate as the friction model sees it (from rest)
         self.back = None
         self.rl = None
-        self.y_prev = None
 
     def initialize(self, t0: float) -> None:
         self._h = None
@@ -122,16 +124,15 @@ class CardBlock(Block):
         self.line[-1] = v
         new = self.line[-1 - self.m]
         old = self.line[-2 - self.m]
-        y_now = self.model.C[0] @ self.x
+        r0 = self.rate_C @ self.x if self.friction else 0.0
         self.x = self.Phi @ self.x + self.G0[:, 0] * new + self.G1[:, 0] * old
         if self.friction:
-            y_now = y_now + self.fpath.C[0] @ self.fx
-            if self.order >= 2:
-                rate = 0.0 if self.y_prev is None else (y_now - self.y_prev) / h
-            else:
-                rate = y_now
-            self.fx = self.fPhi @ self.fx + self.fG[:, 0] * (-self.friction * np.sign(rate))
-        self.y_prev = y_now
+            # the same mean applied acceleration as Replay._applied_accel, then one Karnopp step
+            r1 = self.rate_C @ self.x
+            c = self.eff.get("viscous_damping", 0.0)
+            a = (r1 - r0) / h + c * 0.5 * (r0 + r1)
+            f, self.p = friction_sample(self.p, float(a), self.friction, c, h)
+            self.fx = self.fPhi @ self.fx + self.fG[:, 0] * f
         y = self.model.C @ self.x
         if self.friction:
             y = y + self.fpath.C @ self.fx

@@ -60,7 +60,8 @@ def coordinates(r: Replay) -> dict[str, Coord]:
         "input_bias": Coord(-1.0, 1.0, False, r.u_max, 41),
         "gain_error": Coord(np.log(0.2), np.log(5.0), True, 1.0, 25),
         "viscous_damping": Coord(0.0, 40.0, False, 1.0, 41),
-        "coulomb_friction": Coord(0.0, 1.0, False, acc, 21),
+        # log-spaced and fine: with sticking the cost has a narrow valley (+-10 % of the level)
+        "coulomb_friction": Coord(np.log(1e-3 * acc), np.log(acc), True, 1.0, 31),
         "backlash": Coord(0.0, 1.0, False, span, 41),
         "quantization": Coord(0.0, 0.5, False, r.u_max, 201, smooth=False),
         "pole_error": Coord(np.log(0.3), np.log(3.0), True, 1.0, 25),

@@ -158,6 +158,16 @@ def with_pole_factor(model: LinearModel, factor: float) -> LinearModel:
     return replace(out, order=model.order)
 
 
+def rate_output(model: LinearModel) -> LinearModel:
+    """The model whose output is the rate of the first output (itself for a rate output).
+
+    ``d/dt (C x) = C A x + C B u`` (``C B = 0`` for a strictly proper angle model)."""
+    C = model.C[:1]
+    if model.order < 2:
+        return LinearModel(model.A, model.B, C, model.D[:1], model.order)
+    return LinearModel(model.A, model.B, C @ model.A, C @ model.B, model.order - 1)
+
+
 def plant_accel_path(model: LinearModel, c: float = 0.0) -> LinearModel:
     """The path from an added angular acceleration to the output: ``s^-order`` (with damping)."""
     den = np.zeros(model.order + 1)

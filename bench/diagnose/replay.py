@@ -183,12 +183,16 @@ class Replay:
             self._q_cache[key] = q
         return q
 
-    def _dtf(self, delay: float, cutoff: float, damping: float, pole: float = 1.0) -> linear.DiscreteTF:
+    def _dtf(self, delay: float, cutoff: float, damping: float, pole: float = 1.0,
+             rate: bool = False) -> linear.DiscreteTF:
+        """Discretised augmented model; ``rate``: its first output's rate (friction needs it)."""
         key = (round(float(delay), 12), round(float(cutoff), 9) if np.isfinite(cutoff) else None,
-               round(float(damping), 12), round(float(pole), 12))
+               round(float(damping), 12), round(float(pole), 12), rate)
         d = self._tf_cache.get(key)
         if d is None:
             m = linear.with_actuator_lag(self.plant(damping, pole), cutoff)
+            if rate:
+                m = linear.rate_output(m)
             d = linear.discrete_tf(m, self.h, delay)
             if len(self._tf_cache) > 2048:
                 self._tf_cache.clear()
@@ -221,31 +225,38 @@ class Replay:
         effects = {**self.base, **effects} if self.base else effects
         damping = effects.get("viscous_damping", 0.0)
         pole = effects.get("pole_error", 1.0)
+        return self._project(self.Yw - self._windows(self.simulate(effects)), damping, pole)
+
+    def simulate(self, effects: dict[str, float]) -> np.ndarray:
+        """Response of the augmented model from rest, friction included, shape (p, n)."""
+        effects = {**self.base, **effects} if self.base else effects
         F = self.forced(effects)
-        E = self._project(self.Yw - self._windows(F), damping, pole)
         level = effects.get("coulomb_friction", 0.0)
         if level:
-            for _ in range(2):  # rate from the fitted trajectory, refined once
-                yhat = self.rec.Y[:, :self.n_used] - self._unwindow(E)
-                rate = self._rate(yhat[0])
-                G = self._friction_regressor(rate, damping)
-                E = self._project(self.Yw - self._windows(F - level * G), damping, pole)
-        return E
+            f = friction_sim(self._applied_accel(effects), level,
+                             effects.get("viscous_damping", 0.0), self.h)
+            F = F + self._friction_response(f, effects.get("viscous_damping", 0.0))
+        return F
 
-    def _rate(self, y: np.ndarray) -> np.ndarray:
-        if self.model.order >= 2:
-            return np.gradient(y, self.h)
-        return y
+    def _applied_accel(self, effects: dict[str, float]) -> np.ndarray:
+        """Mean angular acceleration the input applies over each sample (before friction):
+        ``(r[k+1] - r[k]) / h + c (r[k] + r[k+1]) / 2`` from the forced rate ``r`` (exact, the
+        rate output ``C A x`` of the augmented model), as :class:`CardBlock` computes it."""
+        damping = effects.get("viscous_damping", 0.0)
+        u = self.input_after(effects)
+        d = self._dtf(effects.get("input_delay", 0.0), effects.get("actuator_lag", np.inf),
+                      damping, effects.get("pole_error", 1.0), rate=True)
+        r = d.simulate(u)[0]
+        r1 = np.concatenate([r[1:], r[-1:]])
+        return (r1 - r) / self.h + damping * 0.5 * (r + r1)
 
-    def _friction_regressor(self, rate: np.ndarray, damping: float) -> np.ndarray:
-        """Response of the output to sign(rate) injected as angular acceleration."""
+    def _friction_response(self, f: np.ndarray, damping: float) -> np.ndarray:
+        """Response of the output to the friction acceleration ``f`` (held over each sample)."""
         path = linear.plant_accel_path(self.model, damping)
         if "sensor_lag" in self.base:
             path = linear.with_sensor_lag(path, self.base["sensor_lag"])
         d = linear.discrete_tf(path, self.h, 0.0)
-        s = np.sign(rate)
-        s = np.concatenate([s, np.zeros(self.rec.n - s.size)])
-        g = d.simulate(s)[0]
+        g = d.simulate(f)[0]
         return np.tile(g, (self.model.n_outputs, 1))
 
     def sse(self, effects: dict[str, float], rows: np.ndarray | None = None) -> float:
@@ -269,6 +280,92 @@ class Replay:
     @property
     def n_nuisance(self) -> int:
         return self.nw * self._q(0.0).shape[1]
+
+
+#: friction sub-steps per record sample (ours): the stick/slip instant resolved to h / 10
+FRICTION_SUB = 10
+
+
+def friction_sample(p: float, a: float, level: float, c: float, h: float,
+                    sub: int = FRICTION_SUB) -> tuple[float, float]:
+    """One record sample of Coulomb friction with sticking (Karnopp), as an acceleration.
+
+    ``p`` is the body's rate at the sample start, ``a`` the mean acceleration the input applies
+    over the sample, ``c`` viscous damping.  The rate ``p' = a - c p + f`` is stepped ``sub``
+    times: stuck (``p == 0`` and ``|a| <= level``), friction holds the applied acceleration;
+    slipping, ``-level sign(p)`` (the sign of ``a`` when breaking loose); a body that would
+    reverse within a step stops and sticks.  Returns (mean friction over the sample, rate at
+    its end).  ``friction.c`` is its compiled twin.
+    """
+    dt = h / sub
+    acc = 0.0
+    for _ in range(sub):
+        if p == 0.0 and -level <= a <= level:
+            f = -a
+        else:
+            f = -level if (p > 0.0 or (p == 0.0 and a > 0.0)) else level
+            p_new = p + dt * (a - c * p + f)
+            if (p_new < 0.0 < p or p < 0.0 < p_new) and -level <= a <= level:
+                f = -p / dt - a + c * p
+                p = 0.0
+            else:
+                p = p_new
+        acc += f
+    return acc / sub, p
+
+
+def _friction_kernel():
+    """The compiled ``friction.c`` (None without a C compiler: the Python loop is used)."""
+    global _KERNEL
+    if _KERNEL is False:
+        import ctypes
+        from pathlib import Path
+
+        from bench.blocks.fmu_build import shared_library
+
+        here = Path(__file__).resolve().parent
+        lib = shared_library(here / "friction.c", here / "build")
+        _KERNEL = None
+        if lib is not None:
+            fn = ctypes.CDLL(str(lib)).friction_sim
+            dp = ctypes.POINTER(ctypes.c_double)
+            fn.argtypes = [dp, dp, ctypes.c_long, ctypes.c_double, ctypes.c_double,
+                           ctypes.c_double, ctypes.c_long, dp]
+            fn.restype = None
+            _KERNEL = (fn, dp)
+    return _KERNEL
+
+
+_KERNEL = False
+
+
+def friction_sim(accel: np.ndarray, level: float, c: float, h: float, *,
+                 compiled: bool = True) -> np.ndarray:
+    """Friction along the rate ``p' = a - c p + f`` simulated from rest, one mean per sample.
+
+    The rate is simulated globally: sticking re-synchronises it with the body at every stop,
+    so it does not drift like an open-loop angle.  (Friction from the sign of a *fitted* rate
+    cannot stick: the sign of a near-zero rate is noise, and friction averages away exactly
+    where it holds the body still -- stick-slip records then came out as deadzone + damping.)
+    ``compiled=False`` forces the Python loop (the reference the C kernel is tested against).
+    """
+    a = np.ascontiguousarray(accel, dtype=float)
+    kernel = _friction_kernel() if compiled else None
+    if kernel is not None:
+        import ctypes
+
+        fn, dp = kernel
+        out = np.empty_like(a)
+        p = ctypes.c_double(0.0)
+        fn(a.ctypes.data_as(dp), out.ctypes.data_as(dp), a.size, float(level), float(c),
+           float(h), FRICTION_SUB, ctypes.byref(p))
+        return out
+    out = []
+    p = 0.0
+    for ak in a.tolist():
+        f, p = friction_sample(p, ak, float(level), float(c), h)
+        out.append(f)
+    return np.array(out)
 
 
 def known_effect(name: str) -> bool:

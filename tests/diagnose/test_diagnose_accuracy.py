@@ -163,3 +163,14 @@ def test_a_bias_larger_than_the_command_excursion_is_in_range(roll_card, record)
     doc = diagnose(roll_card, record(TruthSpec("n", "test", 609101, {"input_bias": 0.015}))).to_json()
     assert [e["name"] for e in doc["effects"]] == ["input_bias"]
     assert abs(doc["effects"][0]["parameters"]["bias"] - 0.015) < 0.0003
+
+
+@pytest.mark.parametrize("seed,level,noise", [(4801, 2.0, "light"), (4804, 5.0, "paper")])
+def test_coulomb_friction_with_sticking_is_found(roll_card, record, seed, level, noise):
+    # the loop hunts in stick-slip; friction from the sign of a fitted rate averaged away
+    # where the body stuck, and these records came out as deadzone + damping or + gain
+    doc = diagnose(roll_card, record(TruthSpec("o", "test", seed, {"coulomb_friction": level},
+                                               noise=noise))).to_json()
+    assert doc["verdict"] == "mismatch"
+    assert [e["name"] for e in doc["effects"]] == ["coulomb_friction"]
+    assert abs(doc["effects"][0]["parameters"]["level"] - level) < 0.02 * level

@@ -69,6 +69,32 @@ def test_augmented_card_as_a_plant_reproduces_the_replay(tmp_path, card_file, de
     assert np.max(np.abs(y_block - y_replay)) < 1e-9 * max(1.0, np.max(np.abs(y_replay)))
 
 
+def test_augmented_card_with_friction_as_a_plant_reproduces_the_replay(tmp_path, card_file, delay_csv):
+    """Coulomb friction with sticking: the Block steps the same Karnopp model as the replay."""
+    from bench.blocks.sources import Table
+    from bench.cosim.master import simulate
+    from bench.cosim.system import System
+    from bench.diagnose import linear
+    from bench.diagnose.replay import Replay, prepare_record
+    from bench.signals import read_csv
+
+    aug = tmp_path / "aug.yaml"
+    aug.write_text(card_file.read_text() + "effects:\n- name: coulomb_friction\n  parameters: {level: 6.0}\n"
+                   "- name: viscous_damping\n  parameters: {coefficient: 0.8}\n"
+                   "- name: input_delay\n  parameters: {delay_s: 0.02}\n")
+    card = load_card(aug)
+    sysm = System(step_s=0.005)
+    sysm.add(Table("src", path=str(delay_csv), column="u", interpolation="zoh"))
+    sysm.add(card_block("plant", aug))
+    sysm.connect("src.y", "plant.u")
+    y_block = simulate(sysm, 5.0)["plant.roll"]
+    r = Replay(linear.from_tf(card.num, card.den), prepare_record(read_csv(delay_csv), "u", ["roll"]))
+    y_replay = r.simulate(card.effect_values)[0][:y_block.size]
+    without = r.forced(card.effect_values)[0][:y_block.size]
+    assert np.max(np.abs(y_replay - without)) > 0.01  # friction does act on this record
+    assert np.max(np.abs(y_block - y_replay)) < 1e-9 * max(1.0, np.max(np.abs(y_replay)))
+
+
 def test_missing_column_is_one_line_exit_2(capsys, card_file, delay_csv):
     code, out, err = _run(capsys, "diagnose", "--model", str(card_file), "--data", str(delay_csv),
                           "--output", "rol")

@@ -113,3 +113,25 @@ def test_truth_simulator_does_not_import_the_diagnosis():
             mods = [a.name for a in node.names] if isinstance(node, ast.Import) else \
                 [node.module or ""] if isinstance(node, ast.ImportFrom) else []
             assert not any(m.startswith("bench.diagnose") for m in mods), f"{f.name} imports {mods}"
+
+
+def test_friction_kernel_equals_the_python_loop_and_sticks():
+    from bench.diagnose.replay import friction_sim
+
+    rng = np.random.default_rng(3)
+    a = rng.normal(0, 10, 4000) * np.repeat(rng.uniform(0, 1, 40), 100)
+    c_out = friction_sim(a, 5.0, 0.3, 0.005)
+    py_out = friction_sim(a, 5.0, 0.3, 0.005, compiled=False)
+    assert np.array_equal(c_out, py_out)
+    # from rest, a push below the friction level is held exactly; above it, friction is -level
+    held = friction_sim(np.full(50, 4.0), 5.0, 0.0, 0.005)
+    assert np.array_equal(held, np.full(50, -4.0))
+    slide = friction_sim(np.full(50, 8.0), 5.0, 0.0, 0.005)
+    assert np.allclose(slide, -5.0)
+    # released after sliding: the body decelerates at the friction level, stops, and sticks
+    push = np.concatenate([np.full(20, 8.0), np.zeros(60)])
+    f = friction_sim(push, 5.0, 0.0, 0.005)
+    v = np.cumsum((push + f) * 0.005)
+    assert v[19] == pytest.approx(20 * 0.005 * 3.0)
+    stop = int(np.argmax(np.abs(v[20:]) < 1e-12)) + 20
+    assert stop == pytest.approx(20 + 0.3 / (5.0 * 0.005), abs=1) and np.all(np.abs(v[stop:]) < 1e-12)
