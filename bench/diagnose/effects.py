@@ -65,7 +65,8 @@ CATALOGUE: dict[str, EffectKind] = {e.name: e for e in (
     EffectKind("sensor_lag", "cutoff_rad_s", "rad/s", "output", np.inf,
                "unit-gain first-order lag on the measurement"),
     EffectKind("coulomb_friction", "level", "rad/s^2", "plant", 0.0,
-               "-level * sign(rate) added to the angular acceleration"),
+               "-level * sign(rate) added to the angular acceleration; sticks while the "
+               "applied acceleration is within +-level"),
     EffectKind("backlash", "width", "*", "input", 0.0, "play of total width on the input"),
     EffectKind("quantization", "step", "*", "input", 0.0, "input rounded to multiples of step"),
     # not missing physics but a wrong nominal parameter: fitted so that a card whose motor is
