@@ -29,7 +29,8 @@ def profile_interval(r: Replay, params: dict[str, float], sse: float, name: str,
     ----------
     r : Replay
     params : dict
-        The fitted set (``name`` and the other members), at its optimum.
+        The fitted set (``name`` and at most one other member, as the selection fits), at its
+        optimum.
     sse : float
         Its SSE (weighted, as :meth:`Replay.sse`).
     name : str

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from bench.diagnose.core import diagnose
-from bench.diagnose.fit import coordinates, fit_one
+from bench.diagnose.fit import coordinates, fit_one, fit_set
 from bench.diagnose.replay import Replay, prepare_record
 from bench.diagnose.uncertainty import CHI2_95_1DOF, profile_interval
 from bench.truthsim import TruthSpec
@@ -46,8 +46,6 @@ def test_a_joint_interval_is_a_profile_not_a_slice(roll_card, record):
                            noise="paper", duration_s=20.0))
     r = Replay(roll_card.linear_model(), prepare_record(sig, "u", ["roll"]))
     c = coordinates(r)
-    from bench.diagnose.fit import fit_set
-
     f = fit_set(r, ("input_delay", "actuator_lag"), c, start={"input_delay": 0.04, "actuator_lag": 20.0})
     joint = profile_interval(r, f.params, f.sse, "input_delay", c)
     s2 = f.sse / r.n_samples
