@@ -43,3 +43,16 @@ def test_bench_hil_roll_case_meets_the_roll_spec(tmp_path):
     assert phi.max() > 0.17  # the 10 deg step was flown
     cmds = [e for e in map(json.loads, open(out["rig_log"])) if e["event"] == "cmd"]
     assert any(any(e["cmd"]) for e in cmds) and not any(cmds[-1]["cmd"])  # spun, then left at zero
+    # issue 9: the HIL session's MCAP is a record `bench diagnose --case` reads (wall-clock time
+    # base, /controller and /plant topics): the case's own model explains it to within a few %
+    diag = subprocess.run([PY, "-m", "bench.cli", "diagnose", "--case", "testcases/hil_roll_emulated.yaml",
+                           "--data", out["record"], "--json"], cwd=ROOT, capture_output=True, text=True,
+                          timeout=120)
+    assert diag.returncode == 0, diag.stderr[-2000:]
+    doc = json.loads(diag.stdout)
+    schema = json.loads((ROOT / "docs/schemas/diagnose_output.schema.json").read_text())
+    import jsonschema
+
+    jsonschema.validate(doc, schema)
+    assert doc["record"]["samples"] >= 900
+    assert doc["nrmse_before"] < 0.05 and doc["nrmse_after"] <= doc["nrmse_before"]
