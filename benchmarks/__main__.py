@@ -110,8 +110,7 @@ def part_diagnose(quick: bool) -> dict:
     from benchmarks.diagnose import CARD, score
 
     from bench.diagnose.core import diagnose
-    from bench.signals import Signals
-    from bench.truthsim import simulate
+    from bench.truthsim import simulate_signals
     from bench.truthsim.concealed import SET
 
     # a fixed spread of the concealed set: the first record of each category (quick: two of them)
@@ -123,8 +122,7 @@ def part_diagnose(quick: bool) -> dict:
     items = items[:1] if quick else items
     cpu, right, forty = [], 0, []
     for item in items:
-        data = simulate(item.spec)
-        sig = Signals(item.spec.name, {k: (data["time"], v) for k, v in data.items() if k != "time"})
+        sig = simulate_signals(item.spec)
         doc = diagnose(CARD, sig).to_json()
         cpu.append(doc["cpu_s"])
         right += bool(score(item, doc)["right"])

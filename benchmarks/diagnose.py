@@ -23,8 +23,7 @@ from dataclasses import replace
 
 from bench.diagnose.cards import ModelCard
 from bench.diagnose.core import diagnose
-from bench.signals import Signals
-from bench.truthsim import simulate
+from bench.truthsim import simulate_signals
 from bench.truthsim.concealed import SET, Concealed
 
 CARD = ModelCard(kind="transfer_function", name="roll_axis", input="u", output="roll",
@@ -72,8 +71,7 @@ def main(argv=None) -> int:
     for item in items:
         if args.only and item.spec.category != args.only:
             continue
-        data = simulate(item.spec)
-        sig = Signals(item.spec.name, {k: (data["time"], v) for k, v in data.items() if k != "time"})
+        sig = simulate_signals(item.spec)
         t0 = time.perf_counter()
         d = diagnose(CARD, sig)
         doc = d.to_json()
@@ -133,8 +131,7 @@ def card_kinds() -> None:
 
     root = Path(__file__).resolve().parents[1]
     spec = TruthSpec("kinds", "perf", 4400, {"input_delay": 0.06, "actuator_lag": 15.0})
-    data = simulate(spec)
-    sig = Signals(spec.name, {k: (data["time"], v) for k, v in data.items() if k != "time"})
+    sig = simulate_signals(spec)
     cards = {
         "transfer_function": CARD,
         "state_space": ModelCard(kind="state_space", input="u", output="roll",

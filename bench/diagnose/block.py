@@ -38,7 +38,7 @@ class CardBlock(Block):
         self.eff = card.effect_values
         m = card.linear_model()
         self.order = m.order
-        c = self.eff.get("viscous_damping", 0.0)
+        c = self.damping = self.eff.get("viscous_damping", 0.0)
         m = linear.with_pole_factor(m, self.eff.get("pole_error", 1.0))
         m = linear.with_damping(m, c) if c else m
         m = linear.with_actuator_lag(m, self.eff.get("actuator_lag", np.inf))
@@ -129,7 +129,7 @@ class CardBlock(Block):
         if self.friction:
             # the same mean applied acceleration as Replay._applied_accel, then one Karnopp step
             r1 = self.rate_C @ self.x
-            c = self.eff.get("viscous_damping", 0.0)
+            c = self.damping
             a = (r1 - r0) / h + c * 0.5 * (r0 + r1)
             f, self.p = friction_sample(self.p, float(a), self.friction, c, h)
             self.fx = self.fPhi @ self.fx + self.fG[:, 0] * f

@@ -94,6 +94,28 @@ class ModelCard(BaseModel):
 
     _path: Path | None = PrivateAttr(None)
 
+    @field_validator("effects")
+    @classmethod
+    def _pole_to_move(cls, v, info):
+        """``pole_error`` moves the slowest stable real pole: the model must have one."""
+        d = info.data
+        if not any(e.name == "pole_error" for e in v) or d.get("kind") not in ("transfer_function",
+                                                                             "state_space"):
+            return v
+        from bench.diagnose import linear
+
+        try:
+            if d["kind"] == "transfer_function":
+                m = linear.from_tf(d["num"], d["den"])
+            else:
+                m = linear.from_ss(d["A"], d["B"], d["C"], d.get("D") or 0.0)
+        except (KeyError, TypeError, ValueError, ConfigError):
+            return v  # the model itself is wrong: reported by its own fields / _per_kind
+        if linear.nominal_pole(m) is None:
+            raise ValueError("effect 'pole_error' moves the model's slowest stable real pole, "
+                             "and this single-output model has none")
+        return v
+
     @field_validator("B", "C")
     @classmethod
     def _matrix(cls, v):

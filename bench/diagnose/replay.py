@@ -252,10 +252,13 @@ class Replay:
 
     def _friction_response(self, f: np.ndarray, damping: float) -> np.ndarray:
         """Response of the output to the friction acceleration ``f`` (held over each sample)."""
-        path = linear.plant_accel_path(self.model, damping)
-        if "sensor_lag" in self.base:
-            path = linear.with_sensor_lag(path, self.base["sensor_lag"])
-        d = linear.discrete_tf(path, self.h, 0.0)
+        key = ("friction", round(float(damping), 12))
+        d = self._tf_cache.get(key)
+        if d is None:
+            path = linear.plant_accel_path(self.model, damping)
+            if "sensor_lag" in self.base:
+                path = linear.with_sensor_lag(path, self.base["sensor_lag"])
+            d = self._tf_cache[key] = linear.discrete_tf(path, self.h, 0.0)
         g = d.simulate(f)[0]
         return np.tile(g, (self.model.n_outputs, 1))
 

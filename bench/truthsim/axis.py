@@ -219,6 +219,14 @@ def simulate(spec: TruthSpec) -> dict[str, np.ndarray]:
     return {"time": t_rec, "u": U, "roll": ROLL, "rate": RATE}
 
 
+def simulate_signals(spec: TruthSpec):
+    """:func:`simulate` as :class:`bench.signals.Signals` (what the CSV/MCAP loaders return)."""
+    from bench.signals import Signals
+
+    data = simulate(spec)
+    return Signals(spec.name, {k: (data["time"], v) for k, v in data.items() if k != "time"})
+
+
 def write_csv(path: str | Path, data: dict[str, np.ndarray]) -> Path:
     """Write a record as a bench CSV (``time`` first)."""
     p = Path(path)

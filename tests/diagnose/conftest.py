@@ -3,8 +3,7 @@
 import pytest
 
 from bench.diagnose.cards import ModelCard
-from bench.signals import Signals
-from bench.truthsim import TruthSpec, simulate, write_csv
+from bench.truthsim import TruthSpec, simulate, simulate_signals, write_csv
 
 ROLL_CARD = """kind: transfer_function
 name: roll_axis
@@ -22,15 +21,10 @@ def roll_card():
                      num=[2687.0], den=[1.0, 15.36, 0.0, 0.0])
 
 
-def _record(spec: TruthSpec) -> Signals:
-    data = simulate(spec)
-    return Signals(spec.name, {k: (data["time"], v) for k, v in data.items() if k != "time"})
-
-
 @pytest.fixture
 def record():
     """Simulate a TruthSpec into Signals (as the CSV/MCAP loader would return them)."""
-    return _record
+    return simulate_signals
 
 
 @pytest.fixture

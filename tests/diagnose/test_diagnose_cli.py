@@ -110,6 +110,15 @@ def test_bad_effect_key_names_file_and_line(tmp_path, capsys, card_file, delay_c
     assert f"{bad}:" in err and "delay_s" in err and "Traceback" not in err
 
 
+def test_pole_error_on_a_model_without_a_pole_to_move_names_file_and_line(tmp_path, capsys, delay_csv):
+    bad = tmp_path / "integ.yaml"
+    bad.write_text("kind: transfer_function\ninput: u\noutput: roll\nnum: [1.0]\nden: [1.0, 0.0, 0.0]\n"
+                   "effects:\n- name: pole_error\n  parameters: {factor: 0.8}\n")
+    code, _, err = _run(capsys, "diagnose", "--model", str(bad), "--data", str(delay_csv))
+    assert code == 2
+    assert f"{bad}:6: effects:" in err and "slowest stable real pole" in err and "Traceback" not in err
+
+
 @pytest.mark.parametrize("args, msg", [
     ((), "exactly one of --model"),
     (("--effects", "input_dealy"), "did you mean 'input_delay'"),
