@@ -110,8 +110,8 @@ def part_diagnose(quick: bool) -> dict:
     from benchmarks.diagnose import CARD, score
 
     from bench.diagnose.core import diagnose
-    from bench.truthsim import simulate_signals
-    from bench.truthsim.concealed import SET
+    from benchmarks.truthsim import simulate_signals
+    from benchmarks.truthsim.concealed import SET
 
     # a fixed spread of the concealed set: the first record of each category (quick: two of them)
     seen, items = set(), []

@@ -9,7 +9,7 @@ Prints, per category: right effect set, false alarms, parameter errors (delay in
 held-out NRMSE before/after, run time (wall and CPU).  Never asserts: the
 figures are what they are (targets: right set >= 95 %, no false alarm on clean, delay +-5 ms,
 others within 10 %, a 40 s / 200 Hz record with the full catalogue <= 10 s on one core).
-The set (bench/truthsim/concealed.py) was frozen before any tuning on it.
+The set (benchmarks/truthsim/concealed.py) was frozen before any tuning on it.
 """
 
 from __future__ import annotations
@@ -23,8 +23,8 @@ from dataclasses import replace
 
 from bench.diagnose.cards import ModelCard
 from bench.diagnose.core import diagnose
-from bench.truthsim import simulate_signals
-from bench.truthsim.concealed import SET, Concealed
+from benchmarks.truthsim import simulate_signals
+from benchmarks.truthsim.concealed import SET, Concealed
 
 CARD = ModelCard(kind="transfer_function", name="roll_axis", input="u", output="roll",
                  num=[2687.0], den=[1.0, 15.36, 0.0, 0.0])
@@ -127,7 +127,7 @@ def card_kinds() -> None:
     """Cost per card kind on one 40 s / 200 Hz record (seed 4400, not in the set)."""
     from pathlib import Path
 
-    from bench.truthsim import TruthSpec
+    from benchmarks.truthsim import TruthSpec
 
     root = Path(__file__).resolve().parents[1]
     spec = TruthSpec("kinds", "perf", 4400, {"input_delay": 0.06, "actuator_lag": 15.0})

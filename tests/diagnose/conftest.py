@@ -3,7 +3,7 @@
 import pytest
 
 from bench.diagnose.cards import ModelCard
-from bench.truthsim import TruthSpec, simulate, simulate_signals, write_csv
+from benchmarks.truthsim import TruthSpec, simulate, simulate_signals, write_csv
 
 ROLL_CARD = """kind: transfer_function
 name: roll_axis

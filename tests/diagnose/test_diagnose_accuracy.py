@@ -3,7 +3,7 @@
 import pytest
 
 from bench.diagnose.core import diagnose
-from bench.truthsim import TruthSpec
+from benchmarks.truthsim import TruthSpec
 
 
 def test_60ms_delay_found_within_5ms(roll_card, record):

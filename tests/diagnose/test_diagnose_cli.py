@@ -178,7 +178,7 @@ def test_python_plant_cards_are_replayed_through_their_linearisation(tmp_path, c
 
 
 def test_negligible_candidates_and_a_leftover_misfit_are_explained(tmp_path, capsys, card_file):
-    from bench.truthsim import TruthSpec, simulate, write_csv
+    from benchmarks.truthsim import TruthSpec, simulate, write_csv
 
     csv = write_csv(tmp_path / "lag8.csv", simulate(TruthSpec("h", "test", 4501, {"actuator_lag": 8.0},
                                                               duration_s=20.0)))

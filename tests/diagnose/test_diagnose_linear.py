@@ -107,8 +107,9 @@ def test_truth_simulator_does_not_import_the_diagnosis():
     import ast
     from pathlib import Path
 
-    pkg = Path(__file__).parents[2] / "bench" / "truthsim"
-    for f in pkg.glob("*.py"):
+    files = sorted((Path(__file__).parents[2] / "benchmarks" / "truthsim").glob("*.py"))
+    assert len(files) >= 3
+    for f in files:
         for node in ast.walk(ast.parse(f.read_text())):
             mods = [a.name for a in node.names] if isinstance(node, ast.Import) else \
                 [node.module or ""] if isinstance(node, ast.ImportFrom) else []

@@ -7,7 +7,7 @@ from bench.diagnose.core import diagnose
 from bench.diagnose.fit import coordinates, fit_one, fit_set
 from bench.diagnose.replay import Replay, prepare_record
 from bench.diagnose.uncertainty import CHI2_95_1DOF, profile_interval
-from bench.truthsim import TruthSpec
+from benchmarks.truthsim import TruthSpec
 
 
 def test_gain_interval_matches_the_quadratic_cost(roll_card, record):

@@ -5,4 +5,4 @@ Deliberately independent of :mod:`bench.diagnose` (it must not import it): its o
 diagnosis is tested against a different discretisation than its own.
 """
 
-from bench.truthsim.axis import TruthSpec, simulate, simulate_signals, write_csv  # noqa: F401
+from benchmarks.truthsim.axis import TruthSpec, simulate, simulate_signals, write_csv  # noqa: F401

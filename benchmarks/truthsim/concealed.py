@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from bench.truthsim.axis import TruthSpec
+from benchmarks.truthsim.axis import TruthSpec
 
 
 @dataclass(frozen=True)
