@@ -12,7 +12,7 @@ import click
 KINDS = {
     "case": ("bench.cases.schema", "Case"),
     "controller": ("bench.control.config", "ControllerFile"),
-    "model": ("bench.diagnose.cards", "ModelCard"),
+    "model": ("bench.plants.cards", "ModelCard"),
     "system": ("bench.cosim.yaml_system", "SystemFile"),
     "specs": ("bench.cases.specs", "SpecTable"),
     "vehicle": ("bench.vehicle", "VehicleParams"),

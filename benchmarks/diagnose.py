@@ -21,8 +21,8 @@ import time
 from collections import defaultdict
 from dataclasses import replace
 
-from bench.diagnose.cards import ModelCard
 from bench.diagnose.core import diagnose
+from bench.plants.cards import ModelCard
 from benchmarks.truthsim import simulate_signals
 from benchmarks.truthsim.concealed import SET, Concealed
 

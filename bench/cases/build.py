@@ -77,7 +77,7 @@ def plant_block(spec: PlantSpec, *, case_file: str | Path, axis: str, name: str 
         block = make_block("linear_axis", name, {"axis": axis, "params": params,
                                                  "overrides": dict(spec.overrides), "motor": spec.motor})
         return block, load_vehicle(params, spec.overrides)
-    from bench.diagnose.cards import card_block
+    from bench.plants.cards import card_block
 
     return card_block(name, resolve(spec.card, case_file)), load_vehicle(params, spec.overrides)
 

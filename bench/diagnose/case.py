@@ -20,13 +20,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from bench.diagnose.cards import EffectSpec, ModelCard, load_card
+from bench.cases.build import AXES, build_case
+from bench.cases.schema import load_case, resolve
 from bench.errors import ConfigError
+from bench.plants.cards import EffectSpec, ModelCard, load_card
+from bench.recording.schemas import signal_topics
 
 
 def _address_topic(block, port: str) -> str:
-    from bench.recording.schemas import signal_topics
-
     for topic, ports in signal_topics(block):
         if port in ports:
             return f"{topic}:{port}"
@@ -35,10 +36,6 @@ def _address_topic(block, port: str) -> str:
 
 def card_from_case(case_path: str | Path) -> tuple[ModelCard, str, list[str]]:
     """(model card, input signal, output signals) for a single-axis test case."""
-    from bench.cases.build import AXES, build_case
-    from bench.cases.schema import load_case, resolve
-    from bench.vehicle import load_vehicle
-
     case = load_case(case_path)
     if case.axis not in AXES:
         raise ConfigError(f"{case_path}: axis {case.axis!r}: diagnosis replays one axis "

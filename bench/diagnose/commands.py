@@ -9,6 +9,14 @@ import json
 
 import click
 
+from bench.diagnose.case import card_from_case
+from bench.diagnose.core import diagnose as run
+from bench.diagnose.core import leftover_misfit
+from bench.diagnose.report import write_report
+from bench.errors import ConfigError
+from bench.plants.cards import load_card, write_card
+from bench.signals import load_signals
+
 
 @click.command("diagnose")
 @click.option("--model", "model_path", type=click.Path(dir_okay=False), help="Model card YAML.")
@@ -37,18 +45,11 @@ def diagnose(model_path, case_path, data_path, input_name, output_names, as_json
     bench diagnose --model roll.yaml --data flight.csv --json -o roll_aug.yaml --report rep/
     bench diagnose --case testcases/roll_lqg.yaml --data logs/roll_lqg.mcap
     """
-    from bench.diagnose.cards import load_card, write_card
-    from bench.diagnose.core import diagnose as run
-    from bench.errors import ConfigError
-    from bench.signals import load_signals
-
     if bool(model_path) == bool(case_path):
         raise ConfigError("bench diagnose: give exactly one of --model CARD.yaml or --case CASE.yaml")
     if window_s <= 0:
         raise ConfigError(f"--window-s: expected a positive number of seconds, got {window_s}")
     if case_path:
-        from bench.diagnose.case import card_from_case
-
         card, sig_in, sig_out = card_from_case(case_path)
     else:
         card = load_card(model_path)
@@ -64,8 +65,6 @@ def diagnose(model_path, case_path, data_path, input_name, output_names, as_json
     if out_card:
         write_card(d.augmented_card(), out_card)
     if report_dir:
-        from bench.diagnose.report import write_report
-
         write_report(d, report_dir)
     _table(doc)
     if as_json:
@@ -100,14 +99,3 @@ def _table(doc: dict) -> None:
     for c in doc["candidates"][:8]:
         label = " + ".join(c["effects"]) or "(nominal)"
         e(f"  {label:<36} ΔBIC {c['delta_bic']:>10.1f}{why[c['status']]}", err=True)
-
-
-def leftover_misfit(doc: dict) -> str:
-    """A warning when the chosen model's residual is still not white (empty when it is)."""
-    after = doc["residual_checks"]["after"]
-    if after["white"]:
-        return ""
-    return (f"the residual {'after the found effects' if doc['effects'] else 'of the model'} is "
-            f"not white ({after['autocorr_outside']} of {after['lags']} autocorrelation lags "
-            f"outside the 99 % band, largest {after['autocorr_max']:.2f}): a misfit remains "
-            f"that no catalogue effect explains")

@@ -11,14 +11,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.diagnose import linear, locate
-from bench.diagnose.cards import EffectSpec, ModelCard
-from bench.diagnose.effects import CATALOGUE
+from bench.cosim.system import nearest
+from bench.diagnose import locate
 from bench.diagnose.fit import coordinates
 from bench.diagnose.replay import Record, Replay, noise_sigma, prepare_record
-from bench.diagnose.select import EQUIVALENT, RELEVANCE_MIN, THRESHOLD, Candidate, Explanation, explain
+from bench.diagnose.select import (
+    EQUIVALENT,
+    RELEVANCE_MIN,
+    THRESHOLD,
+    Candidate,
+    Explanation,
+    explain,
+)
 from bench.diagnose.uncertainty import profile_interval
 from bench.errors import ConfigError
+from bench.plants import lti
+from bench.plants.card_linearize import linearize_card
+from bench.plants.cards import EffectSpec, ModelCard
+from bench.plants.effects import CATALOGUE
 
 
 @dataclass
@@ -54,7 +64,7 @@ class Diagnosis:
             ci = (self.intervals or {}).get(name) if cand is ex.best else None
             summary = _summary(name, cand, ex, ci)
             if name == "pole_error":
-                w = linear.nominal_pole(self.replay.model)
+                w = lti.nominal_pole(self.replay.model)
                 summary += (f" -- a nominal parameter, not missing physics: the model's pole at "
                             f"{w:.4g} rad/s is at {w * cand.params[name]:.4g} rad/s")
             ev = {
@@ -199,8 +209,6 @@ def diagnose(card: ModelCard, signals, *, input_name: str | None = None,
     if card.kind in ("transfer_function", "state_space"):
         model = card.linear_model()
     else:  # fmu / python: replayed through the plant's linearisation (plant_cards.py)
-        from bench.diagnose.plant_cards import linearize_card
-
         model, fixed, info = linearize_card(card)
     outs = output_names or card.outputs
     if len(outs) != model.n_outputs:
@@ -212,8 +220,6 @@ def diagnose(card: ModelCard, signals, *, input_name: str | None = None,
     if effects:
         for n in effects:
             if n not in CATALOGUE:
-                from bench.cosim.system import nearest
-
                 raise ConfigError(f"unknown effect {n!r}{nearest(n, CATALOGUE)}; "
                                   f"known: {', '.join(CATALOGUE)}")
     r = Replay(model, rec, window_s=window_s, base=base)
@@ -244,3 +250,14 @@ def diagnose(card: ModelCard, signals, *, input_name: str | None = None,
     nr1 = float(np.sqrt(ex.heldout["sse_after"] / denom))
     return Diagnosis(card, rec, r, ex, wins, bands, checks0, checks1, nr0, nr1,
                      time.perf_counter() - t0, time.process_time() - c0, info, intervals)
+
+
+def leftover_misfit(doc: dict) -> str:
+    """A warning when the chosen model's residual is still not white (empty when it is)."""
+    after = doc["residual_checks"]["after"]
+    if after["white"]:
+        return ""
+    return (f"the residual {'after the found effects' if doc['effects'] else 'of the model'} is "
+            f"not white ({after['autocorr_outside']} of {after['lags']} autocorrelation lags "
+            f"outside the 99 % band, largest {after['autocorr_max']:.2f}): a misfit remains "
+            f"that no catalogue effect explains")

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
-from bench.diagnose.effects import CATALOGUE
 from bench.diagnose.replay import Replay
+from bench.plants.effects import CATALOGUE
 
 
 @dataclass(frozen=True)

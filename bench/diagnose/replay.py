@@ -20,9 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.diagnose import linear
-from bench.diagnose.effects import CATALOGUE, INPUT_ORDER, apply_static
 from bench.errors import DataError
+from bench.plants import lti
+from bench.plants.effects import INPUT_ORDER, apply_static
+from bench.plants.friction import friction_sim
 
 #: effects applied sample by sample before the linear part
 STATIC = tuple(n for n in INPUT_ORDER if n not in ("input_delay", "actuator_lag"))
@@ -113,7 +114,7 @@ class Replay:
         Effects already in the model (kept in every candidate).
     """
 
-    def __init__(self, model: linear.LinearModel, record: Record, *, window_s: float = 1.0,
+    def __init__(self, model: lti.LinearModel, record: Record, *, window_s: float = 1.0,
                  base: dict[str, float] | None = None):
         if model.n_outputs != record.Y.shape[0]:
             raise DataError(f"model has {model.n_outputs} outputs, record gives {record.Y.shape[0]}")
@@ -154,17 +155,17 @@ class Replay:
         return Z / self.w[:, None]
 
     # -- model pieces ------------------------------------------------------------------------
-    def plant(self, damping: float, pole: float = 1.0) -> linear.LinearModel:
+    def plant(self, damping: float, pole: float = 1.0) -> lti.LinearModel:
         """The nominal plant with a moved pole (``pole_error``) and damping, in that order
         (cached: the free-response basis and the discretisation both ask for it)."""
         key = (float(damping), float(pole))
         m = self._plant_cache.get(key)
         if m is not None:
             return m
-        m = linear.with_pole_factor(self.model, pole) if pole != 1.0 else self.model
-        m = linear.with_damping(m, damping) if damping else m
+        m = lti.with_pole_factor(self.model, pole) if pole != 1.0 else self.model
+        m = lti.with_damping(m, damping) if damping else m
         if "sensor_lag" in self.base:  # an augmented card's sensor lag: part of the plant states
-            m = linear.with_sensor_lag(m, self.base["sensor_lag"])
+            m = lti.with_sensor_lag(m, self.base["sensor_lag"])
         if len(self._plant_cache) > 256:
             self._plant_cache.clear()
         self._plant_cache[key] = m
@@ -176,7 +177,7 @@ class Replay:
         if q is None:
             if len(self._q_cache) > 256:
                 self._q_cache.clear()
-            O = linear.free_response_basis(self.plant(damping, pole), self.h, self.L)  # (p, L, n)
+            O = lti.free_response_basis(self.plant(damping, pole), self.h, self.L)  # (p, L, n)
             M = (O * self.w[:, None, None]).reshape(-1, O.shape[2])
             U, s, _ = np.linalg.svd(M, full_matrices=False)
             q = U[:, s > s[0] * 1e-10]
@@ -184,16 +185,16 @@ class Replay:
         return q
 
     def _dtf(self, delay: float, cutoff: float, damping: float, pole: float = 1.0,
-             rate: bool = False) -> linear.DiscreteTF:
+             rate: bool = False) -> lti.DiscreteTF:
         """Discretised augmented model; ``rate``: its first output's rate (friction needs it)."""
         key = (round(float(delay), 12), round(float(cutoff), 9) if np.isfinite(cutoff) else None,
                round(float(damping), 12), round(float(pole), 12), rate)
         d = self._tf_cache.get(key)
         if d is None:
-            m = linear.with_actuator_lag(self.plant(damping, pole), cutoff)
+            m = lti.with_actuator_lag(self.plant(damping, pole), cutoff)
             if rate:
-                m = linear.rate_output(m)
-            d = linear.discrete_tf(m, self.h, delay)
+                m = lti.rate_output(m)
+            d = lti.discrete_tf(m, self.h, delay)
             if len(self._tf_cache) > 2048:
                 self._tf_cache.clear()
             self._tf_cache[key] = d
@@ -255,10 +256,10 @@ class Replay:
         key = ("friction", round(float(damping), 12))
         d = self._tf_cache.get(key)
         if d is None:
-            path = linear.plant_accel_path(self.model, damping)
+            path = lti.plant_accel_path(self.model, damping)
             if "sensor_lag" in self.base:
-                path = linear.with_sensor_lag(path, self.base["sensor_lag"])
-            d = self._tf_cache[key] = linear.discrete_tf(path, self.h, 0.0)
+                path = lti.with_sensor_lag(path, self.base["sensor_lag"])
+            d = self._tf_cache[key] = lti.discrete_tf(path, self.h, 0.0)
         g = d.simulate(f)[0]
         return np.tile(g, (self.model.n_outputs, 1))
 
@@ -283,93 +284,3 @@ class Replay:
     @property
     def n_nuisance(self) -> int:
         return self.nw * self._q(0.0).shape[1]
-
-
-#: friction sub-steps per record sample (ours): the stick/slip instant resolved to h / 10
-FRICTION_SUB = 10
-
-
-def friction_sample(p: float, a: float, level: float, c: float, h: float,
-                    sub: int = FRICTION_SUB) -> tuple[float, float]:
-    """One record sample of Coulomb friction with sticking (Karnopp), as an acceleration.
-
-    ``p`` is the body's rate at the sample start, ``a`` the mean acceleration the input applies
-    over the sample, ``c`` viscous damping.  The rate ``p' = a - c p + f`` is stepped ``sub``
-    times: stuck (``p == 0`` and ``|a| <= level``), friction holds the applied acceleration;
-    slipping, ``-level sign(p)`` (the sign of ``a`` when breaking loose); a body that would
-    reverse within a step stops and sticks.  Returns (mean friction over the sample, rate at
-    its end).  ``friction.c`` is its compiled twin.
-    """
-    dt = h / sub
-    acc = 0.0
-    for _ in range(sub):
-        if p == 0.0 and -level <= a <= level:
-            f = -a
-        else:
-            f = -level if (p > 0.0 or (p == 0.0 and a > 0.0)) else level
-            p_new = p + dt * (a - c * p + f)
-            if (p_new < 0.0 < p or p < 0.0 < p_new) and -level <= a <= level:
-                f = -p / dt - a + c * p
-                p = 0.0
-            else:
-                p = p_new
-        acc += f
-    return acc / sub, p
-
-
-def _friction_kernel():
-    """The compiled ``friction.c`` (None without a C compiler: the Python loop is used)."""
-    global _KERNEL
-    if _KERNEL is False:
-        import ctypes
-        from pathlib import Path
-
-        from bench.blocks.fmu_build import shared_library
-
-        here = Path(__file__).resolve().parent
-        lib = shared_library(here / "friction.c", here / "build")
-        _KERNEL = None
-        if lib is not None:
-            fn = ctypes.CDLL(str(lib)).friction_sim
-            dp = ctypes.POINTER(ctypes.c_double)
-            fn.argtypes = [dp, dp, ctypes.c_long, ctypes.c_double, ctypes.c_double,
-                           ctypes.c_double, ctypes.c_long, dp]
-            fn.restype = None
-            _KERNEL = (fn, dp)
-    return _KERNEL
-
-
-_KERNEL = False
-
-
-def friction_sim(accel: np.ndarray, level: float, c: float, h: float, *,
-                 compiled: bool = True) -> np.ndarray:
-    """Friction along the rate ``p' = a - c p + f`` simulated from rest, one mean per sample.
-
-    The rate is simulated globally: sticking re-synchronises it with the body at every stop,
-    so it does not drift like an open-loop angle.  (Friction from the sign of a *fitted* rate
-    cannot stick: the sign of a near-zero rate is noise, and friction averages away exactly
-    where it holds the body still -- stick-slip records then came out as deadzone + damping.)
-    ``compiled=False`` forces the Python loop (the reference the C kernel is tested against).
-    """
-    a = np.ascontiguousarray(accel, dtype=float)
-    kernel = _friction_kernel() if compiled else None
-    if kernel is not None:
-        import ctypes
-
-        fn, dp = kernel
-        out = np.empty_like(a)
-        p = ctypes.c_double(0.0)
-        fn(a.ctypes.data_as(dp), out.ctypes.data_as(dp), a.size, float(level), float(c),
-           float(h), FRICTION_SUB, ctypes.byref(p))
-        return out
-    out = []
-    p = 0.0
-    for ak in a.tolist():
-        f, p = friction_sample(p, ak, float(level), float(c), h)
-        out.append(f)
-    return np.array(out)
-
-
-def known_effect(name: str) -> bool:
-    return name in CATALOGUE

@@ -13,7 +13,7 @@ import io
 import json
 from pathlib import Path
 
-import numpy as np
+from bench.diagnose.core import leftover_misfit
 
 
 def _png(fig) -> bytes:
@@ -103,8 +103,6 @@ def write_report(d, out_dir) -> Path:
         f"<td>{html.escape(', '.join(f'{k}={v:.4g}' for k, v in c['parameters'].items()))}</td>"
         f"<td>{c['delta_bic']:.1f}</td><td>{'yes' if c['valid'] else c['status']}</td></tr>"
         for c in doc["candidates"])
-    from bench.diagnose.commands import leftover_misfit
-
     warning = leftover_misfit(doc)
     effs = "".join(f"<li><b>{html.escape(e['name'])}</b>: {html.escape(e['evidence']['summary'])}</li>"
                    for e in doc["effects"]) or "<li>none</li>"

@@ -38,10 +38,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bench.diagnose import linear
-from bench.diagnose.effects import CATALOGUE
 from bench.diagnose.fit import Fit, coordinates, fit_one, fit_set
 from bench.diagnose.replay import Replay
+from bench.plants import lti
+from bench.plants.effects import CATALOGUE
 
 THRESHOLD = 10.0
 TIE = 10.0
@@ -108,7 +108,7 @@ def catalogue_for(r: Replay, names=None) -> list[str]:
             continue
         if CATALOGUE[n].stage == "plant" and (r.model.order < 1 or r.model.n_outputs != 1):
             continue
-        if n == "pole_error" and linear.nominal_pole(r.model) is None:
+        if n == "pole_error" and lti.nominal_pole(r.model) is None:
             continue
         out.append(n)
     return out

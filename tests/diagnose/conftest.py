@@ -2,7 +2,7 @@
 
 import pytest
 
-from bench.diagnose.cards import ModelCard
+from bench.plants.cards import ModelCard
 from benchmarks.truthsim import TruthSpec, simulate, simulate_signals, write_csv
 
 ROLL_CARD = """kind: transfer_function

@@ -64,7 +64,7 @@ def test_bias_compensated_by_the_integrator_is_not_absorbed(roll_card, record):
 
 def test_state_space_card_with_two_outputs(record):
     """Angle and rate replayed jointly (one free initial state per window for both)."""
-    from bench.diagnose.cards import ModelCard
+    from bench.plants.cards import ModelCard
 
     card = ModelCard(kind="state_space", input="u", output=["roll", "rate"],
                      A=[[0, 1, 0], [0, 0, 1], [0, 0, -15.36]], B=[[0], [0], [2687.0]],

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bench.cli import main
-from bench.diagnose.cards import card_block, load_card
+from bench.plants.cards import card_block, load_card
 
 SCHEMA = json.loads((Path(__file__).parents[2] / "docs/schemas/diagnose_output.schema.json").read_text())
 
@@ -39,11 +39,11 @@ def test_json_output_matches_schema_and_card_is_written(tmp_path, capsys, card_f
 
 def test_augmented_card_as_a_plant_reproduces_the_replay(tmp_path, card_file, delay_csv):
     """The written card, stepped as a bench Block on the master, equals the diagnosis' replay."""
+    from bench.blocks.sources import Table
     from bench.cosim.master import simulate
     from bench.cosim.system import System
-    from bench.blocks.sources import Table
-    from bench.diagnose import linear
     from bench.diagnose.replay import Replay, prepare_record
+    from bench.plants import lti
     from bench.signals import read_csv
 
     aug = tmp_path / "aug.yaml"
@@ -64,7 +64,7 @@ def test_augmented_card_as_a_plant_reproduces_the_replay(tmp_path, card_file, de
     y_block = res["plant.roll"]
     sig = read_csv(delay_csv)
     rec = prepare_record(sig, "u", ["roll"])
-    r = Replay(linear.from_tf(card.num, card.den), rec)
+    r = Replay(lti.from_tf(card.num, card.den), rec)
     y_replay = r.forced(card.effect_values)[0][:y_block.size]
     assert np.max(np.abs(y_block - y_replay)) < 1e-9 * max(1.0, np.max(np.abs(y_replay)))
 
@@ -74,8 +74,8 @@ def test_augmented_card_with_friction_as_a_plant_reproduces_the_replay(tmp_path,
     from bench.blocks.sources import Table
     from bench.cosim.master import simulate
     from bench.cosim.system import System
-    from bench.diagnose import linear
     from bench.diagnose.replay import Replay, prepare_record
+    from bench.plants import lti
     from bench.signals import read_csv
 
     aug = tmp_path / "aug.yaml"
@@ -88,7 +88,7 @@ def test_augmented_card_with_friction_as_a_plant_reproduces_the_replay(tmp_path,
     sysm.add(card_block("plant", aug))
     sysm.connect("src.y", "plant.u")
     y_block = simulate(sysm, 5.0)["plant.roll"]
-    r = Replay(linear.from_tf(card.num, card.den), prepare_record(read_csv(delay_csv), "u", ["roll"]))
+    r = Replay(lti.from_tf(card.num, card.den), prepare_record(read_csv(delay_csv), "u", ["roll"]))
     y_replay = r.simulate(card.effect_values)[0][:y_block.size]
     without = r.forced(card.effect_values)[0][:y_block.size]
     assert np.max(np.abs(y_replay - without)) > 0.01  # friction does act on this record
@@ -130,7 +130,7 @@ def test_usage_errors(capsys, card_file, delay_csv, args, msg):
 
 
 def test_model_card_schema_class_is_exposed():
-    from bench.diagnose.cards import ModelCard
+    from bench.plants.cards import ModelCard
 
     s = ModelCard.model_json_schema()
     assert set(s["properties"]["kind"]["enum"]) == {"transfer_function", "state_space", "fmu", "python"}

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy import linalg, signal
 
-from bench.diagnose import linear
-from bench.diagnose.effects import apply_static, backlash, rate_limit, rate_limit_mean
+from bench.plants import lti
+from bench.plants.effects import apply_static, backlash, rate_limit, rate_limit_mean
 
 ROLL = ([2687.0], [1.0, 15.36, 0.0, 0.0])  # paper eq. 28
 
@@ -25,40 +25,40 @@ def test_fractional_delay_matches_fine_grid(delay):
     h, sub = 0.005, 20
     u = rng.normal(0, 0.01, 400)
     ref = _fine_reference(u, h, sub, int(round(delay / (h / sub))), *ROLL)
-    got = linear.discrete_tf(linear.from_tf(*ROLL), h, delay).simulate(u)[0]
+    got = lti.discrete_tf(lti.from_tf(*ROLL), h, delay).simulate(u)[0]
     assert np.max(np.abs(got - ref)) <= 1e-9 * max(1.0, np.max(np.abs(ref)))
 
 
 def test_actuator_lag_and_damping_transfer_functions():
-    m = linear.from_tf(*ROLL)
-    lag = linear.with_actuator_lag(m, 15.0)
-    num, den = linear.to_tf(lag)
+    m = lti.from_tf(*ROLL)
+    lag = lti.with_actuator_lag(m, 15.0)
+    num, den = lti.to_tf(lag)
     # 2687*15 / (s^2 (s+15.36)(s+15))
     expect_den = np.polymul([1, 15.36, 0, 0], [1, 15.0])
     assert np.allclose(den / den[0], expect_den, atol=1e-6)
     assert np.isclose(num[-1] / den[0], 2687 * 15)
-    damp = linear.with_damping(m, 3.0)
-    num, den = linear.to_tf(damp)
+    damp = lti.with_damping(m, 3.0)
+    num, den = lti.to_tf(damp)
     # G s/(s+c) = 2687 / (s (s+15.36)(s+3)): one integrator cancelled
     assert np.allclose(np.trim_zeros(den / den[0], "f"), np.polymul([1, 15.36, 0], [1, 3.0]), atol=1e-8)
     assert damp.order == 2
 
 
 def test_pole_error_moves_the_motor_pole_and_keeps_its_unit_dc_gain():
-    m = linear.from_tf(*ROLL)
-    assert linear.nominal_pole(m) == pytest.approx(15.36)
-    moved = linear.with_pole_factor(m, 0.5)
-    num, den = linear.to_tf(moved)
+    m = lti.from_tf(*ROLL)
+    assert lti.nominal_pole(m) == pytest.approx(15.36)
+    moved = lti.with_pole_factor(m, 0.5)
+    num, den = lti.to_tf(moved)
     # 2687/(s^2 (s+15.36)) = (2687/15.36) * 15.36/(s+15.36) / s^2 -> (2687/15.36) * 7.68/(s+7.68) / s^2
     assert np.allclose(den / den[0], [1, 7.68, 0, 0], atol=1e-9)
     assert np.isclose(num[-1] / den[0], 2687 * 0.5)
     assert moved.order == 2
-    assert linear.nominal_pole(linear.from_tf([1.0], [1.0, 0.0, 0.0])) is None  # no such pole
+    assert lti.nominal_pole(lti.from_tf([1.0], [1.0, 0.0, 0.0])) is None  # no such pole
 
 
 def test_expm_small_matches_scipy():
     M = np.array([[0, 1, 0, 0], [0, -3, 1, 0], [0, 0, -15.36, 2687], [0, 0, 0, 0]]) * 0.0037
-    assert np.allclose(linear.expm_small(M), linalg.expm(M), rtol=1e-12, atol=1e-12)
+    assert np.allclose(lti.expm_small(M), linalg.expm(M), rtol=1e-12, atol=1e-12)
 
 
 def _loop_backlash(u, w):
@@ -113,11 +113,15 @@ def test_truth_simulator_does_not_import_the_diagnosis():
         for node in ast.walk(ast.parse(f.read_text())):
             mods = [a.name for a in node.names] if isinstance(node, ast.Import) else \
                 [node.module or ""] if isinstance(node, ast.ImportFrom) else []
-            assert not any(m.startswith("bench.diagnose") for m in mods), f"{f.name} imports {mods}"
+            # the diagnosis's model code lives in bench.diagnose and, since issue 17, in the
+            # card modules of bench.plants
+            model_code = ("bench.diagnose", "bench.plants.cards", "bench.plants.card_block",
+                          "bench.plants.lti", "bench.plants.effects", "bench.plants.friction")
+            assert not any(m.startswith(model_code) for m in mods), f"{f.name} imports {mods}"
 
 
 def test_friction_kernel_equals_the_python_loop_and_sticks():
-    from bench.diagnose.replay import friction_sim
+    from bench.plants.friction import friction_sim
 
     rng = np.random.default_rng(3)
     a = rng.normal(0, 10, 4000) * np.repeat(rng.uniform(0, 1, 40), 100)

@@ -4,7 +4,7 @@ Per step (ZOH input over ``h``): the sample-level input effects in physical orde
 gain, quantisation, deadzone, backlash, saturation, rate limit), then the fractional input
 delay, actuator lag, plant (with viscous damping), sensor lag -- all exact ZOH -- and Coulomb
 friction with sticking as an added angular acceleration held over the step
-(:func:`bench.diagnose.replay.friction_sample` on the step's mean applied acceleration).  The same discretisation as the diagnosis (:mod:`bench.diagnose.linear`), so a
+(:func:`bench.plants.friction.friction_sample` on the step's mean applied acceleration).  The same discretisation as the diagnosis (:mod:`bench.plants.lti`), so a
 written card reproduces the fit it came from.
 """
 
@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 from bench.cosim.block import Block, Port
-from bench.diagnose import linear
-from bench.diagnose.effects import CATALOGUE
-from bench.diagnose.replay import friction_sample
+from bench.plants import lti
+from bench.plants.effects import CATALOGUE
+from bench.plants.friction import friction_sample
 
 _STATIC = ("input_bias", "gain_error", "quantization", "deadzone", "backlash", "saturation",
            "rate_limit")
@@ -39,30 +39,30 @@ class CardBlock(Block):
         m = card.linear_model()
         self.order = m.order
         c = self.damping = self.eff.get("viscous_damping", 0.0)
-        m = linear.with_pole_factor(m, self.eff.get("pole_error", 1.0))
-        m = linear.with_damping(m, c) if c else m
-        m = linear.with_actuator_lag(m, self.eff.get("actuator_lag", np.inf))
-        m = linear.with_sensor_lag(m, self.eff.get("sensor_lag", np.inf))
+        m = lti.with_pole_factor(m, self.eff.get("pole_error", 1.0))
+        m = lti.with_damping(m, c) if c else m
+        m = lti.with_actuator_lag(m, self.eff.get("actuator_lag", np.inf))
+        m = lti.with_sensor_lag(m, self.eff.get("sensor_lag", np.inf))
         self.model = m
         self.feedthrough = bool(np.any(m.D != 0)) and not self.eff.get("input_delay", 0.0)
         self.friction = self.eff.get("coulomb_friction", 0.0)
         if self.friction:
             base = card.linear_model()
-            path = linear.plant_accel_path(base, c)
-            self.fpath = linear.with_sensor_lag(path, self.eff.get("sensor_lag", np.inf))
+            path = lti.plant_accel_path(base, c)
+            self.fpath = lti.with_sensor_lag(path, self.eff.get("sensor_lag", np.inf))
         self._h = None
 
     def _setup(self, h: float) -> None:
         self._h = h
         d = self.eff.get("input_delay", 0.0)
-        self.Phi, self.G0, self.G1, self.m, self.f = linear.discretize(self.model, h, d)
+        self.Phi, self.G0, self.G1, self.m, self.f = lti.discretize(self.model, h, d)
         self.x = np.zeros(self.model.n_states)
         self.line = np.zeros(self.m + 2)  # delayed samples: line[-1] newest
         self.line_init = False
         if self.friction:
-            self.fPhi, self.fG, _, _, _ = linear.discretize(self.fpath, h, 0.0)
+            self.fPhi, self.fG, _, _, _ = lti.discretize(self.fpath, h, 0.0)
             self.fx = np.zeros(self.fpath.n_states)
-            self.rate_C = linear.rate_output(self.model).C[0]
+            self.rate_C = lti.rate_output(self.model).C[0]
             self.p = 0.0  # the body's rate as the friction model sees it (from rest)
         self.back = None
         self.rl = None

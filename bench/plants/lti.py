@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
-from scipy import linalg, signal
+from scipy import signal
 
 from bench.errors import ConfigError
 

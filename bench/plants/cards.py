@@ -25,9 +25,16 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
+import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
+from bench.blocks.registry import make_block
 from bench.errors import ConfigError
+from bench.plants import lti
+from bench.plants.card_block import CardBlock
+from bench.plants.effects import CATALOGUE
+from bench.yamlio import load_yaml, validate
 
 EffectName = Literal["input_delay", "actuator_lag", "saturation", "rate_limit", "deadzone",
                      "input_bias", "gain_error", "viscous_damping", "sensor_lag",
@@ -45,8 +52,6 @@ class EffectSpec(BaseModel):
 
     @model_validator(mode="after")
     def _keys(self):
-        from bench.diagnose.effects import CATALOGUE
-
         key = CATALOGUE[self.name].key
         if set(self.parameters) != {key}:
             raise ValueError(f"effect {self.name!r} takes parameters {{{key}}}, "
@@ -102,16 +107,14 @@ class ModelCard(BaseModel):
         if not any(e.name == "pole_error" for e in v) or d.get("kind") not in ("transfer_function",
                                                                              "state_space"):
             return v
-        from bench.diagnose import linear
-
         try:
             if d["kind"] == "transfer_function":
-                m = linear.from_tf(d["num"], d["den"])
+                m = lti.from_tf(d["num"], d["den"])
             else:
-                m = linear.from_ss(d["A"], d["B"], d["C"], d.get("D") or 0.0)
+                m = lti.from_ss(d["A"], d["B"], d["C"], d.get("D") or 0.0)
         except (KeyError, TypeError, ValueError, ConfigError):
             return v  # the model itself is wrong: reported by its own fields / _per_kind
-        if linear.nominal_pole(m) is None:
+        if lti.nominal_pole(m) is None:
             raise ValueError("effect 'pole_error' moves the model's slowest stable real pole, "
                              "and this single-output model has none")
         return v
@@ -166,17 +169,13 @@ class ModelCard(BaseModel):
 
     def linear_model(self):
         """The nominal continuous model (without ``effects``) for tf/ss cards."""
-        from bench.diagnose import linear
-
         if self.kind == "transfer_function":
-            return linear.from_tf(self.num, self.den, order=self.output_order)
+            return lti.from_tf(self.num, self.den, order=self.output_order)
         if self.kind == "state_space":
-            import numpy as np
-
             p = len(self.C)
             D = self.D if self.D is not None else [[0.0]] * p
             D = np.reshape(np.asarray(D, float), (p, 1)) if np.size(D) == p else np.zeros((p, 1))
-            return linear.from_ss(self.A, self.B, self.C, D, order=self.output_order)
+            return lti.from_ss(self.A, self.B, self.C, D, order=self.output_order)
         raise ConfigError(f"model card {self.name!r}: kind {self.kind!r} has no linear form")
 
     def to_yaml_dict(self) -> dict:
@@ -195,8 +194,6 @@ class ModelCard(BaseModel):
 
 def load_card(path: str | Path) -> ModelCard:
     """Read and validate a model card YAML (every problem with its file:line)."""
-    from bench.yamlio import load_yaml, validate
-
     p = Path(path)
     data = load_yaml(p)
     card = validate(ModelCard, data, source=str(p))
@@ -206,8 +203,6 @@ def load_card(path: str | Path) -> ModelCard:
 
 def write_card(card: ModelCard, path: str | Path) -> Path:
     """Write ``card`` as YAML (round-trips through :func:`load_card`)."""
-    import yaml
-
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     p.write_text(yaml.safe_dump(card.to_yaml_dict(), sort_keys=False, default_flow_style=None),
@@ -218,19 +213,15 @@ def write_card(card: ModelCard, path: str | Path) -> Path:
 def card_block(name: str, card_or_path: ModelCard | str | Path):
     """A bench Block that simulates the card (with its effects) at the master step.
 
-    transfer_function / state_space cards become a :class:`bench.diagnose.block.CardBlock`;
+    transfer_function / state_space cards become a :class:`~bench.plants.card_block.CardBlock`;
     fmu / python cards build the named plant block (effects on those are not supported yet).
     """
     card = card_or_path if isinstance(card_or_path, ModelCard) else load_card(card_or_path)
     if card.kind in ("transfer_function", "state_space"):
-        from bench.diagnose.block import CardBlock
-
         return CardBlock(name, card)
     if card.effects:
         raise ConfigError(f"model card {card.name!r}: effects on {card.kind} cards cannot be "
                           f"simulated as a block yet; use a transfer_function/state_space card")
-    from bench.blocks.registry import make_block
-
     params = dict(card.parameters)
     if card.kind == "fmu":
         base = card._path.parent if card._path else Path(".")

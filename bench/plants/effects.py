@@ -12,7 +12,7 @@ which the augmented model equals the nominal one.  Effects act at one of three p
 
 Sample-level implementations of the memoryless and rate-type nonlinearities live here; the
 linear ones (delay, lags, damping) are folded into the discretised model by
-:mod:`bench.diagnose.linear`.
+:mod:`bench.plants.lti`.
 """
 
 from __future__ import annotations

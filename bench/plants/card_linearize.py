@@ -17,21 +17,22 @@ command (``f_t_cmd``) becomes a fixed ``input_bias`` of minus the hover command 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 
-from bench.diagnose import linear
 from bench.errors import ConfigError
+from bench.plants import lti
+from bench.plants.linear import AXIS_INPUT, AXIS_OUTPUTS
+from bench.plants.linearize import COORDS, INPUTS, linearize, siso_minimal
+from bench.plants.quadrotor import resolve_vehicle
 
 
-def linearize_card(card) -> tuple[linear.LinearModel, dict[str, float], dict]:
+def linearize_card(card) -> tuple[lti.LinearModel, dict[str, float], dict]:
     """(linear model, fixed effects, info) of an fmu/python card."""
     t0 = time.perf_counter()
     p = dict(card.parameters)
     if card.kind == "python" and card.plant == "linear_axis":
-        from bench.plants.linear import AXIS_INPUT, AXIS_OUTPUTS
-        from bench.plants.quadrotor import resolve_vehicle
-
         axis = p.get("axis", "roll")
         vehicle = resolve_vehicle(p.get("params"), p.get("overrides"))
         k = vehicle.axis_gain(axis)
@@ -50,7 +51,7 @@ def linearize_card(card) -> tuple[linear.LinearModel, dict[str, float], dict]:
             raise ConfigError(f"model card {card.name!r}: linear_axis {axis} takes input "
                               f"{AXIS_INPUT[axis]!r}, got {card.input!r}")
         C = _rows(card, rows)
-        model = linear.from_ss(A, B, C, np.zeros((C.shape[0], 1)), order=None)
+        model = lti.from_ss(A, B, C, np.zeros((C.shape[0], 1)), order=None)
         fixed = {}
         d = p.get("delay", False)
         if d:
@@ -59,13 +60,8 @@ def linearize_card(card) -> tuple[linear.LinearModel, dict[str, float], dict]:
             fixed["input_bias"] = -vehicle.hover_command
         source = f"linear_axis {axis} (eq. 28-31)"
     elif (card.kind == "python" and card.plant == "quadrotor") or card.kind == "fmu":
-        from bench.plants.linearize import COORDS, INPUTS, linearize, siso_minimal
-        from bench.plants.quadrotor import resolve_vehicle
-
         if card.kind == "fmu":
             base = card._path.parent if card._path else None
-            from pathlib import Path
-
             target = str((base / card.fmu) if base else Path(card.fmu))
         else:
             target = "python"
@@ -79,9 +75,9 @@ def linearize_card(card) -> tuple[linear.LinearModel, dict[str, float], dict]:
         b = lin.B[:, INPUTS.index(card.input)]
         if C.shape[0] == 1:
             Am, bm, cm = siso_minimal(lin.A, b, C[0])
-            model = linear.from_ss(Am, bm.reshape(-1, 1), cm.reshape(1, -1), [[0.0]])
+            model = lti.from_ss(Am, bm.reshape(-1, 1), cm.reshape(1, -1), [[0.0]])
         else:
-            model = linear.from_ss(lin.A, b.reshape(-1, 1), C, np.zeros((C.shape[0], 1)))
+            model = lti.from_ss(lin.A, b.reshape(-1, 1), C, np.zeros((C.shape[0], 1)))
         fixed = {}
         if card.input == "f_t_cmd":
             fixed["input_bias"] = -resolve_vehicle(p.get("params"), p.get("overrides")).hover_command
