@@ -181,11 +181,3 @@ def fit_set(r: Replay, names: tuple[str, ...], coords: dict[str, Coord], *,
             params = {k: c.value(zi) for k, c, zi in zip(names, cs, z)}
             sse = float(res.fun)
     return Fit(params, sse, n)
-
-
-def describe_value(name: str, value: float) -> str:
-    """Human form of a parameter (ms for delays)."""
-    k = CATALOGUE[name].key
-    if name == "input_delay":
-        return f"{k}={value * 1e3:.1f} ms"
-    return f"{k}={value:.4g}"

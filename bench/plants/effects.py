@@ -82,12 +82,6 @@ INPUT_ORDER = ("input_bias", "gain_error", "quantization", "input_delay", "deadz
                "saturation", "rate_limit", "actuator_lag")
 
 
-def is_absent(name: str, value: float) -> bool:
-    """True when ``value`` of effect ``name`` makes it vanish."""
-    a = CATALOGUE[name].absent
-    return bool(np.isinf(a) and np.isinf(value)) or value == a
-
-
 def apply_static(name: str, value: float, u: np.ndarray, h: float) -> np.ndarray:
     """Apply a sample-level input effect to ``u`` (held over each sample of ``h`` s).
 
