@@ -17,7 +17,6 @@ import numpy as np
 from scipy import optimize
 
 from bench.diagnose.replay import Replay
-from bench.plants.effects import CATALOGUE
 
 
 @dataclass(frozen=True)
