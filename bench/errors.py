@@ -23,6 +23,9 @@ class ConfigError(BenchError, ValueError):
 class ValidationErrors(ConfigError):
     """Several problems found at once (the whole system is validated before t = 0).
 
+    One problem is one line (the problem itself); several are a head line ``what: N problems``
+    and one indented line per problem, each naming its own location.
+
     Parameters
     ----------
     problems : list of str
@@ -32,7 +35,10 @@ class ValidationErrors(ConfigError):
     def __init__(self, problems: list[str], *, what: str = "system"):
         self.problems = list(problems)
         n = len(self.problems)
-        head = f"{what}: {n} problem{'s' if n != 1 else ''}"
+        if n == 1:  # one problem, one line (it names its own location)
+            super().__init__(self.problems[0])
+            return
+        head = f"{what}: {n} problems"
         super().__init__(head + "\n" + "\n".join(f"  - {p}" for p in self.problems))
 
 

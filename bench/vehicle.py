@@ -9,52 +9,55 @@ Reconciliations of the paper (DESIGN.md):
   use; the static fit is 8.8381 (Sec. 3.1.3).
 * ``drag_gain_nm`` is b_d = 0.13 N·m per M_cmd as rounded in eq. (27) (static fit 0.12973).
 * pitch delay = roll delay by symmetry (the paper measured roll and yaw only, Sec. 3.1.5).
+
+Every field has a physical range checked at load (ours, wide enough for any multirotor from a
+20 g micro quad to a 1 t heavy lifter, narrow enough to refuse a typo or ``1e308``); ``bench schema
+vehicle``'s JSON Schema lists them as ``minimum``/``maximum``.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field
+
+from bench.yamlio import bounded
 
 #: the paper's vehicle file, shipped with the FMU sources
 DEFAULT_PARAMS = Path(__file__).resolve().parent.parent / "fmus" / "quadrotor" / "params.yaml"
 
 
+#: a transport delay [s]: 0 .. 10 s (ours; the paper's are 60 ms, Sec. 3.1.5)
+Delay = bounded(0.0, 10.0, "s")
+
+
 class Delays(BaseModel):
     """Transport delay per axis [s] from command to response onset (Sec. 3.1.5, Fig. 22-24)."""
 
-    model_config = ConfigDict(extra="forbid")
-    roll: float = Field(0.06, ge=0)
-    pitch: float = Field(0.06, ge=0)
-    yaw: float = Field(0.06, ge=0)
-    altitude: float = Field(0.0, ge=0)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    roll: Delay = 0.06
+    pitch: Delay = 0.06
+    yaw: Delay = 0.06
+    altitude: Delay = 0.0
 
 
 class VehicleParams(BaseModel):
     """Physical parameters of the quadrotor (defaults: the paper's vehicle)."""
 
-    model_config = ConfigDict(extra="forbid")
-    mass_kg: float = Field(1.789, gt=0, description="m, Sec. 3.1.1")
-    arm_length_m: float = Field(0.225, gt=0, description="r, Sec. 3.1.1")
-    ixx_kg_m2: float = Field(23.5e-3, gt=0, description="I_xx, Sec. 3.1.2")
-    iyy_kg_m2: float = Field(23.5e-3, gt=0, description="I_yy = I_xx by symmetry")
-    izz_kg_m2: float = Field(36.2e-3, gt=0, description="I_zz, Sec. 3.1.2")
-    thrust_gain_n: float = Field(9.134, gt=0, description="b_T per motor per M_cmd, eq. (26)")
-    drag_gain_nm: float = Field(0.13, gt=0, description="b_d per motor per M_cmd, eq. (27)")
-    motor_cutoff_rad_s: float = Field(15.36, gt=0, description="omega_m, eq. (26)")
-    speed_gain_rad_s: float = Field(756.6, gt=0, description="b_omega, eq. (7)")
-    thrust_coeff: float = Field(14.769e-6, gt=0, description="K_T, eq. (5)")
-    drag_coeff: float = Field(2.1758e-7, gt=0, description="K_d, eq. (6)")
-    gravity_m_s2: float = Field(9.81, gt=0)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    mass_kg: bounded(0.001, 1000.0, "kg") = Field(1.789, description="m, Sec. 3.1.1")
+    arm_length_m: bounded(0.001, 10.0, "m") = Field(0.225, description="r, Sec. 3.1.1")
+    ixx_kg_m2: bounded(1e-8, 1e4, "kg m2") = Field(23.5e-3, description="I_xx, Sec. 3.1.2")
+    iyy_kg_m2: bounded(1e-8, 1e4, "kg m2") = Field(23.5e-3, description="I_yy = I_xx by symmetry")
+    izz_kg_m2: bounded(1e-8, 1e4, "kg m2") = Field(36.2e-3, description="I_zz, Sec. 3.1.2")
+    thrust_gain_n: bounded(1e-4, 1e5, "N") = Field(9.134, description="b_T per motor per M_cmd, eq. (26)")
+    drag_gain_nm: bounded(1e-7, 1e4, "N m") = Field(0.13, description="b_d per motor per M_cmd, eq. (27)")
+    motor_cutoff_rad_s: bounded(0.01, 1e5, "rad/s") = Field(15.36, description="omega_m, eq. (26)")
+    speed_gain_rad_s: bounded(1.0, 1e6, "rad/s") = Field(756.6, description="b_omega, eq. (7)")
+    thrust_coeff: bounded(1e-14, 1.0, "N s2/rad2") = Field(14.769e-6, description="K_T, eq. (5)")
+    drag_coeff: bounded(1e-16, 1.0, "N m s2/rad2") = Field(2.1758e-7, description="K_d, eq. (6)")
+    gravity_m_s2: bounded(0.1, 100.0, "m/s2") = 9.81
     delay_s: Delays = Field(default_factory=Delays)
-
-    @field_validator("*", mode="before")
-    @classmethod
-    def _finite(cls, v):
-        if isinstance(v, float) and v != v:
-            raise ValueError("must be a finite number, got NaN")
-        return v
 
     # -- derived quantities (eq. 13, 28-31) --------------------------------------------------
     @property

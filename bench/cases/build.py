@@ -191,11 +191,16 @@ def _rate(block) -> float | None:
 def build_case(case: Case, case_file: str | Path, *, plant_override=None, delay_override: float | None = None,
                plant_spec: PlantSpec | None = None) -> Built:
     """Build the system of ``case`` (see :func:`_build_case`); errors name the case file."""
-    from bench.errors import BenchError
+    from bench.errors import BenchError, ValidationErrors
 
     try:
         return _build_case(case, case_file, plant_override=plant_override,
                            delay_override=delay_override, plant_spec=plant_spec)
+    except ValidationErrors as exc:  # e.g. a card's problems: each names the card's file:line
+        if str(case_file) in str(exc):
+            raise
+        raise ValidationErrors([f"{case_file}: {p}" for p in exc.problems],
+                               what=str(case_file)) from exc
     except BenchError as exc:
         if str(case_file) in str(exc):
             raise

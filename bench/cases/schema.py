@@ -4,6 +4,10 @@
 files.  Paths inside a case are relative to the case file's folder's parent project root when they
 start with a project folder (``fmus/``, ``controllers/``, ``testcases/``, ``logs/``), otherwise
 relative to the case file.  Units: SI (angles in rad; ``amplitude_deg`` is accepted for humans).
+
+Every number has a range checked at load (ours; ``bench schema case`` lists them): times within
+the longest run (3600 s), delays up to 10 s, rates up to 100 kHz, at most 10 million master steps
+per run (3600 s at 0.36 ms), forces and torques up to 100 kN / 100 kN m.
 """
 
 from __future__ import annotations
@@ -15,12 +19,24 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from bench.cases.specs import SpecRow
+from bench.yamlio import bounded
+
+#: longest run [s] and most master steps a case may ask for (ours: an hour; 10 million steps
+#: keep a run's memory bounded, ~80 MB per recorded signal)
+MAX_DURATION_S = 3600.0
+MAX_STEPS = 10_000_000
+Time = bounded(0.0, MAX_DURATION_S, "s")
+Span = bounded(0.0, MAX_DURATION_S, "s", low_open=True)
+Delay = bounded(0.0, 10.0, "s")
+Frequency = bounded(0.0, 1e4, "Hz")
+Rate = bounded(0.0, 1e5, "Hz", low_open=True)
+Variance = bounded(0.0, 1e6)
 
 Axis = Literal["roll", "pitch", "yaw", "altitude", "position"]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class PlantSpec(_Strict):
@@ -30,8 +46,9 @@ class PlantSpec(_Strict):
     python: Literal["quadrotor", "linear_axis"] | None = Field(None, description="a Python plant")
     card: str | None = Field(None, description="a model card (bench diagnose writes them)")
     params: str | None = Field(None, description="vehicle parameter file (default: the paper's)")
-    overrides: dict[str, float | dict[str, float]] = Field(default_factory=dict,
-                                                           description="vehicle parameters to change")
+    overrides: dict[str, float | dict[str, float]] = Field(
+        default_factory=dict, description="vehicle parameters to change (checked against the "
+                                          "vehicle's ranges)")
     rig: Literal["free", "roll", "pitch", "yaw", "altitude"] | None = Field(
         None, description="single-axis test rig (paper Fig. 31); default: the case's axis rig")
     motor: bool = Field(True, description="linear_axis only: include the motor lag (eq. 28-31)")
@@ -47,8 +64,8 @@ class PlantSpec(_Strict):
 class Noise(_Strict):
     """Additive white noise: exactly one of ``variance`` (the paper's R) or ``sigma``."""
 
-    variance: float | None = Field(None, ge=0)
-    sigma: float | None = Field(None, ge=0)
+    variance: Variance | None = None
+    sigma: bounded(0.0, 1e3) | None = None
 
     @model_validator(mode="after")
     def _one(self):
@@ -64,8 +81,8 @@ class Noise(_Strict):
 class Sensors(_Strict):
     """Measurement model: noise per measured signal, sample rate, seed."""
 
-    rate_hz: float = Field(100.0, gt=0, description="sensor sample rate (the paper logged at 100 Hz)")
-    seed: int = Field(0, ge=0)
+    rate_hz: Rate = Field(100.0, description="sensor sample rate (the paper logged at 100 Hz)")
+    seed: int = Field(0, ge=0, le=2**63 - 1)
     noise: dict[Literal["angle", "rate", "height", "acc", "x", "y"], Noise] = Field(default_factory=dict)
 
 
@@ -73,17 +90,19 @@ class Stimulus(_Strict):
     """The reference the controller tracks."""
 
     kind: Literal["step", "doublet", "chirp", "square"] = "step"
-    amplitude: float | None = Field(None, description="rad (attitude) or m (altitude, position)")
-    amplitude_deg: float | None = Field(None, description="attitude amplitude in degrees")
-    time_s: float = Field(1.0, ge=0, description="start time")
-    width_s: float = Field(2.0, gt=0, description="doublet: duration of each half")
-    f0_hz: float = Field(0.1, ge=0)
-    f1_hz: float = Field(2.0, ge=0)
-    duration_s: float = Field(10.0, gt=0, description="chirp duration")
-    side_m: float = Field(1.0, gt=0, description="square: side length")
-    leg_s: float = Field(8.0, gt=0, description="square: time per side")
-    window_s: float | None = Field(None, gt=0, description="metrics window after each step "
-                                                           "(default: until the next step or the end)")
+    amplitude: bounded(-1e3, 1e3, "rad or m") | None = Field(
+        None, description="rad (attitude) or m (altitude, position)")
+    amplitude_deg: bounded(-360.0, 360.0, "deg") | None = Field(
+        None, description="attitude amplitude in degrees")
+    time_s: Time = Field(1.0, description="start time")
+    width_s: Span = Field(2.0, description="doublet: duration of each half")
+    f0_hz: Frequency = 0.1
+    f1_hz: Frequency = 2.0
+    duration_s: Span = Field(10.0, description="chirp duration")
+    side_m: bounded(0.0, 1e4, "m", low_open=True) = Field(1.0, description="square: side length")
+    leg_s: Span = Field(8.0, description="square: time per side")
+    window_s: Span | None = Field(None, description="metrics window after each step "
+                                                    "(default: until the next step or the end)")
 
     @model_validator(mode="after")
     def _amp(self):
@@ -102,18 +121,20 @@ class Stimulus(_Strict):
 class Fault(_Strict):
     """A motor efficiency change at ``time_s`` (e.g. motor 2 drops to 0.7 at t = 5 s)."""
 
-    time_s: float = Field(ge=0)
+    time_s: Time
     motor: int = Field(ge=1, le=4)
-    efficiency: float = Field(ge=0, le=1)
+    efficiency: bounded(0.0, 1.0)
 
 
 class Disturbance(_Strict):
     """External force [N] / torque [N·m] (eq. 3-4 f_w, τ_w) applied over [time_s, time_s + duration_s)."""
 
-    time_s: float = Field(ge=0)
-    duration_s: float = Field(gt=0)
-    force_n: list[float] = Field(default_factory=lambda: [0.0, 0.0, 0.0], min_length=3, max_length=3)
-    torque_nm: list[float] = Field(default_factory=lambda: [0.0, 0.0, 0.0], min_length=3, max_length=3)
+    time_s: Time
+    duration_s: Span
+    force_n: list[bounded(-1e5, 1e5, "N")] = Field(default_factory=lambda: [0.0, 0.0, 0.0],
+                                                   min_length=3, max_length=3)
+    torque_nm: list[bounded(-1e5, 1e5, "N m")] = Field(default_factory=lambda: [0.0, 0.0, 0.0],
+                                                       min_length=3, max_length=3)
 
 
 class Dispersion(_Strict):
@@ -123,9 +144,9 @@ class Dispersion(_Strict):
     ``normal_rel: 0.05`` = nominal × N(1, 0.05²).  Delays are drawn on the master's tick grid.
     """
 
-    uniform_rel: float | None = Field(None, ge=0, lt=1)
+    uniform_rel: bounded(0.0, 1.0, high_open=True) | None = None
     uniform: tuple[float, float] | None = None
-    normal_rel: float | None = Field(None, ge=0)
+    normal_rel: bounded(0.0, 1.0) | None = None
 
     @model_validator(mode="after")
     def _one(self):
@@ -142,7 +163,7 @@ class Variant(_Strict):
 
     name: str
     plant: PlantSpec | None = None
-    delay_s: float | None = Field(None, ge=0)
+    delay_s: Delay | None = None
 
 
 class Case(_Strict):
@@ -158,13 +179,14 @@ class Case(_Strict):
     estimator: bool = Field(True, description="use the controller file's estimator when it has one")
     estimator_input: Literal["delayed", "undelayed"] = Field(
         "delayed", description="which command the estimator sees (delayed = what the plant receives)")
-    delay_s: float | Literal["paper"] = Field("paper", description="command-path delay; paper = vehicle file")
+    delay_s: Delay | Literal["paper"] = Field("paper", description="command-path delay [s]; paper = "
+                                             "vehicle file")
     sensors: Sensors = Field(default_factory=Sensors)
     stimulus: Stimulus
     disturbances: list[Disturbance] = Field(default_factory=list)
     faults: list[Fault] = Field(default_factory=list)
-    duration_s: float = Field(gt=0, le=3600)
-    step_s: float = Field(0.001, gt=0, le=0.1)
+    duration_s: Span
+    step_s: bounded(1e-6, 0.1, "s") = 0.001
     specs: str | SpecRow = Field(description="a row of testcases/specs.yaml, or inline limits")
     expect: Literal["pass", "fail"] = "pass"
     reason: str | None = Field(None, description="required with expect: fail")
@@ -179,6 +201,9 @@ class Case(_Strict):
     def _checks(self):
         if self.expect == "fail" and not (self.reason and self.reason.strip()):
             raise ValueError("expect: fail needs a reason: saying why the design fails its spec")
+        if self.duration_s / self.step_s > MAX_STEPS:
+            raise ValueError(f"duration_s / step_s is {self.duration_s / self.step_s:.3g} master "
+                             f"steps; at most {MAX_STEPS:,} per run")
         if self.stimulus.time_s >= self.duration_s:
             raise ValueError(f"stimulus.time_s {self.stimulus.time_s} is not before duration_s {self.duration_s}")
         if self.axis == "position" and not self.inner:

@@ -15,6 +15,10 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from bench.errors import ConfigError
+from bench.yamlio import bounded
+
+#: a spec limit: finite, any sign (metrics are times, percentages and normalised efforts)
+Limit = bounded(-1e9, 1e9)
 
 DEFAULT_SPECS = Path(__file__).resolve().parents[2] / "testcases" / "specs.yaml"
 
@@ -26,9 +30,9 @@ METRICS = ("settling_time_s", "rise_time_s", "overshoot_pct", "undershoot_pct", 
 class Bound(BaseModel):
     """``max`` (required unless ``min`` alone) and optional ``min`` for a metric."""
 
-    model_config = ConfigDict(extra="forbid")
-    min: float | None = None
-    max: float | None = None
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    min: Limit | None = None
+    max: Limit | None = None
 
     @model_validator(mode="after")
     def _one(self):
@@ -42,7 +46,7 @@ class Bound(BaseModel):
 class SpecRow(BaseModel):
     """One row of the spec table (limits per metric, the command limit, where it comes from)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     source: str = "ours"
     settling_time_s: Bound | None = None
     rise_time_s: Bound | None = None
@@ -52,9 +56,9 @@ class SpecRow(BaseModel):
     effort_variation: Bound | None = None
     saturation_fraction: Bound | None = None
     saturation_longest_s: Bound | None = None
-    command_limit: float | None = Field(None, gt=0)
-    settling_abs_tol: float = Field(0.0, ge=0, description="absolute floor of the settling band "
-                                                           "[unit of the response]")
+    command_limit: bounded(0.0, 1e3, low_open=True) | None = None
+    settling_abs_tol: bounded(0.0, 1e3) = Field(0.0, description="absolute floor of the settling "
+                                                "band [unit of the response]")
 
     def bounds(self) -> dict[str, Bound]:
         return {m: getattr(self, m) for m in METRICS if getattr(self, m) is not None}
@@ -64,8 +68,8 @@ class Tolerance(BaseModel):
     """Drift tolerance: a change is drift when |Δ| > max(abs, rel·|baseline|)."""
 
     model_config = ConfigDict(extra="forbid")
-    abs: float = Field(0.0, ge=0)
-    rel: float = Field(0.0, ge=0)
+    abs: bounded(0.0, 1e9) = 0.0
+    rel: bounded(0.0, 1e3) = 0.0
 
     def allows(self, baseline: float, value: float) -> bool:
         return abs(value - baseline) <= max(self.abs, self.rel * abs(baseline)) + 1e-12

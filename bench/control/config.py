@@ -16,6 +16,11 @@ lqg        ``lq`` (+          :class:`bench.control.lq.LQServo` on Kalman estima
 ``source: paper`` marks values taken from the paper (with ``reference``: table/equation);
 ``source: ours`` marks values the paper does not give (DESIGN.md: label what is ours).
 The JSON Schema is written by ``bench schema controller``.
+
+Every number is finite and within a range checked at load (ours, listed by ``bench schema
+controller``): gains and weights up to 1e12 (LQ weights >= 0, R > 0), zeros and poles within
+1e6 rad/s, rates up to 100 kHz, delays up to 10 s, the command limit up to 1 (normalised, Sec.
+3.3.1) and the tilt limit up to 90 deg.
 """
 
 from __future__ import annotations
@@ -24,20 +29,28 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, model_validator
 
+from bench.yamlio import bounded
+
+Gain = bounded(-1e12, 1e12)
+Weight = bounded(0.0, 1e12)
+Root = bounded(-1e6, 1e6, "rad/s")
+Rate = bounded(0.0, 1e5, "Hz", low_open=True)
+Matrix = list[list[bounded(-1e12, 1e12)]]
+
 Axis = Literal["roll", "pitch", "yaw", "altitude", "position"]
 Source = Literal["paper", "ours"]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class PIDGains(_Strict):
     """Gains of one PID loop (Tables 6-7)."""
 
-    kp: float = 0.0
-    ki: float = Field(0.0, description="integral gain [1/s]")
-    kd: float = Field(0.0, description="derivative gain [s]")
+    kp: Gain = 0.0
+    ki: Gain = Field(0.0, description="integral gain [1/s]")
+    kd: Gain = Field(0.0, description="derivative gain [s]")
 
 
 class PIDSection(_Strict):
@@ -45,16 +58,17 @@ class PIDSection(_Strict):
 
     inner: PIDGains
     outer: PIDGains
-    derivative_cutoff_hz: float = Field(20.0, gt=0, description="derivative filter cut-off (ours)")
-    rate_limit: float | None = Field(None, gt=0, description="limit of the rate reference [rad/s]")
+    derivative_cutoff_hz: Rate = Field(20.0, description="derivative filter cut-off (ours)")
+    rate_limit: bounded(0.0, 1e4, "rad/s", low_open=True) | None = Field(
+        None, description="limit of the rate reference [rad/s]")
 
 
 class ZPK(_Strict):
     """C(s) = gain * prod(s - z) / prod(s - p); zeros and poles in rad/s (real, as printed)."""
 
-    gain: float
-    zeros: list[float] = Field(default_factory=list)
-    poles: list[float] = Field(default_factory=list)
+    gain: Gain
+    zeros: list[Root] = Field(default_factory=list, max_length=20)
+    poles: list[Root] = Field(default_factory=list, max_length=20)
 
     @model_validator(mode="after")
     def _proper(self):
@@ -70,14 +84,17 @@ class CompensatorSection(_Strict):
     inner: ZPK
     outer: ZPK
     method: Literal["tustin", "zoh", "matched"] = "tustin"
-    rate_limit: float | None = Field(None, gt=0, description="limit of the rate reference")
+    rate_limit: bounded(0.0, 1e4, "rad/s", low_open=True) | None = Field(
+        None, description="limit of the rate reference")
 
 
 class LQSection(_Strict):
     """LQ servo weights (Tables 8-10): state weights then the integral weight."""
 
-    Q: list[float] = Field(description="diagonal of Q, states then integrator (as printed)")
-    R: float | list[list[float]] = Field(description="input weight (must be positive definite)")
+    Q: list[Weight] = Field(max_length=10, description="diagonal of Q, states then integrator "
+                            "(as printed)")
+    R: Gain | list[list[Gain]] = Field(
+        description="input weight (must be positive definite)")
     integrator: bool = True
     predict_delay: bool = Field(False, description="predict across the plant delay (ours)")
 
@@ -85,13 +102,13 @@ class LQSection(_Strict):
 class EstimatorSection(_Strict):
     """Kalman filter (eq. 22-25, Tables 3-4; position: ours)."""
 
-    Q: float = Field(description="process noise variance w")
-    R: list[float] = Field(min_length=1, max_length=3, description="measurement variances, one "
-                           "per measured state")
+    Q: Weight = Field(description="process noise variance w")
+    R: list[bounded(0.0, 1e12, low_open=True)] = Field(
+        min_length=1, max_length=3, description="measurement variances, one per measured state")
     measure: list[Literal["angle", "rate", "accel"]] | None = Field(
         None, description="measured states (default: angle, rate for attitude (eq. 22-24); "
         "angle = height and accel for altitude (eq. 25))")
-    rate_hz: float = Field(100.0, gt=0)
+    rate_hz: Rate = 100.0
     source: Source = "paper"
     reference: str | None = None
     attitude_model: str | None = Field(
@@ -103,15 +120,16 @@ class EstimatorSection(_Strict):
 class Limits(_Strict):
     """Output limits: ``cmd`` (normalised, +-0.5, Sec. 3.3.1) or ``angle`` (position, 0.17 rad)."""
 
-    cmd: float = Field(0.5, gt=0)
-    angle_rad: float = Field(0.17, gt=0, description="position loop tilt limit (Sec. 3.4.1)")
+    cmd: bounded(0.0, 1.0, low_open=True) = 0.5
+    angle_rad: bounded(0.0, 1.5708, "rad", low_open=True) = Field(
+        0.17, description="position loop tilt limit (Sec. 3.4.1)")
 
 
 class CustomModel(_Strict):
     """A design model given as matrices (``design_model: custom``): x' = A x + B u, y = x[0]."""
 
-    A: list[list[float]]
-    B: list[list[float]]
+    A: Matrix
+    B: Matrix
 
     @model_validator(mode="after")
     def _dims(self):
@@ -133,13 +151,14 @@ class ControllerFile(_Strict):
         "motor", description="design model: motor (eq. 28-31), rigid (eq. 14-17 without the "
         "motor), double_integrator (eq. 18-19), custom (matrices in 'model')")
     model: CustomModel | None = Field(None, description="design_model custom: A and B")
-    rate_hz: float = Field(100.0, gt=0, description="controller rate [Hz] (ours: 100 Hz)")
+    rate_hz: Rate = Field(100.0, description="controller rate [Hz] (ours: 100 Hz)")
     source: Source
     reference: str | None = Field(None, description="table/equation the values come from")
     notes: str | None = None
     vehicle: str | None = Field(None, description="vehicle parameter file (default: the paper's)")
-    delay_s: float | None = Field(None, ge=0, description="plant delay the design assumes "
-                                  "(default: the vehicle's delay for the axis)")
+    delay_s: bounded(0.0, 10.0, "s") | None = Field(
+        None, description="plant delay the design assumes [s] (default: the vehicle's delay "
+                          "for the axis)")
     limits: Limits = Field(default_factory=Limits)
     pid: PIDSection | None = None
     compensator: CompensatorSection | None = None

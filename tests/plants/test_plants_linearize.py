@@ -57,7 +57,8 @@ def test_linearisation_follows_parameter_changes(quadrotor_fmu):
 def test_cli_bad_override_is_one_line(capsys):
     assert main(["plant", "linearize", "python", "--set", "ixx_kg_m2=-1"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == "bench: error: overrides: ixx_kg_m2: Input should be greater than 0, got -1.0"
+    assert err == ("bench: error: overrides: ixx_kg_m2: expected a number >= 1e-08 and <= 10000 "
+                   "kg m2, got -1.0")
     assert main(["plant", "linearize", "nothere.fmu"]) == 2
     assert "nothere.fmu: FMU not found" in capsys.readouterr().err
 

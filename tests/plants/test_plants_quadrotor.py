@@ -188,9 +188,10 @@ def test_parameters_from_a_vehicle_file(tmp_path):
 
 
 @pytest.mark.parametrize("overrides, message", [
-    ({"mass_kg": -1.0}, "mass_kg: Input should be greater than 0"),
-    ({"ixx_kg_m2": -0.02}, "ixx_kg_m2: Input should be greater than 0"),
-    ({"izz_kg_m2": 0.0}, "izz_kg_m2: Input should be greater than 0"),
+    ({"mass_kg": -1.0}, "mass_kg: expected a number >= 0.001 and <= 1000 kg, got -1.0"),
+    ({"ixx_kg_m2": -0.02}, "ixx_kg_m2: expected a number >= 1e-08 and <= 10000 kg m2, got -0.02"),
+    ({"izz_kg_m2": 0.0}, "izz_kg_m2: expected a number >= 1e-08 and <= 10000 kg m2, got 0.0"),
+    ({"mass_kg": 1e308}, "mass_kg: expected a number >= 0.001 and <= 1000 kg, got 1e+308"),
     ({"mass_kgg": 1.0}, "unknown key 'mass_kgg' (did you mean 'mass_kg'?)"),
 ])
 def test_bad_parameters_are_refused_with_a_clear_message(overrides, message):
