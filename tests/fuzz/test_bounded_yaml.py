@@ -6,7 +6,7 @@ expanded value; 1.9 GB after 25 s); ``lq.Q`` with inf, ``delay_s: 1e308`` and a 
 """
 
 import yaml
-from conftest import ROOT, base_case, write_yaml
+from fuzz_inputs import ROOT, base_case, write_yaml
 from fuzz_harness import assert_clean_error, run_bench
 
 LAUGHS = "\n".join(
