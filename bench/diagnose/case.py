@@ -24,7 +24,7 @@ from bench.cases.build import AXES, build_case
 from bench.cases.schema import load_case, resolve
 from bench.errors import ConfigError
 from bench.plants.cards import EffectSpec, ModelCard, load_card
-from bench.recording.schemas import signal_topics
+from bench.recording.mcapfile import signal_topics
 
 
 def _address_topic(block, port: str) -> str:

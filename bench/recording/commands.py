@@ -39,16 +39,17 @@ def print_info(info) -> None:
     """The human table of ``bench log info`` (stderr)."""
     from bench.review.plots import limit_text
 
-    state = "complete" if info.complete else "TRUNCATED"
+    state = "complete" if info.complete else (info.truncation or {}).get("state", "truncated").upper()
     _err(f"{info.path}: {state}, {info.size_bytes} bytes, {info.chunks} chunks, "
          f"{info.messages} messages, {_fmt(info.duration_s, ' s')} "
          f"({_fmt(info.start_s, ' s')} .. {_fmt(info.end_s, ' s')})")
     if info.truncation:
         tr = info.truncation
-        _err(f"  truncated: {tr['reason']}; recovered {tr['recovered_chunks']} complete chunks, "
+        _err(f"  {tr['state']}: {tr['reason']}; recovered {tr['recovered_chunks']} complete chunks, "
              f"{tr['recovered_messages']} messages up to t = {_fmt(tr['recovered_until_s'], ' s')}; "
-             f"{tr['unreadable_bytes']} bytes at the end unreadable. "
+             f"{tr['unreadable_bytes']} bytes unreadable. "
              f"Fix with: bench log recover {info.path} -o FIXED.mcap")
+        _err(f"  {tr['summary']}")
     _err(f"  {'topic':<28} {'count':>8} {'rate':>10}  fields")
     for t in info.topics:
         fields = ", ".join(f"{f} [{t.units[f]}]" if f in t.units else f
@@ -94,18 +95,20 @@ def info_cmd(file, as_json):
               help="Where to write the repaired log.")
 @click.option("--json", "as_json", is_flag=True, help="Print what was recovered as JSON on stdout.")
 def recover_cmd(file, output, as_json):
-    """Rewrite a truncated log (killed run) as a complete MCAP: every complete chunk is kept."""
-    from dataclasses import asdict
+    """Rewrite a truncated or damaged log as a complete MCAP: every intact chunk is kept.
 
-    from bench.recording.reader import recover
+    A damaged chunk is skipped (the chunks after it, the metrics and the summary records are
+    kept); one line says what was lost (messages, time ranges).
+    """
+    from bench.recording.recover import recover
 
     r = recover(file, output)
     if as_json:
-        click.echo(_json(asdict(r)))
+        click.echo(_json(r.to_dict()))
     else:
-        state = "was complete" if r.was_complete else f"was truncated ({r.reason})"
-        _err(f"{r.source} {state}: wrote {r.output} with {r.chunks} chunks, {r.messages} messages "
-             f"up to t = {_fmt(r.end_s, ' s')}; dropped {r.dropped_bytes} unreadable bytes")
+        lost = f"; {r.summary}" if r.summary else ""
+        _err(f"{r.source} was {r.state}: wrote {r.output} with {r.chunks} chunks, {r.messages} messages "
+             f"up to t = {_fmt(r.end_s, ' s')}{lost}")
 
 
 @log.command("export")

@@ -25,8 +25,7 @@ import numpy as np
 import orjson
 
 from bench.errors import DataError
-from bench.recording import schemas as S
-from bench.recording.mcapfile import ChunkWriter, pack_messages
+from bench.recording.mcapfile import ChunkWriter, dumps, pack_messages
 from bench.recording.reader import Log
 
 FORMAT = "bench-log-csv/1"
@@ -202,7 +201,7 @@ def import_csv(in_dir: str | Path, output: str | Path, *, chunk_s: float = 1.0) 
                 lt = _parse_ns(row[0], where)
                 d = {c: _parse(cell, k, f"{where}: column {c!r}")
                      for c, k, cell in zip(cols, kinds, row[1:]) if cell != ""}
-                msgs.append((lt, order, cid, S.dumps(d)))
+                msgs.append((lt, order, cid, dumps(d)))
     msgs.sort(key=lambda m: (m[0], m[1]))
     seq: dict[int, int] = {}
     span = round(chunk_s * 1e9)

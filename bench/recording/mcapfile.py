@@ -1,28 +1,52 @@
-"""A chunked MCAP writer that takes whole chunks of pre-encoded messages.
+"""The bench record format, defined once: topics, schemas, message layout, and the chunk writer.
 
-The ``mcap`` library's :class:`mcap.writer.Writer` builds a ``Message`` object and packs it with
-several ``struct`` calls for every message (about 6 µs each here), which alone would spend the
-recorder's whole budget (issue 6: ≤ 6 µs per message all-in).  This writer keeps the library for
-every record it writes (header, schemas, channels, chunks, indexes, statistics, footer come from
-:mod:`mcap.records`) and packs only the *message records inside a chunk* itself, in one pass per
-chunk (:func:`pack_messages`), with the message indexes built by numpy.
+Usage: the recorder, the readers and the importers take every definition of the format from here:
+``EVENTS_TOPIC``, ``METRICS_TOPIC``, ``signal_topics(block)``, ``signal_schema(...)``,
+``dumps(message)``, the binary message head (``MSG_HEAD``, ``MSG_HEAD_DTYPE``), ``pack_messages``
+and :class:`ChunkWriter` to write, :func:`index_chunk` to read a chunk's messages.
 
-Crash safety (DESIGN.md, "Recording"): schemas and channels are written in the data section
-*outside* chunks as soon as they are registered, and every chunk is flushed to the OS when it is
-written, so a process killed with SIGKILL leaves a file whose complete chunks can all be read back
-(:func:`bench.recording.reader.recover`).  Nothing is ever rewritten in place.
+**Topics and messages** (documented in the README, "Recording"):
+
+* Signal topics: ``/<block>/<group>`` for each entry of :attr:`Block.output_groups`, and
+  ``/<block>`` for the outputs in no group.  Message: ``{"tick": int, "t_ns": int, <port>: number, ...}``
+  with the ports in declaration order; each port's unit is in the schema's ``description`` and in
+  the channel metadata ``units``.
+* ``/bench/events``: ``{"tick", "t_ns", "kind", ...}``, one message per event (step, saturation
+  on/off, fault, failsafe, run_aborted ...), extra fields free.
+* ``/bench/metrics``: ``{"t_ns", "case", "verdict", "specs": [...], "metrics": {...}}`` as the case
+  runner passes it, extra fields free.
+* Raw topics written with :meth:`Recorder.write` (HIL CAN frames, serial bytes): schema inferred from
+  the first message; ``bytes`` values are base64 strings (``contentEncoding: base64``, Foxglove's
+  convention for binary data in JSON).
+
+**Writing.**  The ``mcap`` library's :class:`mcap.writer.Writer` builds a ``Message`` object and
+packs it with several ``struct`` calls for every message (about 6 µs each here), which alone would
+spend the recorder's whole budget (issue 6: ≤ 6 µs per message all-in).  :class:`ChunkWriter` keeps
+the library for every record it writes (header, schemas, channels, chunks, indexes, statistics,
+footer come from :mod:`mcap.records`) and packs only the *message records inside a chunk* itself,
+in one pass per chunk, with the message indexes built by numpy.
+
+**Crash safety** (README, "Recording and log review"): schemas and channels are written in the data
+section *outside* chunks as soon as they are registered, and every chunk is flushed to the OS when
+it is written, so a process killed with SIGKILL leaves a file whose complete chunks can all be read
+back (:mod:`bench.recording.scan`).  Nothing is ever rewritten in place.
 """
 
 from __future__ import annotations
 
+import io
 import struct
 import zlib
 from collections import defaultdict
 from pathlib import Path
 
+import base64
+
 import numpy as np
+import orjson
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
+from mcap.stream_reader import StreamReader
 from mcap.records import (
     Attachment,
     AttachmentIndex,
@@ -40,12 +64,129 @@ from mcap.records import (
 )
 
 MAGIC = b"\x89MCAP0\r\n"
+#: opcode, record length: the head of every record (MCAP spec, "Records")
+RECORD_HEAD = struct.Struct("<BQ")
 #: opcode, record length, channel id, sequence, log time, publish time (MCAP spec, "Message")
-_MSG_HEAD = struct.Struct("<BQHIQQ")
-MSG_HEAD_SIZE = _MSG_HEAD.size  # 31 bytes
+MSG_HEAD = struct.Struct("<BQHIQQ")
+MSG_HEAD_SIZE = MSG_HEAD.size  # 31 bytes
+#: the same head as a numpy record, to pack the heads of many messages at once
+MSG_HEAD_DTYPE = np.dtype([("op", "u1"), ("len", "<u8"), ("ch", "<u2"), ("seq", "<u4"), ("lt", "<u8"),
+                           ("pt", "<u8")])
+_MSG_FIELDS = struct.Struct("<HIQQ")  # the message head after opcode and length
 COMPRESSIONS = ("zstd", "lz4", "none")
 
+# -- topics, schemas and message encoding ------------------------------------------------------
+EVENTS_TOPIC = "/bench/events"
+METRICS_TOPIC = "/bench/metrics"
+SCHEMA_ENCODING = "jsonschema"
+MESSAGE_ENCODING = "json"
 
+_TICK = {"type": "integer", "description": "master tick k (t = k*h)"}
+_T_NS = {"type": "integer", "description": "simulation time t = k*h [ns]"}
+
+
+def signal_topics(block) -> list[tuple[str, tuple[str, ...]]]:
+    """``[(topic, (port, ...)), ...]`` for one block's outputs (groups first, then the rest)."""
+    names = [p.name for p in block.outputs]
+    grouped: set[str] = set()
+    out = []
+    for suffix, ports in (block.output_groups or {}).items():
+        ports = tuple(p for p in ports if p in names)
+        if ports:
+            out.append((f"/{block.name}/{suffix}", ports))
+            grouped.update(ports)
+    rest = tuple(n for n in names if n not in grouped)
+    if rest:
+        out.append((f"/{block.name}", rest))
+    return out
+
+
+def signal_schema(topic: str, fields: list[tuple[str, str]]) -> dict:
+    """JSON Schema of a signal topic; ``fields`` is ``[(port, unit), ...]``."""
+    props = {"tick": _TICK, "t_ns": _T_NS}
+    for name, unit in fields:
+        props[name] = {"type": "number", "description": f"unit: {unit}"}
+    return {"title": topic, "type": "object", "properties": props,
+            "required": list(props), "additionalProperties": False}
+
+
+EVENT_SCHEMA = {
+    "title": EVENTS_TOPIC, "type": "object",
+    "properties": {"tick": _TICK, "t_ns": _T_NS,
+                   "kind": {"type": "string",
+                            "description": "step, saturation_on, saturation_off, fault, failsafe, ..."}},
+    "required": ["t_ns", "kind"], "additionalProperties": True,
+}
+
+METRICS_SCHEMA = {
+    "title": METRICS_TOPIC, "type": "object",
+    "properties": {
+        "t_ns": _T_NS,
+        "case": {"type": "string"},
+        "verdict": {"type": "string", "description": "pass or fail"},
+        "specs": {"type": "array", "items": {"type": "object", "properties": {
+            "name": {"type": "string"}, "metric": {"type": "string"}, "value": {},
+            "limit": {}, "verdict": {"type": "string"}}}},
+        "metrics": {"type": "object"},
+    },
+    "required": ["t_ns"], "additionalProperties": True,
+}
+
+
+def _json_type(value) -> dict:
+    if isinstance(value, bool):
+        return {"type": "boolean"}
+    if isinstance(value, int):
+        return {"type": "integer"}
+    if isinstance(value, float):
+        return {"type": "number"}
+    if isinstance(value, str):
+        return {"type": "string"}
+    if isinstance(value, (bytes, bytearray, memoryview)):
+        return {"type": "string", "contentEncoding": "base64"}
+    if isinstance(value, (list, tuple)):
+        return {"type": "array"}
+    if isinstance(value, dict):
+        return {"type": "object"}
+    if hasattr(value, "dtype"):  # numpy scalar or array
+        kind = value.dtype.kind
+        if getattr(value, "ndim", 0):
+            return {"type": "array"}
+        return {"type": "integer"} if kind in "iu" else {"type": "boolean"} if kind == "b" else {"type": "number"}
+    return {}
+
+
+def inferred_schema(topic: str, sample: dict) -> dict:
+    """A permissive schema for a raw topic from its first message ``sample``."""
+    props = {k: _json_type(v) for k, v in sample.items()}
+    return {"title": topic, "type": "object", "properties": props, "additionalProperties": True}
+
+
+def _default(obj):
+    if isinstance(obj, (bytes, bytearray, memoryview)):
+        return base64.b64encode(bytes(obj)).decode("ascii")
+    if hasattr(obj, "__fspath__"):
+        return str(obj)
+    if isinstance(obj, (set, frozenset)):
+        return sorted(obj)
+    raise TypeError(f"cannot record a {type(obj).__name__} in a JSON message")
+
+
+_OPTS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS
+
+
+def dumps(obj) -> bytes:
+    """JSON-encode one message (numpy values, bytes as base64, paths as strings)."""
+    return orjson.dumps(obj, default=_default, option=_OPTS)
+
+
+def dumps_schema(schema: dict) -> bytes:
+    """Schema bytes (stable key order so files are reproducible)."""
+    return orjson.dumps(schema)
+
+
+
+# -- message records ---------------------------------------------------------------------------
 def pack_messages(channel_ids, sequences, log_times, payloads) -> tuple[bytes, np.ndarray]:
     """Pack message records for one chunk.
 
@@ -62,7 +203,7 @@ def pack_messages(channel_ids, sequences, log_times, payloads) -> tuple[bytes, n
     offsets : ndarray of int64, shape (n,)
         Offset of each record inside ``records`` (for the message indexes).
     """
-    pack = _MSG_HEAD.pack
+    pack = MSG_HEAD.pack
     op = int(Opcode.MESSAGE)
     heads = [pack(op, 22 + len(p), c, s, t, t)
              for c, s, t, p in zip(channel_ids, sequences, log_times, payloads)]
@@ -74,6 +215,63 @@ def pack_messages(channel_ids, sequences, log_times, payloads) -> tuple[bytes, n
     parts[0::2] = heads
     parts[1::2] = payloads
     return b"".join(parts), offsets
+
+
+class ChunkTable:
+    """The message records of one decompressed chunk, located by :func:`index_chunk`.
+
+    ``channel_ids``, ``sequences``, ``log_times`` (ns), ``starts`` (record offsets) and ``ends``
+    (payload ends) are int64 arrays, one entry per message in file order; ``cut`` is where the last
+    whole record ends (``len(data)`` unless the records run past the chunk); ``inner`` holds the
+    Schema and Channel records some writers put inside chunks.
+    """
+
+    __slots__ = ("data", "channel_ids", "sequences", "log_times", "starts", "ends", "cut", "inner")
+
+    def payload(self, i: int) -> memoryview:
+        return memoryview(self.data)[int(self.starts[i]) + MSG_HEAD_SIZE:int(self.ends[i])]
+
+
+def index_chunk(data: bytes) -> ChunkTable:
+    """Locate every record of a chunk's decompressed ``data`` (see :class:`ChunkTable`).
+
+    Decisions: message heads are read with ``struct`` here, not as the library's ``Message``
+    objects (``mcap.stream_reader.breakup_chunk``), which cost several µs each: a 30 s log has
+    ~300 000 messages (``benchmarks/recording.py`` prints both).  Schema and Channel records inside
+    a chunk are rare and parsed by the library.
+    """
+    unpack_rec, unpack_msg = RECORD_HEAD.unpack_from, _MSG_FIELDS.unpack_from
+    cids, seqs, lts, starts, ends, inner = [], [], [], [], [], []
+    pos, end = 0, len(data)
+    while pos + 9 <= end:
+        op, length = unpack_rec(data, pos)
+        nxt = pos + 9 + length
+        if nxt > end or (op == 0x05 and length < 22):
+            break
+        if op == 0x05:
+            cid, seq, lt, _ = unpack_msg(data, pos + 9)
+            cids.append(cid)
+            seqs.append(seq)
+            lts.append(lt)
+            starts.append(pos)
+            ends.append(nxt)
+        elif op in (0x03, 0x04):
+            reader = StreamReader(io.BytesIO(data[pos:nxt]), skip_magic=True, record_size_limit=None)
+            try:
+                rec = next(iter(reader.records))
+            except Exception:  # a damaged inner record: the chunk ends here
+                break
+            if isinstance(rec, (Schema, Channel)):
+                inner.append(rec)
+        pos = nxt
+    t = ChunkTable()
+    t.data, t.cut, t.inner = data, pos, inner
+    t.channel_ids = np.asarray(cids, dtype=np.int64)
+    t.sequences = np.asarray(seqs, dtype=np.int64)
+    t.log_times = np.asarray(lts, dtype=np.int64)
+    t.starts = np.asarray(starts, dtype=np.int64)
+    t.ends = np.asarray(ends, dtype=np.int64)
+    return t
 
 
 def _message_index(channel_id: int, log_times: np.ndarray, offsets: np.ndarray) -> bytes:

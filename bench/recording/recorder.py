@@ -21,7 +21,6 @@ wall clock when the tick's outputs were seen; ``t_ns`` in the message stays the 
 from __future__ import annotations
 
 import operator
-import struct
 import subprocess
 import time
 from pathlib import Path
@@ -31,8 +30,8 @@ import orjson
 
 from bench.cosim.master import Observer
 from bench.errors import ConfigError, DataError
-from bench.recording import schemas as S
-from bench.recording.mcapfile import MSG_HEAD_SIZE, ChunkWriter
+from bench.recording import mcapfile as fmt
+from bench.recording.mcapfile import MSG_HEAD, MSG_HEAD_DTYPE, MSG_HEAD_SIZE, ChunkWriter
 
 PROFILE = ""  # JSON messages with jsonschema schemas need no MCAP profile
 _NUM = orjson.OPT_SERIALIZE_NUMPY
@@ -61,22 +60,16 @@ class _SignalChannel:
         self.seq = 0
 
 
-#: MCAP message record header (opcode, record length, channel, sequence, log time, publish time)
-_HEAD_DTYPE = np.dtype([("op", "u1"), ("len", "<u8"), ("ch", "<u2"), ("seq", "<u4"), ("lt", "<u8"),
-                        ("pt", "<u8")])
-_MSG_HEAD = struct.Struct("<BQHIQQ")
-
-
 def _headers(cid: int, seq: np.ndarray, log_time: np.ndarray, payload_len: np.ndarray) -> list[bytes]:
     """The 31-byte record headers of m messages of one channel, packed by numpy."""
-    h = np.empty(len(seq), dtype=_HEAD_DTYPE)
+    h = np.empty(len(seq), dtype=MSG_HEAD_DTYPE)
     h["op"] = 0x05
     h["len"] = payload_len + 22
     h["ch"] = cid
     h["seq"] = seq
     h["lt"] = log_time
     h["pt"] = log_time
-    return h.view(f"V{_HEAD_DTYPE.itemsize}").tolist()
+    return h.view(f"V{MSG_HEAD_DTYPE.itemsize}").tolist()
 
 
 class _ChunkParts:
@@ -124,7 +117,7 @@ def _git_revision() -> str:
 
 def _metadata_strings(data: dict) -> dict[str, str]:
     """MCAP metadata is str -> str: strings stay as they are, anything else is JSON."""
-    return {str(k): v if isinstance(v, str) else S.dumps(v).decode() for k, v in data.items()}
+    return {str(k): v if isinstance(v, str) else fmt.dumps(v).decode() for k, v in data.items()}
 
 
 class Recorder(Observer):
@@ -202,8 +195,8 @@ class Recorder(Observer):
         self._last_t_ns = 0
         #: wall clock [ns since the epoch] when the recorder was created (``wall_clock`` log times)
         self.wall0_ns = time.time_ns()
-        self._events_cid = self._fixed_channel(S.EVENTS_TOPIC, "bench.event", S.EVENT_SCHEMA)
-        self._metrics_cid = self._fixed_channel(S.METRICS_TOPIC, "bench.metrics", S.METRICS_SCHEMA)
+        self._events_cid = self._fixed_channel(fmt.EVENTS_TOPIC, "bench.event", fmt.EVENT_SCHEMA)
+        self._metrics_cid = self._fixed_channel(fmt.METRICS_TOPIC, "bench.metrics", fmt.METRICS_SCHEMA)
 
     # -- setup ---------------------------------------------------------------------------------
     def _begin(self, metadata, attachments) -> None:
@@ -237,8 +230,8 @@ class Recorder(Observer):
 
     def _fixed_channel(self, topic: str, schema_name: str, schema: dict,
                        metadata: dict | None = None) -> int:
-        sid = self._w.add_schema(schema_name, S.SCHEMA_ENCODING, S.dumps_schema(schema))
-        cid = self._w.add_channel(topic, S.MESSAGE_ENCODING, sid, metadata)
+        sid = self._w.add_schema(schema_name, fmt.SCHEMA_ENCODING, fmt.dumps_schema(schema))
+        cid = self._w.add_channel(topic, fmt.MESSAGE_ENCODING, sid, metadata)
         self._seq[cid] = 0
         return cid
 
@@ -254,13 +247,13 @@ class Recorder(Observer):
         est_tick_bytes = 0.0
         for b in master.order:
             units = {p.name: p.unit for p in b.outputs}
-            for topic, ports in S.signal_topics(b):
+            for topic, ports in fmt.signal_topics(b):
                 known.append(topic)
                 every = b.period_ticks * self.decimation.get(topic, 1)
-                schema = S.signal_schema(topic, [(p, units[p]) for p in ports])
+                schema = fmt.signal_schema(topic, [(p, units[p]) for p in ports])
                 meta = {"block": b.name, "kind": type(b).__name__, "period_ticks": str(every),
                         "rate_hz": repr(1.0 / (every * h)),
-                        "units": S.dumps({p: units[p] for p in ports}).decode()}
+                        "units": fmt.dumps({p: units[p] for p in ports}).decode()}
                 # an output limit around an offset (controllers: ±0.5 around 0, or around the
                 # hover command for altitude), for the saturation shading of the review plots
                 limit, offset = getattr(b, "limit", None), getattr(b, "offset", 0.0)
@@ -268,9 +261,9 @@ class Recorder(Observer):
                     meta["limit"] = repr(float(limit))
                     if isinstance(offset, (int, float)) and not isinstance(offset, bool) and offset:
                         meta["offset"] = repr(float(offset))
-                sid = self._w.add_schema(f"bench{topic.replace('/', '.')}", S.SCHEMA_ENCODING,
-                                         S.dumps_schema(schema))
-                cid = self._w.add_channel(topic, S.MESSAGE_ENCODING, sid, meta)
+                sid = self._w.add_schema(f"bench{topic.replace('/', '.')}", fmt.SCHEMA_ENCODING,
+                                         fmt.dumps_schema(schema))
+                cid = self._w.add_channel(topic, fmt.MESSAGE_ENCODING, sid, meta)
                 cols = [master.offset[b.name] + b.output_index(p) for p in ports]
                 ch = _SignalChannel(topic, cid, cols, every, list(ports), order=len(self._signals))
                 self._signals.append(ch)
@@ -282,7 +275,7 @@ class Recorder(Observer):
 
             raise ConfigError(f"recorder decimation: unknown topic {unknown[0]!r}"
                               f"{nearest(unknown[0], known)}; topics: {', '.join(known)}")
-        meta = {"step_s": repr(h), "blocks": S.dumps([b.describe() for b in master.order]).decode()}
+        meta = {"step_s": repr(h), "blocks": fmt.dumps([b.describe() for b in master.order]).decode()}
         self._w.add_metadata("system", meta)
         by_time = max(1, round(self.chunk_s / h))
         by_bytes = max(1, int(self.chunk_bytes / max(est_tick_bytes, 1.0)))
@@ -364,7 +357,7 @@ class Recorder(Observer):
             for lt, order, cid, payload in pending:
                 seq = self._seq[cid]
                 self._seq[cid] = seq + 1
-                rec = _MSG_HEAD.pack(0x05, 22 + len(payload), cid, seq, lt, lt) + payload
+                rec = MSG_HEAD.pack(0x05, 22 + len(payload), cid, seq, lt, lt) + payload
                 parts.add([rec], np.array([len(rec)]), cid, np.array([lt]), order)
         self._write(parts)
 
@@ -418,7 +411,7 @@ class Recorder(Observer):
         msg = {"tick": round(t_s / self._h)} if self._h else {}
         msg.update(t_ns=t_ns, kind=str(kind))
         msg.update(fields)
-        self._queue(t_ns, 1 << 30, self._events_cid, S.dumps(msg))
+        self._queue(t_ns, 1 << 30, self._events_cid, fmt.dumps(msg))
 
     def metrics(self, data: dict, *, t_s: float | None = None) -> None:
         """Record the run's results (spec verdicts, metrics) on ``/bench/metrics`` and flush.
@@ -426,7 +419,7 @@ class Recorder(Observer):
         ``t_s`` defaults to the last recorded tick time.
         """
         t_ns = self._t_ns(t_s) if t_s is not None else self._last_t_ns
-        self._queue(t_ns, (1 << 30) + 1, self._metrics_cid, S.dumps({"t_ns": t_ns, **data}))
+        self._queue(t_ns, (1 << 30) + 1, self._metrics_cid, fmt.dumps({"t_ns": t_ns, **data}))
         self._flush()  # the verdict is worth having on disk at once
 
     def write(self, topic: str, t_ns: int, data: dict, *, tick: int | None = None) -> None:
@@ -440,12 +433,12 @@ class Recorder(Observer):
             if not topic.startswith("/"):
                 raise ConfigError(f"recorder topic {topic!r}: expected a name starting with '/'")
             cid = self._fixed_channel(topic, f"bench{topic.replace('/', '.')}",
-                                      S.inferred_schema(topic, {"tick": 0, "t_ns": 0, **data}))
+                                      fmt.inferred_schema(topic, {"tick": 0, "t_ns": 0, **data}))
             entry = self._raw[topic] = (cid, (1 << 29) + len(self._raw))
         msg = {"tick": int(tick)} if tick is not None else {}
         msg["t_ns"] = int(t_ns)
         msg.update(data)
-        self._queue(int(t_ns), entry[1], entry[0], S.dumps(msg))
+        self._queue(int(t_ns), entry[1], entry[0], fmt.dumps(msg))
 
     def finish(self, result) -> None:
         """End of the run: write the buffered chunk and the run's timing (``run`` metadata)."""

@@ -21,7 +21,7 @@ import numpy as np
 
 from bench.cases.specs import limit_text
 from bench.errors import DataError
-from bench.recording.schemas import EVENTS_TOPIC, METRICS_TOPIC
+from bench.recording.mcapfile import EVENTS_TOPIC, METRICS_TOPIC
 
 _BENCH_TOPICS = (EVENTS_TOPIC, METRICS_TOPIC)
 _SKIP_FIELDS = ("tick", "t_ns")

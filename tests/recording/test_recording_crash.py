@@ -16,7 +16,8 @@ import pytest
 
 from bench.cli import main
 from bench.errors import DataError
-from bench.recording.reader import Log, read_fields, recover
+from bench.recording.reader import Log, read_fields
+from bench.recording.recover import recover
 
 HERE = Path(__file__).parent
 

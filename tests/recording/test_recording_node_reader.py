@@ -86,7 +86,7 @@ def test_node_reader_sees_channels_schemas_counts_and_values(node_reader, loop_l
 
 
 def test_node_reader_reads_a_recovered_log(node_reader, loop_log, tmp_path):
-    from bench.recording.reader import recover
+    from bench.recording.recover import recover
 
     data = loop_log.read_bytes()
     cut = tmp_path / "cut.mcap"
@@ -95,3 +95,21 @@ def test_node_reader_reads_a_recovered_log(node_reader, loop_log, tmp_path):
     js = node_reader(tmp_path / "fixed.mcap")
     assert sum(js["counts"].values()) == r.messages > 0
     assert js["stream"]["done"] is True
+
+
+def test_node_reader_reads_a_log_recovered_from_a_damaged_chunk(node_reader, loop_log, tmp_path):
+    from mcap.reader import make_reader
+
+    from bench.recording.recover import recover
+
+    with loop_log.open("rb") as fh:
+        second = make_reader(fh).get_summary().chunk_indexes[1]
+    data = bytearray(loop_log.read_bytes())
+    data[second.chunk_start_offset + second.chunk_length - 50] ^= 0x04  # inside its compressed data
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    r = recover(bad, tmp_path / "fixed.mcap")
+    js = node_reader(tmp_path / "fixed.mcap")
+    assert r.state == "damaged" and r.losses["lost_chunks"] == 1
+    assert sum(js["counts"].values()) == r.messages == Log(loop_log).info().messages - r.losses["lost_messages"]
+    assert js["stream"]["done"] is True and js["counts"]["/bench/metrics"] == 1
