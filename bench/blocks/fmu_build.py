@@ -28,6 +28,7 @@ import zipfile
 from pathlib import Path
 
 from bench.errors import FMUError
+from bench.fmi.scratch import Scratch
 
 #: the shared framework, next to the model folders
 COMMON_DIR = Path(__file__).resolve().parents[2] / "fmus" / "common"
@@ -156,8 +157,9 @@ def build_fmu(src_dir: str | os.PathLike, *, fmi_version: int = 2, out: str | os
     if shutil.which(cc) is None:
         raise FMUError(f"C compiler {cc!r} not found on PATH (set CC or install gcc)")
 
-    with tempfile.TemporaryDirectory(prefix="bench-fmu-") as tmp:
-        tmp = Path(tmp)
+    scratch = Scratch.create(prefix="bench-fmu-build-")  # reaped by the next run if we are killed
+    try:
+        tmp = scratch.path / "fmu"  # the archive's content (the scratch also holds its lock file)
         bin_dir = tmp / "binaries" / _platform_dir(fmi_version)
         bin_dir.mkdir(parents=True)
         lib = bin_dir / (identifier + _shared_suffix())
@@ -189,6 +191,8 @@ def build_fmu(src_dir: str | os.PathLike, *, fmi_version: int = 2, out: str | os
         except BaseException:
             Path(part).unlink(missing_ok=True)
             raise
+    finally:
+        scratch.remove()
     return out
 
 

@@ -50,7 +50,7 @@ def build_cmd(src_dir, version, output, werror, as_json):
 @click.option("--json", "as_json", is_flag=True, help="Print JSON on stdout.")
 def info_cmd(file, as_json):
     """Show FMI version, capabilities and variables of FILE.fmu."""
-    from bench.blocks.fmu import describe_fmu, open_fmu
+    from bench.fmi import describe_fmu, open_fmu
 
     d = describe_fmu(open_fmu(file))
     if as_json:

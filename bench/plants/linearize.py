@@ -22,7 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.blocks.fmu_build import ensure_fmu
+from bench.cosim.system import nearest
 from bench.errors import ConfigError, FMUError
+from bench.fmi import instantiate, open_fmu
 from bench.plants.linear import AXES, PAPER_GAINS
 
 #: linearisation coordinates (all are plant outputs) and the parameters that set them initially
@@ -100,87 +103,63 @@ class PythonStepper:
 
 
 class FMUStepper:
-    """One step of the quadrotor FMU (FMI 2 or 3, via fmpy) from a given state."""
+    """One step of the quadrotor FMU (FMI 2 or 3, through :mod:`bench.fmi`) from a given state.
+
+    The archive is extracted once (bounded, contained; removed by :meth:`close`) and one
+    instance is reset before every step, so each call starts from the same parameters.
+    """
 
     def __init__(self, path: str | Path, parameters: dict[str, float] | None = None):
-        from fmpy import extract, read_model_description
-
-        from bench.blocks.fmu_build import ensure_fmu
-
         self.path = ensure_fmu(path)
         self.source = str(path)
-        md = read_model_description(str(self.path))
-        self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        missing = [n for n in (*COORDS, *INIT_PARAMS, *INPUTS, "motors_at_hover") if n not in self.vr]
-        if missing:
-            raise FMUError(f"{path}: not the bench quadrotor FMU (no variable(s) "
-                           f"{', '.join(missing)})")
-        self.parameters = dict(parameters or {})
-        for name in self.parameters:
-            if name not in self.vr:
-                from bench.cosim.system import nearest
-
-                raise ConfigError(f"{path}: unknown FMU parameter {name!r}{nearest(name, self.vr)}")
-        self.version = int(md.fmiVersion[0])
-        unzip = extract(str(self.path))
-        ident = md.coSimulation.modelIdentifier
-        if self.version == 2:
-            from fmpy.fmi2 import FMU2Slave
-
-            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident,
-                                 instanceName="linearize")
-            self.fmu.instantiate()
-        else:
-            from fmpy.fmi3 import FMU3Slave
-
-            self.fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident,
-                                 instanceName="linearize")
-            self.fmu.instantiate()
+        self.archive = open_fmu(self.path)
+        try:
+            self.vr = {v.name: v.valueReference for v in self.archive.md.modelVariables}
+            missing = [n for n in (*COORDS, *INIT_PARAMS, *INPUTS, "motors_at_hover") if n not in self.vr]
+            if missing:
+                raise FMUError(f"{path}: not the bench quadrotor FMU (no variable(s) "
+                               f"{', '.join(missing)})")
+            self.parameters = dict(parameters or {})
+            for name in self.parameters:
+                if name not in self.vr:
+                    raise ConfigError(f"{path}: unknown FMU parameter {name!r}{nearest(name, self.vr)}")
+            self.fmu = instantiate(self.archive, "linearize")
+        except BaseException:
+            self.archive.close()
+            raise
         self._fresh = True
 
     def _set(self, names, values) -> None:
-        vrs = [self.vr[n] for n in names]
-        if self.version == 2:
-            self.fmu.setReal(vrs, list(values))
-        else:
-            self.fmu.setFloat64(vrs, list(values))
+        self.fmu.set_float64([self.vr[n] for n in names], list(values))
 
     def _get(self, names) -> np.ndarray:
-        vrs = [self.vr[n] for n in names]
-        get = self.fmu.getReal if self.version == 2 else self.fmu.getFloat64
-        return np.array(get(vrs))
+        return np.array(self.fmu.get_float64([self.vr[n] for n in names]))
 
     def __call__(self, xi: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
         fmu = self.fmu
         if not self._fresh:
             fmu.reset()
         self._fresh = False
-        try:
-            if self.version == 2:
-                fmu.setupExperiment(startTime=0.0)
-            if self.parameters:
-                self._set(list(self.parameters), list(self.parameters.values()))
-            self._set(["motors_at_hover", *INIT_PARAMS], [0.0, *xi])
-            if self.version == 2:
-                fmu.enterInitializationMode()
-            else:
-                fmu.enterInitializationMode(startTime=0.0)
-            self._set(INPUTS, u)
-            fmu.exitInitializationMode()
-            fmu.doStep(0.0, h)
-        except Exception as exc:  # fmpy raises plain Exceptions with the FMI status
-            raise FMUError(f"{self.source}: FMU failed while linearising: {exc}") from None
+        if self.parameters:
+            self._set(list(self.parameters), list(self.parameters.values()))
+        self._set(["motors_at_hover", *INIT_PARAMS], [0.0, *xi])
+        fmu.enter_initialization_mode(start_time=0.0)
+        self._set(INPUTS, u)
+        fmu.exit_initialization_mode()
+        outcome = fmu.do_step(0.0, h)
+        if not outcome.completed:
+            raise FMUError(f"{self.source}: FMU stopped while linearising: {outcome.reason}"
+                           f"{fmu.last_log()}")
         return self._get(COORDS)
 
     def parameter(self, name: str) -> float:
         return float(self._get([name])[0])
 
     def close(self) -> None:
-        try:
-            self.fmu.terminate()
-        except Exception:  # noqa: BLE001 - best effort on the way out
+        """Free the instance and remove the extracted archive."""
+        with self.fmu:
             pass
-        self.fmu.freeInstance()
+        self.archive.close()
 
 
 # -- the numerics ---------------------------------------------------------------------------

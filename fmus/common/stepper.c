@@ -5,7 +5,7 @@
  * (set inputs, doStep, get outputs).  bench_step makes them in C from one ctypes call, with
  * the value-reference arrays and the block's u/y memory given once in a Stepper struct.
  * Compiled on first use by bench.blocks.fmu_build.stepper_library(); without a C compiler the
- * block falls back to three raw ctypes calls per tick.
+ * block falls back to three raw ctypes calls per tick (bench.fmi.fast).
  */
 #include <stdbool.h>
 #include <stddef.h>
@@ -17,7 +17,7 @@ typedef int (*Set3)(void *, const unsigned int *, size_t, const double *, size_t
 typedef int (*Get3)(void *, const unsigned int *, size_t, double *, size_t);
 typedef int (*Step3)(void *, double, double, bool, bool *, bool *, bool *, double *);
 
-/* mirrored by bench.blocks.fmu._Stepper -- keep the field order in sync */
+/* mirrored by bench.fmi.fast._Stepper -- keep the field order in sync */
 typedef struct {
     void *inst;
     void *set;      /* fmi2SetReal / fmi3SetFloat64 */
@@ -38,6 +38,7 @@ typedef struct {
     double last_t;  /* start of the doStep that returned non-OK (or terminate) */
     double last_h;
     double last_successful; /* FMI 3 lastSuccessfulTime */
+    int status;     /* FMI status of the call that stopped (failed != 0) */
 } Stepper;
 
 static int set_inputs(Stepper *s)
@@ -55,8 +56,9 @@ static int get_outputs(Stepper *s)
 }
 
 /* set inputs (when with_inputs), doStep(s) from t over h, get outputs.  Warnings pass (the
-   FMU's logger has the message); returns the first status > Warning, or 0 with s->terminate
-   set; s->failed says which call stopped (0 none, 1 set, 2 doStep, 3 get). */
+   FMU's logger has the message); returns 0 when every call succeeded, the first status >
+   Warning, or -1 when the FMU asked to terminate (s->terminate set); s->failed says which
+   call stopped (0 none, 1 set, 2 doStep, 3 get) and s->status its FMI status. */
 int bench_step(Stepper *s, double t, double h, int with_inputs)
 {
     int status, k, n = s->substeps > 0 ? s->substeps : 1;
@@ -67,6 +69,7 @@ int bench_step(Stepper *s, double t, double h, int with_inputs)
     s->terminate = 0;
     if (with_inputs && (status = set_inputs(s)) > 1) {
         s->failed = 1;
+        s->status = status;
         return status;
     }
     for (k = 0; k < n; k++) {
@@ -79,14 +82,16 @@ int bench_step(Stepper *s, double t, double h, int with_inputs)
         }
         if (status > 1 || term) {
             s->failed = 2;
+            s->status = status;
             s->terminate = term;
             s->last_t = tk;
             s->last_h = hs;
-            return status > 1 ? status : 0;
+            return status > 1 ? status : -1;
         }
     }
     if ((status = get_outputs(s)) > 1) {
         s->failed = 3;
+        s->status = status;
         return status;
     }
     return 0;
@@ -100,10 +105,12 @@ int bench_io(Stepper *s)
     s->failed = 0;
     if ((status = set_inputs(s)) > 1) {
         s->failed = 1;
+        s->status = status;
         return status;
     }
     if ((status = get_outputs(s)) > 1) {
         s->failed = 3;
+        s->status = status;
         return status;
     }
     return 0;

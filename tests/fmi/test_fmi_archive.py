@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from bench.blocks.fmu import FMUBlock, open_fmu, safe_extract
+from bench.blocks.fmu import FMUBlock
+from bench.fmi import open_fmu, safe_extract
 from bench.blocks.fmu_build import ensure_fmu
 from bench.cosim.master import Master
 from bench.cosim.system import System
