@@ -13,7 +13,9 @@ and warnings go to stderr.  Exit codes: 0 ok/pass, 1 spec failed, 2 error.  Any
 from __future__ import annotations
 
 import importlib
+import signal
 import sys
+import threading
 
 import click
 
@@ -72,6 +74,10 @@ def main(argv: list[str] | None = None) -> int:
     """Run the CLI; turn bench errors into one line and exit code 2."""
     from bench.errors import BenchError
 
+    if hasattr(signal, "SIGXFSZ") and threading.current_thread() is threading.main_thread():
+        # a file size limit (ulimit -f) then fails the write with EFBIG, which the recorder
+        # reports in one line, instead of killing the process with a core dump
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     try:
         # non-standalone click returns the code of ctx.exit(code) instead of raising it
         code = cli.main(args=argv, prog_name="bench", standalone_mode=False)

@@ -34,7 +34,10 @@ back (:mod:`bench.recording.scan`).  Nothing is ever rewritten in place.
 
 from __future__ import annotations
 
+import errno
+import functools
 import io
+import os
 import struct
 import zlib
 from collections import defaultdict
@@ -47,6 +50,8 @@ import orjson
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.stream_reader import StreamReader
+
+from bench.errors import BenchError
 from mcap.records import (
     Attachment,
     AttachmentIndex,
@@ -283,6 +288,53 @@ def _message_index(channel_id: int, log_times: np.ndarray, offsets: np.ndarray) 
     return struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + len(body), channel_id, len(body)) + body
 
 
+class RecordingError(BenchError, OSError):
+    """Writing a log failed (disk full, file size limit, I/O error): one line, exit 2.
+
+    Raised by :class:`ChunkWriter` (so by the recorder) at the first failed write.  The message
+    names the file, what the OS said, how much was written, and where the readable part is:
+    ``partial_path`` (``<name>.partial.mcap``), finalised with its summary when that still fit
+    (``finalised``), otherwise a truncated log that ``bench log recover`` reads.  The case runner
+    catches it to leave no result file that looks like this run's.
+
+    Attributes: ``path`` (the log as named), ``partial_path``, ``finalised`` (bool), ``errno``,
+    ``chunks`` and ``messages`` (written before the failure).
+    """
+
+    def __init__(self, message: str, *, path: Path, partial_path: Path, finalised: bool,
+                 errno: int | None, chunks: int, messages: int):
+        super().__init__(message)
+        self.path, self.partial_path, self.finalised = path, partial_path, finalised
+        self.errno, self.chunks, self.messages = errno, chunks, messages
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+def partial_path(path: Path) -> Path:
+    """``logs/run.mcap`` -> ``logs/run.partial.mcap``: the name of a log whose writing failed."""
+    return path.with_name(f"{path.stem}.partial{path.suffix or '.mcap'}")
+
+
+def _io(method):
+    """Run a writer method; the first OSError becomes :meth:`ChunkWriter._fail`'s RecordingError."""
+
+    @functools.wraps(method)
+    def guarded(self, *args, **kwargs):
+        if self.failure is not None:
+            raise self.failure
+        try:
+            out = method(self, *args, **kwargs)
+        except OSError as exc:
+            if isinstance(exc, RecordingError) or self._finalising:
+                raise
+            raise self._fail(exc) from None
+        self._good_end = self._pos  # everything up to here is whole records on disk
+        return out
+
+    return guarded
+
+
 class ChunkWriter:
     """Append-only MCAP writer whose unit of message writing is a chunk.
 
@@ -293,6 +345,20 @@ class ChunkWriter:
     compression : {"zstd", "lz4", "none"}
         Chunk compression.  zstd level 1 costs about as much as lz4 here and compresses the JSON
         payloads about 3x; both are read by Foxglove, PlotJuggler and the ``@mcap`` readers.
+
+    Raises
+    ------
+    RecordingError
+        From any method, at the first failed write (disk full, ``EFBIG``, ``EIO``).
+
+    Decisions
+    ---------
+    The file is written unbuffered (each record group is one ``write`` to the OS), so a SIGKILL
+    loses nothing already written and a failed write leaves no half-flushed buffer behind.  On a
+    failed write the file is cut back to its last whole record, the summary and footer are written
+    if they still fit (a few kB: usually they do on a full disk, since the cut frees the failed
+    chunk's blocks; never under a file size limit), and the file is renamed to
+    ``<name>.partial.mcap`` either way: a partial log must not pass for a whole run's.
     """
 
     def __init__(self, path: str | Path, *, compression: str = "zstd"):
@@ -310,7 +376,7 @@ class ChunkWriter:
             self._compress = lz4.frame.compress
         else:
             self._compress = None
-        self._fh = open(self.path, "wb")
+        self._fh = open(self.path, "wb", buffering=0)
         self._rb = RecordBuilder()
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
@@ -322,60 +388,118 @@ class ChunkWriter:
         self.start_time: int | None = None
         self.end_time = 0
         self.closed = False
+        #: the RecordingError of the first failed write (then every method raises it again)
+        self.failure: RecordingError | None = None
+        self._finalising = False
+        self._started = False
+        self._pos = 0  # bytes written
+        self._good_end = 0  # end of the last whole record group
 
-    # -- records outside chunks ----------------------------------------------------------------
+    # -- writing -------------------------------------------------------------------------------
+    def _put(self, data) -> None:
+        """Write all of ``data`` (a raw file may take part of it at the edge of a full disk)."""
+        mv = memoryview(data)
+        while len(mv):
+            n = self._fh.write(mv)
+            self._pos += n
+            mv = mv[n:]
+
     def _emit(self, record) -> int:
         """Write one library record now; return its offset."""
-        offset = self._fh.tell()
+        offset = self._pos
         record.write(self._rb)
-        self._fh.write(self._rb.end())
+        self._put(self._rb.end())
         return offset
 
-    def start(self, *, profile: str = "", library: str = "") -> None:
-        self._fh.write(MAGIC)
-        self._emit(Header(profile=profile, library=library))
-        self._fh.flush()
+    def _fail(self, exc: OSError) -> RecordingError:
+        """Cut back to whole records, finalise if it fits, rename to ``.partial``; the error."""
+        self._finalising = True
+        finalised = False
+        try:
+            if self._started:
+                try:
+                    self._fh.truncate(self._good_end)
+                    self._fh.seek(self._good_end)
+                    self._pos = self._good_end
+                    self._write_summary()
+                    finalised = True
+                except OSError:
+                    try:
+                        self._fh.truncate(self._good_end)
+                    except OSError:
+                        pass
+        finally:
+            try:
+                self._fh.close()
+            except OSError:
+                pass
+            self.closed = True
+        target = partial_path(self.path)
+        try:
+            os.replace(self.path, target)
+        except OSError:
+            target = self.path
+        what = exc.strerror or str(exc) or type(exc).__name__
+        code = errno.errorcode.get(exc.errno, "") if exc.errno else ""
+        state = ("finalised with its summary" if finalised
+                 else f"no summary fitted: `bench log recover {target} -o FIXED.mcap` reads it")
+        self.failure = RecordingError(
+            f"{self.path}: recording stopped: {what}{f' ({code})' if code else ''} after "
+            f"{self.chunk_count} chunks, {self.message_count} messages; the part written is "
+            f"{target} ({state})",
+            path=self.path, partial_path=target, finalised=finalised, errno=exc.errno,
+            chunks=self.chunk_count, messages=self.message_count)
+        return self.failure
 
+    # -- records outside chunks ----------------------------------------------------------------
+    @_io
+    def start(self, *, profile: str = "", library: str = "") -> None:
+        self._put(MAGIC)
+        self._emit(Header(profile=profile, library=library))
+        self._started = True
+
+    @_io
     def add_schema(self, name: str, encoding: str, data: bytes, *, schema_id: int | None = None) -> int:
         sid = schema_id if schema_id is not None else len(self.schemas) + 1
         schema = Schema(id=sid, name=name, encoding=encoding, data=data)
-        self.schemas[sid] = schema
         self._emit(schema)
+        self.schemas[sid] = schema
         return sid
 
+    @_io
     def add_channel(self, topic: str, message_encoding: str, schema_id: int,
                     metadata: dict[str, str] | None = None, *, channel_id: int | None = None) -> int:
         cid = channel_id if channel_id is not None else len(self.channels) + 1
         channel = Channel(id=cid, topic=topic, message_encoding=message_encoding,
                           schema_id=schema_id, metadata=dict(metadata or {}))
-        self.channels[cid] = channel
         self._emit(channel)
-        self._fh.flush()
+        self.channels[cid] = channel
         return cid
 
+    @_io
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         rec = Metadata(name=name, metadata=dict(data))
         offset = self._emit(rec)
-        self._metadata_indexes.append(MetadataIndex(offset=offset, length=self._fh.tell() - offset,
-                                                    name=name))
-        self._fh.flush()
+        self._metadata_indexes.append(MetadataIndex(offset=offset, length=self._pos - offset, name=name))
 
+    @_io
     def add_attachment(self, name: str, media_type: str, data: bytes, *, log_time: int = 0,
                        create_time: int = 0) -> None:
         rec = Attachment(create_time=create_time, log_time=log_time, name=name,
                          media_type=media_type, data=bytes(data))
         offset = self._emit(rec)
         self._attachment_indexes.append(AttachmentIndex(
-            offset=offset, length=self._fh.tell() - offset, create_time=create_time,
+            offset=offset, length=self._pos - offset, create_time=create_time,
             log_time=log_time, data_size=len(rec.data), name=name, media_type=media_type))
-        self._fh.flush()
 
     # -- chunks --------------------------------------------------------------------------------
+    @_io
     def write_chunk(self, channel_ids: np.ndarray, log_times: np.ndarray, records: bytes,
                     offsets: np.ndarray) -> None:
         """Write one chunk of packed message records (:func:`pack_messages`) and its indexes.
 
         ``channel_ids``, ``log_times`` and ``offsets`` describe each message (int arrays, length n).
+        The chunk reaches the OS before this returns: a SIGKILL after it cannot lose it.
         """
         n = len(channel_ids)
         if n == 0:
@@ -388,10 +512,8 @@ class ChunkWriter:
                       message_end_time=t1, uncompressed_crc=zlib.crc32(records),
                       uncompressed_size=len(records))
         chunk_offset = self._emit(chunk)
-        chunk_length = self._fh.tell() - chunk_offset
-        index_start = self._fh.tell()
-        index_offsets = {}
-        parts = []
+        index_start = self._pos
+        index_offsets, counts, parts = {}, {}, []
         pos = index_start
         # group the messages by channel (stable: each index stays in file order)
         by_cid = np.argsort(channel_ids, kind="stable")
@@ -402,32 +524,31 @@ class ChunkWriter:
             sel = by_cid[a:b]
             rec = _message_index(cid, log_times[sel], offsets[sel])
             index_offsets[cid] = pos
+            counts[cid] = b - a
             pos += len(rec)
             parts.append(rec)
-            self.counts[cid] += b - a
-        self._fh.write(b"".join(parts))
+        self._put(b"".join(parts))
+        # only a chunk written whole (indexes included) is counted in the summary
+        for cid, k in counts.items():
+            self.counts[cid] += k
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=t0, message_end_time=t1, chunk_start_offset=chunk_offset,
-            chunk_length=chunk_length, message_index_offsets=index_offsets,
+            chunk_length=index_start - chunk_offset, message_index_offsets=index_offsets,
             message_index_length=pos - index_start, compression=self.compression,
             compressed_size=len(data), uncompressed_size=len(records)))
         self.message_count += n
         self.start_time = t0 if self.start_time is None else min(self.start_time, t0)
         self.end_time = max(self.end_time, t1)
-        # hand the chunk to the OS now: a SIGKILL after this line cannot lose it
-        self._fh.flush()
 
     @property
     def chunk_count(self) -> int:
         return len(self._chunk_indexes)
 
     # -- end -----------------------------------------------------------------------------------
-    def finish(self) -> None:
-        """Write the summary section and footer and close the file (MCAP spec, "Summary")."""
-        if self.closed:
-            return
+    def _write_summary(self) -> None:
+        """DataEnd, the summary section, footer and magic (MCAP spec, "Summary")."""
         self._emit(DataEnd(data_section_crc=0))
-        summary_start = self._fh.tell()
+        summary_start = self._pos
         rb = RecordBuilder()
         offsets: list[SummaryOffset] = []
 
@@ -457,15 +578,25 @@ class ChunkWriter:
         summary = rb.end()
         crc = zlib.crc32(summary)
         crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), crc)
-        self._fh.write(summary)
+        self._put(summary)
         self._emit(Footer(summary_start=summary_start, summary_offset_start=summary_offset_start,
                           summary_crc=crc))
-        self._fh.write(MAGIC)
+        self._put(MAGIC)
+
+    @_io
+    def finish(self) -> None:
+        """Write the summary section and footer and close the file."""
+        if self.closed:
+            return
+        self._write_summary()
         self._fh.close()
         self.closed = True
 
     def abandon(self) -> None:
         """Close the file without a summary (it stays readable as a truncated log)."""
         if not self.closed:
-            self._fh.close()
+            try:
+                self._fh.close()
+            except OSError:
+                pass
             self.closed = True

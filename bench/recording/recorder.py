@@ -145,6 +145,13 @@ class Recorder(Observer):
         time their tick was seen; events and raw frames, whose ``t_s``/``t_ns`` count from the
         recorder's creation, get ``wall0_ns + t_ns``.  ``t_ns`` in the message stays as given.
 
+    Raises
+    ------
+    RecordingError
+        (:mod:`bench.recording.mcapfile`) at the first failed write: disk full, file size limit,
+        I/O error.  The part written is kept as ``<name>.partial.mcap``; later calls are no-ops
+        (``finish``, ``close``) or raise the same error (``event``, ``metrics``, ``write``).
+
     Examples
     --------
     >>> with Recorder("logs/run.mcap", metadata={"case": "roll_lqg", "seed": 1}) as rec:  # doctest: +SKIP
@@ -398,6 +405,8 @@ class Recorder(Observer):
             self._flush()
 
     def _check_open(self) -> None:
+        if self._w.failure is not None:
+            raise self._w.failure  # the disk filled up earlier: say it again, once per caller
         if self._w.closed:
             raise DataError(f"{self.path}: the recorder is closed")
 
