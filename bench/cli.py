@@ -66,8 +66,19 @@ class LazyGroup(click.Group):
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="bench")
-def cli():
+@click.option("--trust", "trusted", multiple=True, metavar="MODULE",
+              help="Trust this workspace module's plant classes (repeatable; see README: "
+                   "trusted code). Files never run code that is not trusted.")
+def cli(trusted):
     """bench: co-simulation and HIL test bench for quadrotor flight controllers."""
+    if trusted:
+        import os
+
+        from bench.blocks.trust import ENV, Trust
+
+        Trust.from_environment(trusted)  # refuse a malformed name here, in one line
+        # the processes bench starts (emulated rig, local workers) inherit the trust this way
+        os.environ[ENV] = ",".join([*trusted, *filter(None, os.environ.get(ENV, "").split(","))])
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -32,6 +32,10 @@ Two ways to use it:
   ``inputs``, ``outputs``, ``x0``, ``feedthrough`` attributes), from Python
   (``PythonPlant("p", model=obj)``) or YAML (``kind: python_plant``, ``params: {model:
   "package.module:Class", model_params: {...}}``; the class is instantiated with ``model_params``).
+  A model named by a string loads only if trusted (:func:`bench.blocks.trust.resolve_plant`:
+  bench itself, a ``bench.plants`` entry point, or a workspace module the user trusts) and must
+  be a class with ``f`` and ``g``; declare its ``inputs``/``outputs`` as class attributes so
+  ``bench run --check`` can check the wiring without instantiating it.
 
 ``f`` returns the state derivative (array-like, shape (n,)); ``g`` returns the outputs
 (array-like, shape (n_outputs,)).  ``x`` and ``u`` are float64 arrays the plant must not keep
@@ -40,28 +44,26 @@ references to between calls.
 
 from __future__ import annotations
 
-import importlib
-
 import numpy as np
 
+from bench.blocks.trust import current, resolve_plant
 from bench.cosim.block import Block, Port, ports
-from bench.errors import ConfigError
+from bench.errors import ConfigError, SimulationError
 
 
-def _import(spec: str):
-    module, sep, attr = spec.partition(":")
-    if not sep or not module or not attr:
-        raise ConfigError(f"model: expected 'package.module:Name', got {spec!r}")
-    try:
-        obj = importlib.import_module(module)
-    except ImportError as exc:
-        raise ConfigError(f"model {spec!r}: cannot import module {module!r}: {exc}") from None
-    for part in attr.split("."):
-        try:
-            obj = getattr(obj, part)
-        except AttributeError:
-            raise ConfigError(f"model {spec!r}: module {module!r} has no attribute {attr!r}") from None
-    return obj
+class _Unrun:
+    """A plant class under ``--check``: its class attributes, and ``f``/``g`` that refuse to run."""
+
+    def __init__(self, cls):
+        self.cls = cls
+        for attr in ("inputs", "outputs", "x0", "feedthrough"):
+            if hasattr(cls, attr):
+                setattr(self, attr, getattr(cls, attr))
+
+    def f(self, t, x, u):
+        raise SimulationError(f"plant {self.cls.__name__}: not run under --check")
+
+    g = f
 
 
 def _port_list(value) -> tuple[Port, ...]:
@@ -79,8 +81,9 @@ class PythonPlant(Block):
         Block name.
     model : object or str, optional
         Object providing ``f(t, x, u)`` and ``g(t, x, u)`` (and optionally ``inputs``, ``outputs``,
-        ``x0``, ``feedthrough``), or ``"package.module:Name"`` naming a class (instantiated with
-        ``model_params``) or such an object.  ``None``: the subclass itself provides them.
+        ``x0``, ``feedthrough``), or ``"package.module:Class"`` / a ``bench.plants`` entry-point
+        name naming a trusted plant class (instantiated with ``model_params``; under ``--check``
+        checked but not instantiated).  ``None``: the subclass itself provides them.
     model_params : dict, optional
         Keyword arguments for the model class named by a string ``model``.
     substeps : int
@@ -102,9 +105,14 @@ class PythonPlant(Block):
                  substeps: int = 1, x0=None, inputs=None, outputs=None,
                  feedthrough: bool | None = None, period_ticks: int = 1):
         if isinstance(model, str):
-            model = _import(model)
-            if isinstance(model, type):
-                model = model(**(model_params or {}))
+            cls = resolve_plant(model)  # refuses untrusted code before importing it
+            if current().run_plant_code:
+                try:
+                    model = cls(**(model_params or {}))
+                except TypeError as exc:
+                    raise ConfigError(f"model_params: {cls.__name__}: {str(exc)[:160]}") from None
+            else:  # --check: the class's declared ports stand in for an instance
+                model = _Unrun(cls)
         elif model_params:
             raise ConfigError("model_params is only used with a model given as 'module:Name'")
         self.model = model

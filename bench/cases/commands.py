@@ -8,6 +8,8 @@ from pathlib import Path
 
 import click
 
+from bench.cases.scheduler import scheduler_options
+
 
 def _console():
     from rich.console import Console
@@ -86,23 +88,25 @@ def run(case_file, as_json, no_record, output, check_only):
 @click.option("--update-baseline", type=click.Path(dir_okay=False), help="Write the metrics as a baseline.")
 @click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True,
               help="Local worker processes.")
-@click.option("--scheduler", help="Address of a running Dask scheduler, e.g. tcp://127.0.0.1:8786.")
+@scheduler_options
 @click.option("--compare", is_flag=True, help="Print the paper's controller comparisons (Fig. 44-46).")
 @click.option("--no-record", is_flag=True, help="Do not write MCAP logs.")
 @click.option("--json", "as_json", is_flag=True, help="Print all results as JSON on stdout.")
-def regress(target, junit, html_out, baseline, update_baseline, workers, scheduler, compare, no_record,
-            as_json):
+def regress(target, junit, html_out, baseline, update_baseline, workers, scheduler, tls_ca, tls_cert,
+            tls_key, compare, no_record, as_json):
     """Run every case under TARGET; exit 0 when each meets its expectation, 1 otherwise, 2 on error."""
     from rich.table import Table
 
     from bench.cases import regression as rg
+    from bench.cases.scheduler import from_options
     from bench.cases.specs import load_spec_table
     from bench.cli import exit_with
 
+    scheduler = from_options(scheduler, tls_ca, tls_cert, tls_key)
     paths = rg.find_cases(target)
     console = _console()
     console.print(f"running {len(paths)} cases "
-                  + (f"on {scheduler}" if scheduler else f"with {workers} worker(s)"))
+                  + (f"on {scheduler.address}" if scheduler else f"with {workers} worker(s)"))
 
     def progress(done, total, r):
         mark = "ok " if r.ok else ("ERR" if r.verdict == "error" else "BAD")

@@ -61,9 +61,21 @@ def run_case_dict(path: str, record: bool = True) -> dict:
                       wall_s=time.perf_counter() - t0).as_dict()
 
 
+def _trusted_call(trust, func, *args):
+    """Run ``func(*args)`` under the client's :class:`~bench.blocks.trust.Trust` (the worker
+    re-checks every plant the task names against it; its own environment adds nothing)."""
+    from bench.blocks.trust import trusting
+
+    with trusting(trust):
+        return func(*args)
+
+
 def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None = None,
                  progress=None) -> list:
     """``[func(*item) for item in items]`` on local processes or a Dask cluster, in input order.
+
+    Every task carries the trust in force here (:func:`bench.blocks.trust.current`): a worker
+    imports exactly the plant code this process would.
 
     Parameters
     ----------
@@ -73,11 +85,15 @@ def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None =
         Argument tuples.
     workers : int
         Local worker processes (1 = in this process, serially).
-    scheduler : str, optional
-        Address of a running Dask scheduler (``tcp://127.0.0.1:8786``); overrides ``workers``.
+    scheduler : str or bench.cases.scheduler.Scheduler, optional
+        A running Dask scheduler (``tcp://127.0.0.1:8786``, or a :class:`Scheduler` with TLS
+        files); overrides ``workers``.  An empty or malformed address is an error.
     progress : callable(done, total, index, value), optional
         Called as each item finishes.
     """
+    from bench.blocks.trust import current
+
+    trust = current()
     out: dict[int, object] = {}
 
     def done(i, value):
@@ -85,15 +101,16 @@ def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None =
         if progress:
             progress(len(out), len(items), i, value)
 
-    if scheduler:
-        from distributed import Client, as_completed
+    if scheduler is not None:
+        from distributed import as_completed
 
+        from bench.cases.scheduler import Scheduler, scheduler as parse_scheduler
+
+        sched = scheduler if isinstance(scheduler, Scheduler) else parse_scheduler(scheduler)
+        client = sched.client()
         try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as exc:
-            raise ConfigError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
-        try:
-            futs = {client.submit(func, *args, pure=False): i for i, args in enumerate(items)}
+            futs = {client.submit(_trusted_call, trust, func, *args, pure=False): i
+                    for i, args in enumerate(items)}
             for fut in as_completed(futs):
                 done(futs[fut], fut.result())
         finally:
@@ -104,7 +121,7 @@ def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None =
 
         ctx = multiprocessing.get_context("spawn")  # fork + threads (BLAS, FMUs) is unsafe
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futs = {pool.submit(func, *args): i for i, args in enumerate(items)}
+            futs = {pool.submit(_trusted_call, trust, func, *args): i for i, args in enumerate(items)}
             for fut in done_iter(futs):
                 done(futs[fut], fut.result())
     else:
@@ -113,7 +130,7 @@ def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None =
     return [out[i] for i in range(len(items))]
 
 
-def run_suite(paths: list[Path], *, workers: int = 1, scheduler: str | None = None,
+def run_suite(paths: list[Path], *, workers: int = 1, scheduler=None,
               record: bool = True, progress=None) -> list[CaseResult]:
     """Run every case in ``paths`` (see :func:`parallel_map`); results in the order of ``paths``.
 

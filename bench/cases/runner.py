@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import bench
+from bench.blocks.trust import current, trusting
 from bench.cases.build import build_case
 from bench.cases.metrics import DEFINITION_VERSION, step_metrics
 from bench.cases.result import CaseResult
@@ -82,10 +83,15 @@ def record_path(case: Case, case_file) -> Path | None:
 
 
 def check_case(case_file: str | Path) -> Master:
-    """Load, validate and build a case without running it (``bench run --check``)."""
-    case = load_case(case_file)
-    spec_row(case, case_file)
-    return Master(build_case(case, case_file).system)
+    """Load, validate and build a case without running it (``bench run --check``).
+
+    Plant code is never run: a Python plant's class is checked (and only a trusted module
+    imported) but not instantiated (:meth:`bench.blocks.trust.Trust.checking_only`).
+    """
+    with trusting(current().checking_only()):
+        case = load_case(case_file)
+        spec_row(case, case_file)
+        return Master(build_case(case, case_file).system)
 
 
 def run_case(case_file: str | Path, *, record: bool = True, progress: bool = False,

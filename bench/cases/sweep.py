@@ -149,7 +149,7 @@ def nominal_values(case: Case, case_file) -> dict[str, float]:
 
 
 def sweep(case_file: str | Path, *, samples: int, seed: int = 0, workers: int = 1,
-          scheduler: str | None = None, extra: dict[str, Dispersion] | None = None,
+          scheduler=None, extra: dict[str, Dispersion] | None = None,
           worst: int = 5, progress=None) -> SweepResult:
     """Run ``samples`` dispersed copies of the case and summarise them."""
     import time

@@ -6,24 +6,29 @@ import json
 
 import click
 
+from bench.cases.scheduler import scheduler_options
+
 
 @click.command("sweep")
 @click.argument("case_file", type=click.Path(exists=True, dir_okay=False))
 @click.option("--samples", type=click.IntRange(1, 1_000_000), default=100, show_default=True)
 @click.option("--seed", type=click.IntRange(0), default=0, show_default=True, help="Base seed of the sweep.")
 @click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True)
-@click.option("--scheduler", help="Address of a running Dask scheduler.")
+@scheduler_options
 @click.option("--disperse", multiple=True, metavar="NAME=SPEC",
               help="e.g. ixx_kg_m2=uniform_rel:0.3, delay_s=uniform:0.04:0.1 (repeatable).")
 @click.option("--worst", type=click.IntRange(0), default=5, show_default=True, help="Worst cases to list.")
 @click.option("--replay", "replay_seed", type=int, help="Re-run the one sample with this seed.")
 @click.option("--json", "as_json", is_flag=True)
-def sweep(case_file, samples, seed, workers, scheduler, disperse, worst, replay_seed, as_json):
+def sweep(case_file, samples, seed, workers, scheduler, tls_ca, tls_cert, tls_key, disperse, worst,
+          replay_seed, as_json):
     """Fly CASE_FILE SAMPLES times with dispersed parameters; report the spec pass probability."""
     from rich.console import Console
 
     from bench.cases import sweep as sw
+    from bench.cases.scheduler import from_options
 
+    scheduler = from_options(scheduler, tls_ca, tls_cert, tls_key)
     console = Console(stderr=True, highlight=False)
     extra = dict(sw.parse_dispersion(d) for d in disperse)
     if replay_seed is not None:

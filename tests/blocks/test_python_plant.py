@@ -2,12 +2,15 @@
 
 import math
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from bench.blocks.math import Gain
 from bench.blocks.python_plant import PythonPlant, rk4
 from bench.blocks.sources import Step
+from bench.blocks.trust import Trust, trusting
 from bench.cosim.block import Port, ports
 from bench.cosim.master import Master
 from bench.cosim.system import System
@@ -80,7 +83,8 @@ def test_wrapped_object_from_python_and_from_a_module_path():
     np.testing.assert_allclose(r["osc.pos"], np.cos(2.0 * t), atol=1e-10)
     np.testing.assert_allclose(r["osc.vel"], -2.0 * np.sin(2.0 * t), atol=1e-10)
     assert [p.unit for p in a.outputs] == ["m", "m/s"] and a.inputs[0].default == 0.0
-    b = PythonPlant("osc", model=f"{__name__}:Oscillator", model_params={"omega": 3.0})
+    with trusting(Trust(str(Path(__file__).parent), (__name__,))):  # this file is the workspace
+        b = PythonPlant("osc", model=f"{__name__}:Oscillator", model_params={"omega": 3.0})
     assert b.model.omega == 3.0 and b.x_init.tolist() == [1.0, 0.0]
 
 
@@ -119,7 +123,7 @@ def test_state_roundtrip_and_substep_validation():
         Lag("p", substeps=0)
     with pytest.raises(ConfigError, match="no method"):
         PythonPlant("p", model=object())
-    with pytest.raises(ConfigError, match="cannot import"):
+    with pytest.raises(ConfigError, match="'no_such_module_xyz' is not trusted, so it is not imported"):
         PythonPlant("p", model="no_such_module_xyz:Thing")
 
 

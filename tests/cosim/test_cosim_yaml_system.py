@@ -6,6 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bench.blocks.trust import Trust, trusting
+
 from bench.cosim.master import Master
 from bench.cosim.yaml_system import SystemFile, load_system, system_from_dict
 from bench.errors import ConfigError, ValidationErrors
@@ -198,5 +200,6 @@ def test_python_plant_kind_from_yaml(tmp_path):
             params: {{model: "{__name__}:Decay", model_params: {{a: 2.0}}, substeps: 2}}
         connections: [zero.y -> p.u]
         """)
-    r = Master(load_system(p)).run(1.0)
+    with trusting(Trust(str(Path(__file__).parent), (__name__,))):  # this file is the workspace
+        r = Master(load_system(p)).run(1.0)
     np.testing.assert_allclose(r["p.y"], np.exp(-2.0 * r.time), rtol=1e-8)
