@@ -22,3 +22,4 @@ hil:
   esc: {protocol: dronecan, node_id: 100, priority: 16, motors: [0, 1, 2, 3]}
   imu: {baud: 115200, mode: ndof}
   limits: {max_command: 1.0, ramp_per_s: 20.0}
+  envelope: {max_roll_rad: 0.785, max_pitch_rad: 0.785, max_rate_rad_s: 6.0}   # attitude_limit (45 deg)

@@ -106,7 +106,8 @@ class CanLink:
                 self.bus.send(msg, timeout=self.send_timeout_s if timeout is None else timeout)
         except (can.CanError, OSError, ValueError, AttributeError) as exc:  # AttributeError: closed
             self.send_errors += 1
-            self.last_error = f"{type(exc).__name__}: {exc}"
+            cause = f" ({type(exc.__cause__).__name__}: {exc.__cause__})" if exc.__cause__ else ""
+            self.last_error = f"{type(exc).__name__}: {exc}{cause}"
             return False
         self.sent += 1
         if self.hook is not None:

@@ -2,9 +2,10 @@
 
 Many CAN ESCs (and the bench's own frames) are described by a DBC file: byte-aligned signals with
 a scale and offset.  DroneCAN cannot be described this way (bit-streamed fields, node id in the
-CAN id), hence two protocol modules with the same small interface as
-:class:`bench.hil.dronecan_esc.DroneCanCodec`: ``raw_command(values)`` gives frames,
-``feed(can_id, data, t_ns)`` returns an :class:`~bench.hil.dronecan_esc.EscStatus` or ``None``.
+CAN id), hence two implementations of :class:`bench.hil.esc_codec.EscCodec`:
+``raw_command(values)`` gives frames, ``feed(can_id, data, t_ns)`` returns an
+:class:`~bench.hil.esc_codec.EscStatus` or ``None``.  The DBC protocol has no node heartbeat
+(``node_status`` keeps the contract's default: no frames).
 
 :data:`DEFAULT_DBC` is the bench's reference layout (ours): one command frame with four 16-bit
 commands 0..8191 (the same scale as a DroneCAN RawCommand) and one status frame per ESC.  A case
@@ -18,7 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from bench.errors import ConfigError
-from bench.hil.dronecan_esc import EscStatus
+from bench.hil.esc_codec import EscCodec, EscStatus, Frame
 
 DEFAULT_DBC = """VERSION ""
 
@@ -43,7 +44,7 @@ BO_ 2147484160 ESC_STATUS: 8 ESC
 # ids: 0x80000100 / 0x80000200 = extended ids 0x100 and 0x200 (bit 31 marks extended in DBC)
 
 
-class DbcEscCodec:
+class DbcEscCodec(EscCodec):
     """Encode commands / decode status with a DBC database.
 
     Parameters
@@ -59,6 +60,7 @@ class DbcEscCodec:
                  status_message: str = "ESC_STATUS"):
         import cantools
 
+        super().__init__()
         try:
             if dbc is None:
                 self.db = cantools.database.load_string(DEFAULT_DBC, database_format="dbc")
@@ -79,9 +81,8 @@ class DbcEscCodec:
         self.command_signals = tuple(command_signals)
         #: the command frame's id kind (the CAN link sends it so)
         self.extended = bool(self.cmd_msg.is_extended_frame)
-        self.errors = 0
 
-    def raw_command(self, cmd: Sequence[int]) -> list[tuple[int, bytes]]:
+    def raw_command(self, cmd: Sequence[int]) -> list[Frame]:
         """One frame with the commands (values beyond the listed signals are an error)."""
         if len(cmd) != len(self.command_signals):
             raise ValueError(f"DBC ESC command: expected {len(self.command_signals)} values, got {len(cmd)}")
@@ -103,8 +104,8 @@ class DbcEscCodec:
                          int(v.get("RPM", 0)), 0, t_ns)
 
     def esc_status(self, *, esc_index: int, rpm: int, voltage_v: float = 16.0, current_a: float = 0.0,
-                   **_ignored) -> list[tuple[int, bytes]]:
-        """Status frame (used by tests and an emulated DBC ESC)."""
+                   temperature_k: float = 300.0) -> list[Frame]:
+        """Status frame (used by tests and an emulated DBC ESC; the default layout has no temperature)."""
         data = self.status_msg.encode({"ESC_INDEX": esc_index, "RPM": rpm, "VOLTAGE": voltage_v,
                                        "CURRENT": current_a})
         return [(self.status_msg.frame_id, bytes(data))]

@@ -21,6 +21,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from bench.hil.esc_codec import EscCodec, EscHeartbeat, EscStatus, Frame
+
 RAW_COMMAND_ID = 1030
 STATUS_ID = 1034
 NODE_STATUS_ID = 341
@@ -33,31 +35,6 @@ def _dronecan():
     import dronecan  # ~0.3 s to import its DSDL: only when a protocol object is built
 
     return dronecan
-
-
-@dataclass(frozen=True)
-class EscStatus:
-    """One ``uavcan.equipment.esc.Status`` (1034) message."""
-
-    node_id: int
-    esc_index: int
-    error_count: int
-    voltage_v: float
-    current_a: float
-    temperature_k: float
-    rpm: int
-    power_rating_pct: int
-    t_ns: int = 0
-
-
-@dataclass(frozen=True)
-class EscHeartbeat:
-    """A complete, CRC-checked Status transfer from an ESC node already decoded once (fast path:
-    the watchdog needs to know the ESC is alive, not to unpack every field)."""
-
-    node_id: int
-    esc_index: int
-    t_ns: int = 0
 
 
 @dataclass(frozen=True)
@@ -87,8 +64,9 @@ def command_value(m_star: float) -> int:
     return min(RAW_COMMAND_MAX, int(round(RAW_COMMAND_MAX * m_star)))
 
 
-class DroneCanCodec:
-    """A DroneCAN node's encoder/decoder state (no I/O).
+class DroneCanCodec(EscCodec):
+    """A DroneCAN node's encoder/decoder state (no I/O): the :class:`~bench.hil.esc_codec.EscCodec`
+    of DroneCAN ESCs.
 
     Parameters
     ----------
@@ -104,13 +82,12 @@ class DroneCanCodec:
             raise ValueError(f"DroneCAN node id: expected 1..127, got {node_id}")
         if not 0 <= priority <= 31:
             raise ValueError(f"DroneCAN priority: expected 0..31, got {priority}")
+        super().__init__()
         self.node_id = node_id
         self.priority = priority
-        self.extended = True  # DroneCAN uses 29-bit ids only
         self.status_priority = status_priority
         self._tid: dict[int, int] = {}
         self._partial: dict[tuple[int, int], list] = {}
-        self.errors = 0
         self._dc = _dronecan()
         #: unpack every n-th Status of a known ESC node in full; the others only CRC-check
         #: (dronecan's bit-level unpacking costs ~0.4 ms a transfer in Python)
@@ -120,7 +97,7 @@ class DroneCanCodec:
         self._status_crc = self._dc.uavcan.equipment.esc.Status.base_crc  # noqa: SLF001
 
     # -- encoding ----------------------------------------------------------------------------
-    def _frames(self, payload, priority: int, transfer_id: int | None = None) -> list[tuple[int, bytes]]:
+    def _frames(self, payload, priority: int, transfer_id: int | None = None) -> list[Frame]:
         dc = self._dc
         dtid = dc.get_dronecan_data_type(payload).default_dtid
         if transfer_id is None:
@@ -130,7 +107,7 @@ class DroneCanCodec:
                                    payload=payload, transfer_priority=priority)
         return [(f.message_id, bytes(f.bytes)) for f in tr.to_frames()]
 
-    def raw_command(self, cmd: Sequence[int], *, transfer_id: int | None = None) -> list[tuple[int, bytes]]:
+    def raw_command(self, cmd: Sequence[int], *, transfer_id: int | None = None) -> list[Frame]:
         """Frames ``(can_id, data)`` of one RawCommand; each value must be in [-8192, 8191]."""
         values = [int(c) for c in cmd]
         for v in values:
@@ -139,7 +116,7 @@ class DroneCanCodec:
         msg = self._dc.uavcan.equipment.esc.RawCommand(cmd=values)
         return self._frames(msg, self.priority, transfer_id)
 
-    def node_status(self, uptime_s: int, *, health: int = 0, mode: int = 0) -> list[tuple[int, bytes]]:
+    def node_status(self, uptime_s: int, *, health: int = 0, mode: int = 0) -> list[Frame]:
         """Frames of this node's NodeStatus (health 0 OK, mode 0 OPERATIONAL)."""
         msg = self._dc.uavcan.protocol.NodeStatus(uptime_sec=int(uptime_s), health=health, mode=mode,
                                                  sub_mode=0, vendor_specific_status_code=0)
@@ -147,7 +124,7 @@ class DroneCanCodec:
 
     def esc_status(self, *, esc_index: int, rpm: int, voltage_v: float = 16.0, current_a: float = 0.0,
                    temperature_k: float = 300.0, error_count: int = 0,
-                   power_rating_pct: int = 0) -> list[tuple[int, bytes]]:
+                   power_rating_pct: int = 0) -> list[Frame]:
         """Frames of an ESC Status (used by the emulated ESC)."""
         msg = self._dc.uavcan.equipment.esc.Status(
             error_count=int(error_count), voltage=float(voltage_v), current=float(current_a),
@@ -215,8 +192,7 @@ class DroneCanCodec:
             self.errors += 1
             return None
 
-
-    def _heartbeat(self, frames, node: int, t_ns: int) -> "EscHeartbeat | None":
+    def _heartbeat(self, frames, node: int, t_ns: int) -> EscHeartbeat | None:
         """Check tail flags and the transfer CRC only."""
         from dronecan.transport import common
 

@@ -31,7 +31,12 @@ def emulate():
               help="Delay [s] between the ESC and the plant (default: the vehicle's delay_s for the rig axis).")
 @click.option("--realtime/--no-realtime", default=True, show_default=True,
               help="Ask for SCHED_FIFO (the JSON line says whether it was granted).")
-def rig(can_url, serial_url, baud, plant, params, faults, esc_timeout, log_path, duration, mapping, command_delay, realtime):
+@click.option("--faults-on-device", is_flag=True,
+              help="Allow --fault with a real port (--can or --serial not 'pty'): faults then reach real hardware.")
+@click.option("--liveness-fd", type=int, default=None, hidden=True,
+              help="Read end of the spawning bench's liveness pipe: the rig stops when it closes.")
+def rig(can_url, serial_url, baud, plant, params, faults, esc_timeout, log_path, duration, mapping, command_delay,
+        realtime, faults_on_device, liveness_fd):
     """Run a plant in real time behind an emulated DroneCAN ESC and BNO055.
 
     Prints the device paths as one JSON line on stdout, e.g.
@@ -40,6 +45,11 @@ def rig(can_url, serial_url, baud, plant, params, faults, esc_timeout, log_path,
     from bench.errors import ConfigError
     from bench.hil.emulator import run_rig
     from bench.yamlio import load_yaml_text
+
+    real = [f"--{name} {url}" for name, url in (("can", can_url), ("serial", serial_url)) if url != "pty"]
+    if faults and real and not faults_on_device:
+        raise ConfigError(f"--fault with a real port ({', '.join(real)}): the faults would reach the hardware "
+                          "on that port; add --faults-on-device to mean it")
 
     plant_params = {}
     for item in params:
@@ -59,4 +69,4 @@ def rig(can_url, serial_url, baud, plant, params, faults, esc_timeout, log_path,
             raise ConfigError(f"--imu-mapping: expected a JSON mapping (axes, euler, offsets_rad): {exc}") from None
     run_rig(can=can_url, serial=serial_url, baud=baud, plant=plant, plant_params=plant_params,
             faults=list(faults), log_path=log_path, esc_timeout_s=esc_timeout, duration_s=duration,
-            realtime=realtime, command_delay_s=command_delay, mapping=imu_mapping)
+            realtime=realtime, command_delay_s=command_delay, mapping=imu_mapping, liveness_fd=liveness_fd)

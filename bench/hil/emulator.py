@@ -11,10 +11,25 @@ One thread, one ``select`` loop: the plant steps on an absolute 1 ms grid; CAN l
 requests are handled as they arrive; serial responses leave paced at the configured baud (10 bits
 a byte, 8N1) because a pty ignores baud: a 24-byte burst read is ~2.6 ms of wire time at 115200.
 The rig keeps its own end of each pty's slave open, so the bench can open, close and reopen it.
+
+A rig spawned by a bench session dies with it: it is given the read end of a *liveness pipe*
+(``--liveness-fd``) whose write end only the bench holds, and stops (logging ``rig_stop`` with
+``reason: parent_gone``) as soon as the pipe reports end-of-file, however the bench ended,
+SIGKILL included.  On every exit it drops its real-time priority before it shuts down.
+
+Decisions
+---------
+A liveness pipe rather than ``PR_SET_PDEATHSIG``: the kernel closes the write end when the bench
+process dies, on any POSIX system; the read end survives ``exec`` (``pass_fds``) without a
+``preexec_fn`` (unsafe in a process with threads); it sits in the rig's own ``select`` next to
+its ports, so the rig notices within one 1 ms tick; and it follows the bench *process*, whereas
+the death signal follows the thread that forked (a rig started from a worker thread would be
+killed when that thread ends).
 """
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import select
@@ -27,6 +42,7 @@ from collections import deque
 from bench.errors import ConfigError, HardwareError
 from bench.hil import bno055 as B
 from bench.hil.emu_devices import EmulatedBno055, EmulatedEsc, Fault, Faults, JsonLog
+from bench.hil.realtime import current_scheduling, restore_scheduling, try_realtime
 from bench.hil.slcan import SlcanFrame, SlcanParser, encode_frame
 
 
@@ -57,7 +73,13 @@ class FdPort:
             port = serial.serial_for_url(path, baudrate=baud, timeout=0)
         except (serial.SerialException, OSError, ValueError) as exc:
             raise HardwareError(f"emulated rig: cannot open {path}: {exc}") from None
-        p = cls(port.fileno(), path)
+        try:
+            fd = port.fileno()
+        except (io.UnsupportedOperation, AttributeError):
+            port.close()
+            raise HardwareError(f"emulated rig: {path} has no file descriptor (the rig needs a device path "
+                                "or 'pty')") from None
+        p = cls(fd, path)
         p._serial = port  # keep it alive
         return p
 
@@ -119,8 +141,10 @@ class Rig:
     def __init__(self, can_port: FdPort, serial_port: FdPort, plant, *, step_s: float = 1e-3,
                  baud: int = 115200, esc_timeout_s: float = 0.1, status_rate_hz: float = 20.0,
                  faults: list[Fault] | None = None, log_path=None, mapping: B.ImuMapping | None = None,
-                 seed: int = 0, command_delay_s: float = 0.0):
+                 seed: int = 0, command_delay_s: float = 0.0, liveness_fd: int | None = None):
         self.can = can_port
+        self.liveness_fd = liveness_fd
+        self.stop_reason = "stopped"
         self.ser = serial_port
         self.plant = plant
         self.step_s = step_s
@@ -154,6 +178,8 @@ class Rig:
         for item in self.slcan.feed(data):
             if isinstance(item, str):
                 self.can.write(b"\r")  # Lawicel OK for O, C, S6 ...
+                if item in ("O", "C"):  # the bench opened / closed the channel
+                    self.log("slcan_open" if item == "O" else "slcan_close")
                 continue
             if not isinstance(item, SlcanFrame) or not item.extended or self.faults.drop_can():
                 continue
@@ -234,7 +260,7 @@ class Rig:
 
     # -- loop --------------------------------------------------------------------------------
     def run(self, duration_s: float | None = None) -> None:
-        """Run until SIGTERM/SIGINT, ``duration_s`` or :attr:`running` cleared."""
+        """Run until SIGTERM/SIGINT, ``duration_s``, :attr:`running` cleared or the liveness pipe closed."""
         self.plant.initialize(0.0)
         self.plant.output(0.0)
         # one clock for everything the devices log: seconds since the rig started
@@ -253,11 +279,16 @@ class Rig:
                 wake = min(wake, max(self._serial_q[0][0], now + 0.00025))
             timeout = max(0.0, wake - now)
             live = [fd for fd, port in zip(fds, (self.can, self.ser)) if not port.closed]
+            if self.liveness_fd is not None:
+                live.append(self.liveness_fd)
             try:
                 readable, _, _ = select.select(live, [], [], timeout)
             except InterruptedError:
                 continue
             now = clock()
+            if self.liveness_fd in readable and self._parent_gone():
+                self.stop_reason = "parent_gone"
+                break
             if self.can.fd in readable:
                 data = self.can.read()
                 if data:
@@ -290,8 +321,19 @@ class Rig:
     def _now(self) -> float:
         return time.monotonic() - self.t0
 
+    def _parent_gone(self) -> bool:
+        """The liveness pipe reports end-of-file: its writer, the bench, has gone."""
+        try:
+            data = os.read(self.liveness_fd, 64)
+        except (BlockingIOError, InterruptedError):
+            return False
+        except OSError:
+            return True
+        return not data
+
     def close(self) -> None:
-        self.log("rig_stop", commands=self.esc.commands, nonzero_commands=self.esc.nonzero_commands,
+        self.log("rig_stop", reason=self.stop_reason, commands=self.esc.commands,
+                 nonzero_commands=self.esc.nonzero_commands,
                  slcan_errors=self.slcan.errors, bno_errors=self.bno_parser.errors)
         self.log.close()
         self.can.close()
@@ -340,8 +382,9 @@ def run_rig(*, can: str = "pty", serial: str = "pty", baud: int = 115200, plant:
             plant_params: dict | None = None, faults: list[str] = (), log_path=None,
             esc_timeout_s: float = 0.1, duration_s: float | None = None, realtime: bool = True,
             command_delay_s: float | None = None, mapping: B.ImuMapping | None = None,
-            out=sys.stdout) -> None:
-    """Open the ports, print their paths as one JSON line, run until stopped."""
+            liveness_fd: int | None = None, out=sys.stdout) -> None:
+    """Open the ports, print their paths as one JSON line, run until stopped (or, with
+    ``liveness_fd``, until that pipe's writer has gone)."""
     fault_list = [Fault.parse(f) for f in faults]
     block = make_plant(plant, plant_params)
     can_port = open_port(can, 115200)
@@ -349,16 +392,16 @@ def run_rig(*, can: str = "pty", serial: str = "pty", baud: int = 115200, plant:
     if command_delay_s is None:
         command_delay_s = vehicle_delay(block, baud=baud)
     rig = Rig(can_port, ser_port, block, baud=baud, esc_timeout_s=esc_timeout_s, faults=fault_list,
-              log_path=log_path, command_delay_s=command_delay_s, mapping=mapping)
+              log_path=log_path, command_delay_s=command_delay_s, mapping=mapping, liveness_fd=liveness_fd)
 
     def _stop(signum, frame):
         rig.running = False
+        rig.stop_reason = signal.Signals(signum).name
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    from bench.hil.realtime import try_realtime
-
     # a device answers on time whatever the host's load: real-time priority when permitted
+    saved = current_scheduling()
     rt_notes = try_realtime(priority=40) if realtime else ["real-time priority not requested"]
     info = {"can": {"interface": "slcan", "channel": can_port.path}, "serial": ser_port.path,
             "baud": baud, "pid": os.getpid(), "esc_timeout_s": esc_timeout_s,
@@ -371,4 +414,5 @@ def run_rig(*, can: str = "pty", serial: str = "pty", baud: int = 115200, plant:
     try:
         rig.run(duration_s)
     finally:
+        restore_scheduling(saved)  # shut down (and anything that hangs there) at normal priority
         rig.close()

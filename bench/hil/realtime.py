@@ -99,6 +99,38 @@ def restore_scheduling(saved) -> None:
         pass
 
 
+class GcHold:
+    """The cyclic garbage collector held off for the length of a HIL session.
+
+    A collection holds the GIL for its whole length (100-300 ms once the case's controller stack
+    is loaded), which would stall the threads that keep the ESCs fed and the IMU read.
+    :meth:`hold` collects once and freezes what exists (later collections would not rescan it),
+    then disables the collector; :meth:`release` undoes both.  Memory held by reference cycles
+    created during the session is freed after it.
+    """
+
+    def __init__(self):
+        self.active = False
+        self._was_enabled = False
+
+    def hold(self) -> None:
+        if self.active:
+            return
+        self.active = True
+        self._was_enabled = gc.isenabled()
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+
+    def release(self) -> None:
+        if not self.active:
+            return
+        self.active = False
+        gc.unfreeze()
+        if self._was_enabled:
+            gc.enable()
+
+
 class RealtimePacer:
     """Wait for absolute deadlines; record lateness and execution time per period.
 
@@ -151,9 +183,10 @@ class RealtimePacer:
         if self._prepared:
             return
         self._prepared = True
-        gc.collect()
         self._gc_was_enabled = gc.isenabled()
-        gc.disable()
+        if self._gc_was_enabled:  # else the caller holds it off already (a HIL session: GcHold)
+            gc.collect()
+            gc.disable()
 
     def start(self, t0_ns: int | None = None) -> None:
         """Real-time priority (when permitted), then arm the clock: deadline of period j is

@@ -26,6 +26,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+import os
 import select
 import signal
 import subprocess
@@ -38,6 +39,7 @@ from pathlib import Path
 
 from bench.errors import BenchError, ConfigError, HardwareError, NonFiniteError, SimulationError
 from bench.hil.config import HilConfig, load_hil
+from bench.hil.realtime import GcHold
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -65,11 +67,18 @@ class SessionResult:
 
 # -- the emulated rig as a subprocess -------------------------------------------------------------
 class RigProcess:
-    """``bench emulate rig`` in its own process; :attr:`info` is its JSON line."""
+    """``bench emulate rig`` in its own process; :attr:`info` is its JSON line.
+
+    The rig gets the read end of a liveness pipe (``--liveness-fd``); this process alone holds
+    the write end, so the rig stops when this process ends, SIGKILL included (see
+    :mod:`bench.hil.emulator`).
+    """
 
     def __init__(self, cfg, *, log_path: Path, baud: int, mapping: dict | None = None):
+        live_r, self._live_w = os.pipe()  # both non-inheritable: no other child holds the write end
         cmd = [sys.executable, "-m", "bench.cli", "emulate", "rig", "--baud", str(baud),
-               "--plant", cfg.plant, "--esc-timeout", repr(cfg.esc_timeout_s), "--log", str(log_path)]
+               "--plant", cfg.plant, "--esc-timeout", repr(cfg.esc_timeout_s), "--log", str(log_path),
+               "--liveness-fd", str(live_r)]
         if not cfg.realtime:
             cmd.append("--no-realtime")
         if mapping is not None:  # the emulated chip is mounted as the case says the real one is
@@ -82,8 +91,12 @@ class RigProcess:
             cmd += ["--param", f"{k}={json.dumps(v)}"]
         log_path.parent.mkdir(parents=True, exist_ok=True)
         self.log_path = log_path
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                     start_new_session=True)  # Ctrl-C goes to the bench, not the rig
+        try:
+            self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                         pass_fds=(live_r,),
+                                         start_new_session=True)  # Ctrl-C goes to the bench, not the rig
+        finally:
+            os.close(live_r)
         ready, _, _ = select.select([self.proc.stdout], [], [], 30.0)
         line = self.proc.stdout.readline() if ready else ""
         try:
@@ -94,6 +107,9 @@ class RigProcess:
             raise HardwareError("emulated rig did not start: " + (err[-1] if err else "no output")) from None
 
     def stop(self) -> None:
+        if self._live_w is not None:
+            os.close(self._live_w)  # the rig sees end-of-file and stops by itself
+            self._live_w = None
         if self.proc.poll() is None:
             self.proc.terminate()
             try:
@@ -191,6 +207,12 @@ class Session:
         self.out = SessionResult(case=self.case.name, armed=arm, exit_code=0)
         self.preflight_passed = False
         self.log_suffix = log_suffix
+        self.gc_hold = GcHold()  # no collector pauses while the devices are open
+        self.pacer = None        # RealtimePacer of the flight
+        self.bridge = None       # HILBridge of the flight
+        self.result = None       # CaseResult of fly() (None: not flown, or specs not evaluated)
+        self.run_result = None   # RunResult of fly_system()
+        self._old_handlers: dict = {}
 
     # -- events ------------------------------------------------------------------------------
     def t_rel(self) -> float:
@@ -206,11 +228,12 @@ class Session:
         def handler(signum, frame):
             self.stop_flag.set()
 
-        self._old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        self._old_handlers = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
 
     def _restore_signals(self) -> None:
-        for s, h in getattr(self, "_old", {}).items():
+        for s, h in self._old_handlers.items():
             signal.signal(s, h)
+        self._old_handlers = {}
 
     def open(self) -> None:
         from bench.hil.bno055 import MODE_IMU, MODE_NDOF, Bno055, ImuMapping
@@ -219,6 +242,7 @@ class Session:
         from bench.hil.serial_link import SerialLink
 
         cfg = self.cfg
+        self.gc_hold.hold()  # before any command is sent (see GcHold)
         can_cfg = cfg.can.model_dump()
         imu_port = cfg.imu.port
         if cfg.emulator is not None:
@@ -254,9 +278,13 @@ class Session:
         m = cfg.imu.mapping
         mapping = ImuMapping.from_config(m.model_dump())
         imu = Bno055(self.serial, mapping, timeout_s=cfg.imu.timeout_s)
-        self.io = HilIO(self.can, codec, imu, motors=cfg.esc.motors, realtime=cfg.realtime_priority)
-        # zero commands first: an ESC that was left spinning by a killed session stops now
+        self.io = HilIO(self.can, codec, imu, motors=cfg.esc.motors, rate_hz=cfg.rate_hz,
+                        fusion_rate_hz=cfg.imu.fusion_rate_hz, ramp_per_s=cfg.limits.ramp_per_s,
+                        imu_baud=cfg.imu.baud, realtime=cfg.realtime_priority)
+        # zero commands first, and from now on at the loop rate until the loop takes over: an
+        # ESC left spinning by a killed session stops, and no ESC's command timeout fires
         self.io.send_zero()
+        self.io.start_zero_stream()
         try:
             imu.configure(MODE_NDOF if cfg.imu.mode == "ndof" else MODE_IMU)
         except HardwareError as exc:
@@ -306,14 +334,14 @@ class Session:
         raise HardwareError("pre-flight failed: " + "; ".join(pf["problems"]))
 
     def preflight(self) -> dict:
-        """Zero commands at the loop rate until the IMU and every ESC are heard, then check plausibility."""
+        """Wait (the zero stream running) until the IMU and every ESC are heard, then check plausibility."""
         cfg, io = self.cfg, self.io
         pf = cfg.preflight
         period = 1.0 / cfg.rate_hz
         escs = sorted(set(cfg.esc.motors))
         t_end = time.monotonic() + pf.timeout_s
         while time.monotonic() < t_end and not self.stop_flag.is_set():
-            if not io.send_zero():
+            if io.can_failed:
                 break
             sample, n = io.latest()
             if n >= pf.imu_samples and io.esc_heard() >= set(escs):
@@ -379,10 +407,11 @@ class Session:
             finally:
                 self.rec.close()
         self._restore_signals()
+        self.gc_hold.release()
 
     # -- the flight ---------------------------------------------------------------------------
     def _bridge(self, inputs=None, outputs=None, output_groups=None):
-        from bench.hil.bridge import HILBridge
+        from bench.hil.bridge import Envelope, HILBridge
         from bench.hil.realtime import RealtimePacer
 
         cfg = self.cfg
@@ -393,12 +422,12 @@ class Session:
                                    realtime=cfg.realtime_priority, cpu=cfg.cpu)
         self.bridge = HILBridge("plant", io=self.io, inputs=inputs, outputs=outputs,
                                 armed=self.arm and self.preflight_passed, max_command=cfg.limits.max_command,
-                                ramp_per_s=cfg.limits.ramp_per_s, imu_stale_s=stale_s,
-                                esc_silent_s=cfg.esc.status_timeout_s, stop_flag=self.stop_flag,
+                                imu_stale_s=stale_s, esc_silent_s=cfg.esc.status_timeout_s,
+                                envelope=Envelope(**cfg.envelope.model_dump()), stop_flag=self.stop_flag,
                                 on_event=self.event, lateness_ns=self.pacer.current_lateness_ns)
         if output_groups:
             self.bridge.output_groups = output_groups
-        self.pacer.prepare()  # the GC collection now, not between the bridge's start and its first step
+        self.pacer.prepare()
         observers = [_Drain(self.raw, self.rec)]
         if self.rec is not None:
             observers.insert(0, self.rec)
@@ -424,7 +453,7 @@ class Session:
             plant.terminate()
         except Exception:  # noqa: BLE001 - only its ports were needed
             pass
-        bridge, observers = self._bridge(plant.inputs, plant.outputs, getattr(plant, "output_groups", {}))
+        bridge, observers = self._bridge(plant.inputs, plant.outputs, plant.output_groups)
         try:
             result = run_case(self.case_file, case=hil_case, record=False, write_json=False,
                               plant_override=bridge, observers=observers, pacer=self.pacer)
@@ -445,7 +474,7 @@ class Session:
             self.out.result = result.as_dict()
         if bridge.failsafe_reason:
             self.out.reason, self.out.detail = bridge.failsafe_reason, bridge.failsafe_detail
-        self._result = result
+        self.result = result
 
     def fly_system(self, factory) -> None:
         """Fly ``factory(bridge) -> System`` (benchmarks, tests, systems without a case runner)."""
@@ -463,7 +492,7 @@ class Session:
             self.out.reason, self.out.detail = bridge.failsafe_reason, bridge.failsafe_detail
 
     def timing(self) -> None:
-        p = getattr(self, "pacer", None)
+        p = self.pacer
         if p is None:
             return
         st = p.stats(self.cfg.rate_hz)
@@ -528,7 +557,7 @@ def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s
             s.out.exit_code = 1
         else:
             s.event("session_end", armed=s.bridge.armed)
-            res = getattr(s, "_result", None)
+            res = s.result
             s.out.exit_code = res.exit_code if (res is not None and s.bridge.armed) else 0
         if s.rec is not None:
             s.rec.metrics({"hil": {k: v for k, v in s.out.as_dict().items() if k != "result"},
@@ -571,26 +600,28 @@ def run_motor_test(case_file, *, motor: int, arm: bool, log=None) -> SessionResu
 
 
 def _spin(s: Session, motor: int) -> tuple[str | None, str | None]:
-    from bench.hil.dronecan_esc import command_value
-
     cfg = s.cfg
     period = 1.0 / cfg.rate_hz
     target = min(cfg.motor_test.command, cfg.limits.max_command)
     s.event("motor_test", motor=motor, command=target, duration_s=cfg.motor_test.duration_s)
     s.log(f"motor test: M{motor} at M* = {target:g} for {cfg.motor_test.duration_s:g} s")
     escs = sorted(set(cfg.esc.motors))
-    m_star = 0.0
-    t_end = time.monotonic() + cfg.motor_test.duration_s
-    while time.monotonic() < t_end:
-        if s.stop_flag.is_set():
-            return "operator_stop", "SIGINT/SIGTERM"
-        m_star = min(target, m_star + cfg.limits.ramp_per_s * period)
-        raw = [0, 0, 0, 0]
-        raw[motor - 1] = command_value(m_star)
-        if not s.io.send_motor_commands(raw):
-            return "can_error", str(s.can.last_error)
-        age = s.io.oldest_status_age_s(escs)
-        if age > cfg.esc.status_timeout_s:
-            return "esc_silent", f"no ESC Status for {age:.2f} s"
-        time.sleep(period)
-    return None, None
+    m_star = [0.0, 0.0, 0.0, 0.0]
+    m_star[motor - 1] = target  # the ramp brings it up
+    s.io.stream_zeros(False)
+    try:
+        t_end = time.monotonic() + cfg.motor_test.duration_s
+        while time.monotonic() < t_end:
+            if s.stop_flag.is_set():
+                return "operator_stop", "SIGINT/SIGTERM"
+            ok, _ = s.io.send_m_star(m_star)
+            if not ok:
+                return "can_error", str(s.can.last_error)
+            age = s.io.oldest_status_age_s(escs)
+            if age > cfg.esc.status_timeout_s:
+                return "esc_silent", f"no ESC Status for {age:.2f} s"
+            time.sleep(period)
+        return None, None
+    finally:
+        s.io.send_zero()
+        s.io.stream_zeros(True)

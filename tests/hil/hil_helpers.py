@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -29,10 +30,24 @@ def read_rig_log(path) -> list[dict]:
 
 
 def start_rig(log: Path, *args: str) -> tuple[subprocess.Popen, dict]:
-    proc = subprocess.Popen([PY, "-m", "bench.cli", "emulate", "rig", "--log", str(log), *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    """``bench emulate rig`` tied to this process by a liveness pipe (it stops if the tests die)."""
+    live_r, live_w = os.pipe()
+    proc = subprocess.Popen([PY, "-m", "bench.cli", "emulate", "rig", "--log", str(log),
+                             "--liveness-fd", str(live_r), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, pass_fds=(live_r,))
+    os.close(live_r)
+    proc.liveness_w = live_w  # closed with the process (or by the caller)
     info = json.loads(proc.stdout.readline())
     return proc, info
+
+
+def process_gone(pid: int) -> bool:
+    """The process has exited (gone, or a zombie nobody has reaped yet)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+    except FileNotFoundError:
+        return True
 
 
 def host_starved(rig_log) -> bool:

@@ -10,17 +10,21 @@ import pytest
 
 from bench.cosim.block import StopSimulation
 from bench.hil import bno055 as B
-from bench.hil.bridge import MIX, HILBridge
-from bench.hil.dronecan_esc import DroneCanCodec, EscStatus
+from bench.hil.bridge import MIX, CommandRamp, Envelope, HILBridge
+from bench.hil.dronecan_esc import DroneCanCodec, EscStatus, command_value
 from bench.hil.emu_devices import EmulatedBno055, EmulatedEsc, Fault
 from bench.hil.serial_link import memory_serial_pair
 from bench.errors import ConfigError
 
 
 class FakeIO:
+    """HilIO's loop-thread interface without devices (the ramp is the real one)."""
+
     motors = [0, 1, 2, 3]
 
-    def __init__(self):
+    def __init__(self, ramp_per_s=1e9):
+        self.ramp = CommandRamp(ramp_per_s)
+        self.streaming = True
         self.sent = []
         self.sample = B.ImuSample(0.1, 0.0, 0.0, 0.2, 0.0, 0.0, (0.0, 0.0, -9.81), t_ns=time.monotonic_ns())
         self.count = 1
@@ -36,13 +40,25 @@ class FakeIO:
     def latest(self):
         return self.sample, self.count
 
-    def send_motor_commands(self, raw):
-        self.sent.append(list(raw))
-        return not self.fail_send
+    def send_m_star(self, target):
+        now = time.monotonic_ns()
+        m = self.ramp.limit(target, now)
+        raw = [command_value(x) for x in m]
+        self.sent.append(raw)
+        if not self.fail_send:
+            self.ramp.sent(m, now)
+        return not self.fail_send, raw
 
     def send_zero(self):
         self.sent.append([0, 0, 0, 0])
+        self.ramp.sent(0.0, time.monotonic_ns())
         return True
+
+    def stream_zeros(self, on):
+        self.streaming = on
+
+    def align_imu_reads(self, deadline_ns):
+        pass
 
     def oldest_status_age_s(self, escs):
         return self.status_age
@@ -56,7 +72,9 @@ def _bridge(io, **kw):
 
 def test_mixing_sqrt_and_raw_command_eq10():
     io = FakeIO()
-    b = _bridge(io, armed=True, ramp_per_s=1e9)
+    io.send_zero()  # the zero stream's last zero; the ramp (1e9/s) does not bind after it
+    time.sleep(0.001)
+    b = _bridge(io, armed=True)
     b.u[:] = [0.5, 0.1, 0.0, 0.0]  # f_t, tau_x, tau_y, tau_z
     b.step(0.0, 0.01)
     m = MIX @ np.array([0.5, 0.1, 0.0, 0.0])
@@ -82,19 +100,63 @@ def test_unarmed_sends_only_zeros():
 
 
 def test_ramp_and_cap_limit_the_commands():
-    io = FakeIO()
-    b = _bridge(io, armed=True, ramp_per_s=10.0, max_command=0.6)
+    io = FakeIO(ramp_per_s=10.0)
+    io.send_zero()
+    b = _bridge(io, armed=True, max_command=0.6)
     b.u[:] = [1.0, 0.0, 0.0, 0.0]
-    for k in range(20):
+    for k in range(40):
+        time.sleep(0.005)
         b.step(k * 0.01, 0.01)
         io.sample.t_ns = time.monotonic_ns()
         io.count += 1
         b.output(k * 0.01)
-    first = io.sent[0][0] / 8191
-    assert 0 < first <= 10.0 * 0.02  # one step of ramp (dt >= h)
-    steps = np.diff([c[0] for c in io.sent]) / 8191
-    assert np.all(steps <= 10.0 * 0.5)  # never a jump beyond the ramp over the elapsed time
+    assert not io.streaming  # the loop owns the commands from its first step
     assert io.sent[-1] == [round(8191 * 0.6)] * 4  # capped at max_command
+    assert b.m_star.tolist() == pytest.approx([0.6] * 4)
+
+
+def test_ramp_bounds_each_send_by_the_time_since_the_last_send():
+    ramp = CommandRamp(20.0)
+    ms = 1_000_000
+    assert ramp.limit([1.0] * 4, 0).tolist() == [0.0] * 4  # the first command is zero
+    ramp.sent(0.0, 0)
+    m = ramp.limit([1.0] * 4, 10 * ms)  # one 10 ms period: 0.2
+    assert m.tolist() == pytest.approx([0.2] * 4)
+    ramp.sent(m, 10 * ms)
+    # a late period: the loop catches up with four sends within 0.3 ms.  A per-call ramp
+    # (rate x max(h, elapsed)) would allow 0.2 each, 0.2 -> 1.0; the elapsed time allows 0.006
+    t = 10 * ms
+    for _ in range(4):
+        t += 75_000
+        m = ramp.limit([1.0] * 4, t)
+        ramp.sent(m, t)
+    assert m.tolist() == pytest.approx([0.2 + 20.0 * 0.0003] * 4)
+    # downwards alike, and a gap allows what its length allows
+    m = ramp.limit([0.0] * 4, t + 5 * ms)
+    assert m.tolist() == pytest.approx([0.206 - 0.1] * 4)
+
+
+def test_the_envelope_stops_with_attitude_limit_before_sending():
+    io = FakeIO()
+    io.send_zero()
+    time.sleep(0.001)
+    b = _bridge(io, armed=True, envelope=Envelope(max_roll_rad=0.5, max_pitch_rad=0.5, max_rate_rad_s=2.0))
+    b.u[:] = [0.5, 0.0, 0.0, 0.0]
+    b.step(0.0, 0.01)
+    assert any(io.sent[-1])
+    for sample, what in ((B.ImuSample(0.6, 0, 0, 0, 0, 0, (0, 0, -9.81)), "|phi| 34.4 deg > 28.6 deg"),
+                         (B.ImuSample(0, -0.55, 0, 0, 0, 0, (0, 0, -9.81)), "|theta|"),
+                         (B.ImuSample(0, 0, 0, 0, 0, -2.5, (0, 0, -9.81)), "|r| 2.50 rad/s > 2 rad/s")):
+        io.sample = sample
+        io.sample.t_ns = time.monotonic_ns()
+        io.count += 1
+        b.output(0.01)
+        n = len(io.sent)
+        with pytest.raises(StopSimulation, match="attitude_limit"):
+            b.step(0.01, 0.01)
+        assert b.failsafe_reason == "attitude_limit" and what in b.failsafe_detail
+        assert io.sent[n:] == [[0, 0, 0, 0]]  # the period's command was not sent: zero instead
+        assert io.streaming  # and the zero stream runs again
 
 
 @pytest.mark.parametrize("setup, reason", [
@@ -222,10 +284,14 @@ def test_hil_io_with_a_dbc_esc_over_the_memory_can_twin():
             return {}
 
     bench_end, esc_end = CanLink.memory_pair()
-    io = HilIO(bench_end, DbcEscCodec(), FakeImu(), motors=[0, 1, 2, 3])
+    io = HilIO(bench_end, DbcEscCodec(), FakeImu(), motors=[0, 1, 2, 3], ramp_per_s=50.0)
     io.start()
     try:
-        assert io.send_motor_commands([100, 200, 300, 8191])
+        io.send_zero()
+        assert esc_end.recv(1.0).data == bytes(8)
+        time.sleep(0.2)  # the ramp allows 50/s x 0.2 s: every command below is reached at once
+        ok, raw = io.send_m_star([100 / 8191, 200 / 8191, 300 / 8191, 1.0])
+        assert ok and raw == [100, 200, 300, 8191]
         msg = esc_end.recv(1.0)
         assert msg.arbitration_id == 0x100 and msg.is_extended_id
         assert bytes(msg.data) == bytes.fromhex("6400c8002c01ff1f")

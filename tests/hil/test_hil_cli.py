@@ -43,7 +43,7 @@ def test_bad_hil_section_reports_every_problem_with_its_line(tmp_path):
                                               "imu": {"baud": -1}})
     p = _bench("hil", str(case))
     assert p.returncode == 2 and "Traceback" not in p.stderr
-    assert "unknown key 'emulatd' (did you mean 'emulated'?)" in p.stderr
+    assert "unknown key 'hil.emulatd' (did you mean 'emulated'?)" in p.stderr
     assert "esc.motors" in p.stderr and "imu.baud" in p.stderr
     assert f"{case}:" in p.stderr  # file:line on each problem
 
