@@ -18,7 +18,7 @@ Decisions
 ---------
 Every watchdog, timeout, ramp, limit and pre-flight threshold is declared with :func:`bounded`: a
 finite value inside a documented physical range, checked at load (``file:line: hil.imu.stale_periods:
-expected a finite value in [1, 10] IMU periods, got 1000000000.0``, exit 2).  No key switches a
+expected a number >= 1 and <= 10 IMU periods, got 1000000000.0``, exit 2).  No key switches a
 safety check off, and no value inside the ranges makes one ineffective: the widest IMU staleness
 window is 10 periods of 20 ms (200 ms), the slowest ESC silence 1 s, the shortest failsafe hold
 0.2 s.  :func:`safety_bounds` lists them (the README's bounds table is checked against it).
@@ -29,22 +29,24 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from bench.errors import ConfigError
-from bench.yamlio import load_yaml, validate
+from bench.yamlio import bounded as yaml_bounded
+from bench.yamlio import bounded_int, load_yaml, validate
 
 
 def bounded(default, lo: float, hi: float, unit: str, why: str, *, integer: bool = False,
             optional: bool = False) -> Any:
-    """A setting that must be finite and within ``[lo, hi]`` (inclusive), for a pydantic field.
+    """A safety setting: finite and within ``[lo, hi]`` (the project's :func:`bench.yamlio.bounded`),
+    with its default, its reason, and a mark for :func:`safety_bounds`.
 
     Usage: ``stale_periods: bounded(3.0, 1, 10, "IMU periods", "imu_stale after this many ...")``.
 
     Parameters
     ----------
-    default : float or int
+    default : float or int or None
     lo, hi : float
         The allowed range, in ``unit``.
     unit : str
@@ -56,24 +58,14 @@ def bounded(default, lo: float, hi: float, unit: str, why: str, *, integer: bool
     optional : bool
         ``null`` (``None``) is allowed too, meaning "the default rule" (documented in ``why``).
     """
-
-    def check(value):
-        if value is None:
-            return value
-        if not (math.isfinite(value) and lo <= value <= hi):
-            raise PydanticCustomError("out_of_bounds", "expected a finite value in [{lo}, {hi}] {unit}",
-                                      {"lo": format_bound(lo), "hi": format_bound(hi), "unit": unit})
-        return value
-
-    extra = {"minimum": lo, "maximum": hi, "unit": unit, "safety": True}
-    kind = int if integer else float
-    return Annotated[kind | None if optional else kind, AfterValidator(check),
-                     Field(default, description=why, json_schema_extra=extra)]
+    kind = bounded_int(lo, hi, unit) if integer else yaml_bounded(lo, hi, unit)
+    return Annotated[kind | None if optional else kind,
+                     Field(default, description=why, json_schema_extra={"safety": True})]
 
 
 def format_bound(x: float) -> str:
-    """A bound as the messages and the README write it (``115200``, ``0.05``, ``1e-06``)."""
-    return str(int(x)) if float(x).is_integer() and abs(x) < 1e9 else format(x, "g")
+    """A bound as the README writes it (``115200``, ``0.05``)."""
+    return format(x, "g") if not float(x).is_integer() or abs(x) >= 1e9 else str(int(x))
 
 
 class _Strict(BaseModel):
@@ -239,7 +231,9 @@ def safety_bounds(model=HilConfig, prefix: str = "hil") -> list[tuple[str, Any, 
     for name, f in model.model_fields.items():
         extra = f.json_schema_extra if isinstance(f.json_schema_extra, dict) else {}
         if extra.get("safety"):
-            rows.append((f"{prefix}.{name}", f.default, extra["minimum"], extra["maximum"], extra["unit"],
+            schema = model.model_json_schema()["properties"][name]
+            rng = next((o for o in schema.get("anyOf", [schema]) if "minimum" in o), schema)
+            rows.append((f"{prefix}.{name}", f.default, rng["minimum"], rng["maximum"], rng["unit"],
                          f.description))
             continue
         for sub in _models(f.annotation):

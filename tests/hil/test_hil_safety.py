@@ -32,19 +32,18 @@ def _line_of(case, text: str) -> int:
 
 #: the settings issue 14 found could switch the safety layer off, and what they were set to
 DISABLING = [
-    ({"imu": {"stale_periods": 1e9}}, "hil.imu.stale_periods", "stale_periods", "[1, 10] IMU periods"),
-    ({"esc": {"status_timeout_s": math.inf}}, "hil.esc.status_timeout_s", "status_timeout_s", "[0.05, 1] s"),
-    ({"failsafe_s": 1e-9}, "hil.failsafe_s", "failsafe_s", "[0.2, 10] s"),
-    ({"limits": {"ramp_per_s": 1e9}}, "hil.limits.ramp_per_s", "ramp_per_s", "[0.5, 50] M*/s"),
-    ({"limits": {"ramp_per_s": math.inf}}, "hil.limits.ramp_per_s", "ramp_per_s", "[0.5, 50] M*/s"),
-    ({"preflight": {"max_tilt_rad": math.inf}}, "hil.preflight.max_tilt_rad", "max_tilt_rad", "[0.01, 0.5] rad"),
+    ({"imu": {"stale_periods": 1e9}}, "hil.imu.stale_periods", "stale_periods", ">= 1 and <= 10 IMU periods"),
+    ({"esc": {"status_timeout_s": 1e12}}, "hil.esc.status_timeout_s", "status_timeout_s", ">= 0.05 and <= 1 s"),
+    ({"failsafe_s": 1e-9}, "hil.failsafe_s", "failsafe_s", ">= 0.2 and <= 10 s"),
+    ({"limits": {"ramp_per_s": 1e9}}, "hil.limits.ramp_per_s", "ramp_per_s", ">= 0.5 and <= 50 M*/s"),
+    ({"preflight": {"max_tilt_rad": 3.0}}, "hil.preflight.max_tilt_rad", "max_tilt_rad", ">= 0.01 and <= 0.5 rad"),
     ({"preflight": {"gravity_tolerance": 1e9}}, "hil.preflight.gravity_tolerance", "gravity_tolerance",
-     "[0.01, 0.3] of g"),
-    ({"preflight": {"timeout_s": math.inf}}, "hil.preflight.timeout_s", "timeout_s", "[0.5, 30] s"),
-    ({"imu": {"fusion_rate_hz": 1e-9}}, "hil.imu.fusion_rate_hz", "fusion_rate_hz", "[50, 200] Hz"),
-    ({"envelope": {"max_roll_rad": math.nan}}, "hil.envelope.max_roll_rad", "max_roll_rad", "[0.05, 1.05] rad"),
-    ({"envelope": {"max_rate_rad_s": 1e9}}, "hil.envelope.max_rate_rad_s", "max_rate_rad_s", "[0.5, 30] rad/s"),
-    ({"can": {"send_timeout_s": 1e9}}, "hil.can.send_timeout_s", "send_timeout_s", "[0.001, 0.1] s"),
+     ">= 0.01 and <= 0.3 of g"),
+    ({"preflight": {"timeout_s": 1e9}}, "hil.preflight.timeout_s", "timeout_s", ">= 0.5 and <= 30 s"),
+    ({"imu": {"fusion_rate_hz": 1e-9}}, "hil.imu.fusion_rate_hz", "fusion_rate_hz", ">= 50 and <= 200 Hz"),
+    ({"envelope": {"max_roll_rad": 7.0}}, "hil.envelope.max_roll_rad", "max_roll_rad", ">= 0.05 and <= 1.05 rad"),
+    ({"envelope": {"max_rate_rad_s": 1e9}}, "hil.envelope.max_rate_rad_s", "max_rate_rad_s", ">= 0.5 and <= 30 rad/s"),
+    ({"can": {"send_timeout_s": 1e9}}, "hil.can.send_timeout_s", "send_timeout_s", ">= 0.001 and <= 0.1 s"),
 ]
 
 
@@ -55,8 +54,19 @@ def test_a_setting_that_would_switch_a_safety_check_off_is_refused_at_load(tmp_p
         Session(case, arm=True, record=False)
     msg = str(exc.value)
     line = _line_of(case, key)
-    assert re.search(rf"{re.escape(str(case))}:{line}: {re.escape(field)}: expected a finite value in "
+    assert re.search(rf"{re.escape(str(case))}:{line}: {re.escape(field)}: expected a number "
                      rf"{re.escape(expected)}, got ", msg), msg
+
+
+@pytest.mark.parametrize("value", [math.inf, -math.inf, math.nan])
+@pytest.mark.parametrize("key", ["stale_periods", "status_timeout_s", "failsafe_s", "ramp_per_s"])
+def test_a_non_finite_safety_setting_is_refused_with_its_line(tmp_path, key, value):
+    section = {"stale_periods": "imu", "status_timeout_s": "esc", "ramp_per_s": "limits"}.get(key)
+    hil = {section: {key: value}} if section else {key: value}
+    case = write_case(tmp_path / "c.yaml", {"rate_hz": 100, "emulated": True, **hil})
+    with pytest.raises(ConfigError) as exc:
+        Session(case, arm=True, record=False)
+    assert str(exc.value).startswith(f"{case}:{_line_of(case, key)}: expected a finite number, got "), exc.value
 
 
 def test_the_watchdog_off_case_file_is_one_line_and_exit_2(tmp_path):
@@ -64,8 +74,9 @@ def test_the_watchdog_off_case_file_is_one_line_and_exit_2(tmp_path):
     p = _bench("hil", str(case), "--arm")
     assert p.returncode == 2 and "Traceback" not in p.stderr
     line = _line_of(case, "stale_periods")
-    assert (f"{case}:{line}: hil.imu.stale_periods: expected a finite value in [1, 10] IMU periods, "
-            f"got 1000000000.0") in p.stderr
+    assert p.stderr.strip().splitlines() == [
+        f"bench: error: {case}:{line}: hil.imu.stale_periods: expected a number >= 1 and <= 10 IMU periods, "
+        f"got 1000000000.0"]
 
 
 def test_a_pre_flight_tilt_outside_the_envelope_is_refused(tmp_path):
@@ -82,6 +93,9 @@ def test_every_bounded_setting_is_in_the_readme_bounds_table():
         assert path in rows, f"README bounds table has no row for {path}"
         cells = [c.strip() for c in rows[path].strip("|").split("|")]
         assert cells[2] == f"{format_bound(lo)} to {format_bound(hi)} {unit}", (path, cells)
+        shown = cells[1].split()[0]
+        assert (default is None and shown in ("case's", "vehicle's")) or \
+            float(shown) == pytest.approx(default, rel=1e-3), (path, cells)
     assert set(rows) == {r[0] for r in safety_bounds()}  # and nothing the code does not bound
 
 
