@@ -10,6 +10,14 @@ Prints (never asserts) two figures of issue 6:
 plus the recorder alone (ticks fed straight to ``Recorder.tick`` from a fixed buffer the size of
 the system's, no blocks stepping), which is the floor of the first figure.
 
+Reading (issue 17 item 4: the reader keeps its own struct walk of message heads inside a chunk only
+if it is measurably faster than the ``mcap`` library's public API): every message of the recorded
+log read by bench's reader (``Log.iter_raw``: the library parses and decompresses each chunk,
+``index_chunk`` walks the message heads); the chunks alone walked by ``index_chunk`` and by the
+library's ``breakup_chunk`` (a ``Message`` object per record: the public alternative); the
+library's ``make_reader().iter_messages()``; and ``bench log info`` as a process, which is what a
+user runs.
+
 The closed loop is roll_lqg through the case builder (bench.cases) when it can be built; otherwise
 a representative loop of basic blocks with the same shape (1 kHz plant, 100 Hz controller, 60 ms
 delay, sensor noise).  The output says which one was measured.
@@ -103,6 +111,67 @@ def recorder_alone(make, duration, path: Path) -> tuple[float, int]:
     return cpu / rec.message_count * 1e6, rec.message_count
 
 
+def reading(path: Path, repeat: int) -> dict[str, float]:
+    """Best-of-``repeat`` CPU seconds to read every message of ``path`` three ways (see the doc)."""
+    import subprocess
+
+    from mcap.reader import make_reader
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader, breakup_chunk
+
+    from bench.recording import scan as scan_mod
+    from bench.recording.mcapfile import MSG_HEAD_SIZE, index_chunk
+    from bench.recording.reader import Log
+
+    def ours():
+        return sum(1 for _ in Log(path).iter_raw())
+
+    with path.open("rb") as fh:
+        chunks = [r for r in StreamReader(fh, emit_chunks=True).records if isinstance(r, Chunk)]
+
+    def walk_ours():  # the part kept: decompress by the library, message heads by struct
+        n = 0
+        for c in chunks:
+            t = index_chunk(scan_mod.chunk_data(c))
+            mv = memoryview(t.data)
+            for a, b in zip((t.starts + MSG_HEAD_SIZE).tolist(), t.ends.tolist()):
+                mv[a:b]
+                n += 1
+        return n
+
+    def walk_library():  # the library's public alternative: one Message object per record
+        n = 0
+        for c in chunks:
+            for r in breakup_chunk(c, validate_crc=True):
+                r.data
+                n += 1
+        return n
+
+    def library_indexed():
+        with path.open("rb") as fh:
+            return sum(1 for _ in make_reader(fh).iter_messages())
+
+    out = {}
+    for name, fn in (("bench reader (Log.iter_raw)", ours), ("chunks: index_chunk", walk_ours),
+                     ("chunks: mcap breakup_chunk", walk_library),
+                     ("mcap make_reader().iter_messages", library_indexed)):
+        best = None
+        for _ in range(repeat):
+            c0 = time.process_time()
+            n = fn()
+            dt = time.process_time() - c0
+            best = dt if best is None else min(best, dt)
+        out[name] = (best, n)
+    walls = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "bench.cli", "log", "info", str(path)],
+                       capture_output=True, check=True)
+        walls.append(time.perf_counter() - t0)
+    out["bench log info (process, wall)"] = (min(walls), None)
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", default=str(ROOT / "testcases" / "roll_lqg.yaml"))
@@ -133,6 +202,10 @@ def main(argv=None) -> int:
     print(f"all-in cost: {(rec_cpu - bare_cpu) / msgs * 1e6:.2f} us CPU per message "
           f"({(rec_wall - bare_wall) / msgs * 1e6:.2f} us wall; target <= 6 us)")
     print(f"recorder alone: {alone:.2f} us CPU per message ({n_alone} messages, no blocks stepping)")
+    print("reading every message of the recorded log (CPU, best of the runs):")
+    for name, (sec, n) in reading(tmp / "run.mcap", args.repeat).items():
+        per = f" = {sec / n * 1e6:.2f} us per message ({n} messages)" if n else ""
+        print(f"  {name:<32} {sec:.3f} s{per}")
     return 0
 
 

@@ -192,6 +192,30 @@ def dumps_schema(schema: dict) -> bytes:
 
 
 # -- message records ---------------------------------------------------------------------------
+_MSG_FIXED = MSG_HEAD_SIZE - RECORD_HEAD.size  # channel, sequence, two times: 22 bytes
+
+
+def message_head(channel_id: int, sequence: int, log_time: int, payload_size: int) -> bytes:
+    """The 31-byte head of one message record (publish time = log time) [ns]."""
+    return MSG_HEAD.pack(Opcode.MESSAGE, _MSG_FIXED + payload_size, channel_id, sequence, log_time,
+                         log_time)
+
+
+def message_heads(channel_ids, sequences, log_times, payload_sizes) -> list[bytes]:
+    """The heads of n message records at once, packed by numpy (one ``bytes`` each).
+
+    Arguments are int arrays (or scalars, broadcast) of length n; times in ns, publish = log time.
+    """
+    h = np.empty(len(payload_sizes), dtype=MSG_HEAD_DTYPE)
+    h["op"] = Opcode.MESSAGE
+    h["len"] = np.asarray(payload_sizes) + _MSG_FIXED
+    h["ch"] = channel_ids
+    h["seq"] = sequences
+    h["lt"] = log_times
+    h["pt"] = log_times
+    return h.view(f"V{MSG_HEAD_DTYPE.itemsize}").tolist()
+
+
 def pack_messages(channel_ids, sequences, log_times, payloads) -> tuple[bytes, np.ndarray]:
     """Pack message records for one chunk.
 
@@ -208,16 +232,15 @@ def pack_messages(channel_ids, sequences, log_times, payloads) -> tuple[bytes, n
     offsets : ndarray of int64, shape (n,)
         Offset of each record inside ``records`` (for the message indexes).
     """
-    pack = MSG_HEAD.pack
-    op = int(Opcode.MESSAGE)
-    heads = [pack(op, 22 + len(p), c, s, t, t)
-             for c, s, t, p in zip(channel_ids, sequences, log_times, payloads)]
-    sizes = np.fromiter(map(len, payloads), dtype=np.int64, count=len(payloads)) + MSG_HEAD_SIZE
-    offsets = np.zeros(len(payloads), dtype=np.int64)
-    if len(payloads) > 1:
-        np.cumsum(sizes[:-1], out=offsets[1:])
-    parts = [None] * (2 * len(payloads))
-    parts[0::2] = heads
+    n = len(payloads)
+    sizes = np.fromiter(map(len, payloads), dtype=np.int64, count=n)
+    offsets = np.zeros(n, dtype=np.int64)
+    if n > 1:
+        np.cumsum(sizes[:-1] + MSG_HEAD_SIZE, out=offsets[1:])
+    parts = [None] * (2 * n)
+    parts[0::2] = message_heads(np.asarray(channel_ids, dtype=np.int64),
+                                np.asarray(sequences, dtype=np.int64),
+                                np.asarray(log_times, dtype=np.int64), sizes)
     parts[1::2] = payloads
     return b"".join(parts), offsets
 
@@ -251,16 +274,16 @@ def index_chunk(data: bytes) -> ChunkTable:
     while pos + 9 <= end:
         op, length = unpack_rec(data, pos)
         nxt = pos + 9 + length
-        if nxt > end or (op == 0x05 and length < 22):
+        if nxt > end or (op == Opcode.MESSAGE and length < _MSG_FIXED):
             break
-        if op == 0x05:
+        if op == Opcode.MESSAGE:
             cid, seq, lt, _ = unpack_msg(data, pos + 9)
             cids.append(cid)
             seqs.append(seq)
             lts.append(lt)
             starts.append(pos)
             ends.append(nxt)
-        elif op in (0x03, 0x04):
+        elif op in (Opcode.SCHEMA, Opcode.CHANNEL):
             reader = StreamReader(io.BytesIO(data[pos:nxt]), skip_magic=True, record_size_limit=None)
             try:
                 rec = next(iter(reader.records))

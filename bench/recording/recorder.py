@@ -31,7 +31,7 @@ import orjson
 from bench.cosim.master import Observer
 from bench.errors import ConfigError, DataError
 from bench.recording import mcapfile as fmt
-from bench.recording.mcapfile import MSG_HEAD, MSG_HEAD_DTYPE, MSG_HEAD_SIZE, ChunkWriter
+from bench.recording.mcapfile import MSG_HEAD_SIZE, ChunkWriter, message_head, message_heads
 
 PROFILE = ""  # JSON messages with jsonschema schemas need no MCAP profile
 _NUM = orjson.OPT_SERIALIZE_NUMPY
@@ -58,18 +58,6 @@ class _SignalChannel:
         # payload bytes that do not come from tokens (each %b placeholder is filled by one)
         self.fixed_len = len(self.template % ((b"",) * (len(fields) + 2)))
         self.seq = 0
-
-
-def _headers(cid: int, seq: np.ndarray, log_time: np.ndarray, payload_len: np.ndarray) -> list[bytes]:
-    """The 31-byte record headers of m messages of one channel, packed by numpy."""
-    h = np.empty(len(seq), dtype=MSG_HEAD_DTYPE)
-    h["op"] = 0x05
-    h["len"] = payload_len + 22
-    h["ch"] = cid
-    h["seq"] = seq
-    h["lt"] = log_time
-    h["pt"] = log_time
-    return h.view(f"V{MSG_HEAD_DTYPE.itemsize}").tolist()
 
 
 class _ChunkParts:
@@ -349,7 +337,7 @@ class Recorder(Observer):
                 seq = np.arange(ch.seq, ch.seq + m, dtype=np.int64)
                 ch.seq += m
                 lt = tns_all[idx] if walls is None else walls[idx]
-                heads = _headers(ch.cid, seq, lt, size)
+                heads = message_heads(ch.cid, seq, lt, size)
                 tpl = ch.record_template
                 parts.add([tpl % r for r in zip(heads, *columns)], size + MSG_HEAD_SIZE,
                           ch.cid, lt, ch.order)
@@ -364,7 +352,7 @@ class Recorder(Observer):
             for lt, order, cid, payload in pending:
                 seq = self._seq[cid]
                 self._seq[cid] = seq + 1
-                rec = MSG_HEAD.pack(0x05, 22 + len(payload), cid, seq, lt, lt) + payload
+                rec = message_head(cid, seq, lt, len(payload)) + payload
                 parts.add([rec], np.array([len(rec)]), cid, np.array([lt]), order)
         self._write(parts)
 
