@@ -1,8 +1,9 @@
 # LQG servo for roll: the motor-aware 4-weight design (Table 8's row printed "LQR"; DESIGN.md
 # explains the label swap) on the estimates of the Table 3 Kalman filter.  Closed-loop poles
 # -4.3 +- 6.1i, -5.4, -15.6.  predict_delay (ours): the servo predicts the state across the 60 ms
-# delay from the commands still in flight; without it this design settles in about 1.1 s on the
-# delayed linear plant, above Table 5's 1 s (tests/control).
+# delay from the commands still in flight. Without it this design settles in 0.72 s on the delayed
+# linear plant in the spec table's band and passes; only a strict 2 % band (1.10 s) puts it above
+# Table 5's 1 s, and the predictor brings that to 0.78 s (tests/control).
 name: roll_lqg
 axis: roll
 type: lqg

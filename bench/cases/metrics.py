@@ -8,7 +8,10 @@ initial value is not zero:
 * rise time = t(z >= 0.9) - t(z >= 0.1), first crossings
 * settling time = time after t0 from which |y - yfinal| <= max(0.02 |Δ|, abs_tol) holds for the rest
   of the window (first sample inside after the last violation); ``settled`` is False when the band is
-  still violated at the window end
+  still violated at the window end, or when the response has been inside it for less than the dwell
+  ``dwell_s`` before the window ends (ours, 0.5 s by default, at most half the window: a response
+  that only passes through the band at the last samples, e.g. a diverging oscillation, has not
+  settled).  A non-finite sample is outside the band.
 * overshoot % = 100 max(0, max z - 1); undershoot % = 100 max(0, -min z)
 * control effort = max |u - u_ref| over the window (u_ref: hover for altitude, 0 otherwise);
   effort smoothness = total variation Σ|Δu|
@@ -26,9 +29,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 #: bump when any definition above changes (results carry it)
-DEFINITION_VERSION = "1"
+DEFINITION_VERSION = "2"  # 2: settling needs the dwell; non-finite samples are outside the band
 #: length of the pre-step window used for ``yinit`` [s]
 PRE_WINDOW_S = 0.2
+#: time the response must stay inside the settling band before the window ends [s] (ours: half
+#: the paper's slowest attitude settling bound, Table 5's 1 s, so a response that only crosses the
+#: band at the end is never counted as settled)
+DWELL_S = 0.5
 
 
 @dataclass
@@ -56,6 +63,7 @@ class StepMetrics:
     saturated: bool = False
     band: float = 0.02
     abs_tol: float = 0.0
+    dwell_s: float = DWELL_S
     version: str = DEFINITION_VERSION
 
     def as_dict(self) -> dict:
@@ -70,7 +78,7 @@ def _first_time(t: np.ndarray, mask: np.ndarray) -> float:
 
 def step_metrics(t, y, *, t0: float, r0: float, r1: float, t_end: float | None = None,
                  u=None, u_ref: float = 0.0, u_limit: float | None = None,
-                 band: float = 0.02, abs_tol: float = 0.0) -> StepMetrics:
+                 band: float = 0.02, abs_tol: float = 0.0, dwell_s: float = DWELL_S) -> StepMetrics:
     """Metrics of the step at ``t0`` from ``r0`` to ``r1`` in the response ``y``.
 
     Parameters
@@ -93,6 +101,9 @@ def step_metrics(t, y, *, t0: float, r0: float, r1: float, t_end: float | None =
         Relative settling band (0.02 = 2 %).
     abs_tol : float
         Absolute floor of the settling band (same unit as y).
+    dwell_s : float
+        Least time [s] inside the band before the window ends for ``settled`` (at most half the
+        window).
 
     Raises
     ------
@@ -121,10 +132,11 @@ def step_metrics(t, y, *, t0: float, r0: float, r1: float, t_end: float | None =
     z = (yw - yinit) / delta
     rise = _first_time(tw, z >= 0.9) - _first_time(tw, z >= 0.1)
     tol = max(band * abs(delta), abs_tol)
-    outside = np.flatnonzero(np.abs(yw - yfinal) > tol)
+    outside = np.flatnonzero(~(np.abs(yw - yfinal) <= tol))  # NaN compares False: outside
     if outside.size == 0:
         settling, settled = 0.0, True
-    elif outside[-1] == yw.size - 1:
+    elif outside[-1] == yw.size - 1 or \
+            tw[-1] - tw[outside[-1] + 1] < min(dwell_s, 0.5 * (tw[-1] - t0)) - 1e-9:
         settling, settled = math.nan, False
     else:
         settling, settled = float(tw[outside[-1] + 1] - t0), True
@@ -132,7 +144,7 @@ def step_metrics(t, y, *, t0: float, r0: float, r1: float, t_end: float | None =
         t0=float(t0), t_end=t_end, r0=float(r0), r1=float(r1), yinit=yinit, yfinal=yfinal,
         rise_time_s=float(rise), settling_time_s=settling, settled=settled,
         overshoot_pct=float(100 * max(0.0, z.max() - 1)),
-        undershoot_pct=float(100 * max(0.0, -z.min())), band=band, abs_tol=abs_tol)
+        undershoot_pct=float(100 * max(0.0, -z.min())), band=band, abs_tol=abs_tol, dwell_s=dwell_s)
     if u is not None:
         uw = np.asarray(u, dtype=float)[win] - u_ref
         m.control_effort = float(np.max(np.abs(uw)))

@@ -45,6 +45,53 @@ def test_not_settled_when_band_violated_at_window_end():
     assert res[0].verdict == "fail" and res[0].value is None
 
 
+
+def test_diverging_oscillation_that_ends_inside_the_band_is_unsettled():
+    # issue 14: a growing oscillation whose last sample happens to be inside the band was reported
+    # "settled: true, settling_time_s: 5.0" (roll_lqr, pitch_lqr)
+    t = np.round(np.arange(0, 6.0001, 0.01), 9)
+    y = np.where(t < 1, 0.0, 1.0 + 0.1 * np.exp(t - 1) * np.sin(2 * np.pi * (t - 1)))
+    y[-1] = 1.0  # the last sample crosses the band
+    m = step_metrics(t, y, t0=1.0, r0=0.0, r1=1.0)
+    assert not m.settled and math.isnan(m.settling_time_s)
+    assert m.as_dict()["settling_time_s"] is None and m.dwell_s == 0.5
+
+
+@pytest.mark.parametrize("inside_s, settled", [(0.3, False), (0.49, False), (0.5, True), (1.0, True)])
+def test_settling_needs_the_dwell_inside_the_band(inside_s, settled):
+    t = np.round(np.arange(0, 4.0001, 0.001), 9)
+    enter = 4.0 - inside_s
+    y = np.where(t < 1, 0.0, np.where(t < enter, 1.5, 1.0))
+    m = step_metrics(t, y, t0=1.0, r0=0.0, r1=1.0)
+    assert m.settled is settled
+    if settled:
+        assert m.settling_time_s == pytest.approx(enter - 1.0, abs=1.1e-3)
+
+
+def test_dwell_is_at_most_half_a_short_window():
+    t = np.round(np.arange(0, 1.6001, 0.001), 9)
+    y = np.where(t < 1, 0.0, np.where(t < 1.2, 1.5, 1.0))  # inside for the last 0.4 s of 0.6 s
+    assert step_metrics(t, y, t0=1.0, r0=0.0, r1=1.0).settled
+
+
+def test_non_finite_samples_are_outside_the_band():
+    t = np.round(np.arange(0, 4.0001, 0.001), 9)
+    y = np.where(t < 1, 0.0, 1.0)
+    y[t > 3.0] = np.nan
+    assert not step_metrics(t, y, t0=1.0, r0=0.0, r1=1.0).settled
+
+
+def test_the_diverging_lqr_case_fails_as_unsettled(make_case, tmp_path):
+    from bench.cases.runner import run_case
+
+    case = make_case("roll_lqr", tmp_path / "roll_lqr.yaml", plant={"python": "quadrotor"})
+    res = run_case(case, record=False, write_json=False)
+    ev = res.events[0]
+    assert ev["settled"] is False and ev["settling_time_s"] is None
+    spec = next(s for s in res.specs if s["metric"] == "settling_time_s")
+    assert spec["verdict"] == "fail" and spec["note"] == "never settled inside the band"
+
+
 @pytest.mark.parametrize("sys", [ct.tf([4], [1, 1.2, 4]), ct.tf([2687], [1, 15.36, 80, 300]),
                                  ct.tf([1], [1, 1])])
 def test_matches_python_control_on_zero_start(sys):

@@ -54,12 +54,29 @@ def test_same_seed_same_samples_and_failing_dispersion_in_worst(mini_suite):
     assert res.verdict == "fail"
 
 
+def test_sweep_exit_code_follows_the_pass_probability(mini_suite, capsys):
+    """Issue 14: ``bench sweep`` and ``--replay`` always exited 0."""
+    case = str(mini_suite / "roll_lqg.yaml")
+    bad = ["--disperse", "delay_s=uniform:0.15:0.2"]  # destabilises every sample
+    code = main(["sweep", case, "--samples", "3", *bad, "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert out["passed"] < 3 and out["verdict"] == "fail" and code == 1
+    assert main(["sweep", case, "--samples", "3", *bad, "--min-pass-probability", "0"]) == 0
+    assert "PASS: pass fraction" in capsys.readouterr().err
+    seed = out["worst"][0]["seed"]
+    assert main(["sweep", case, *bad, "--replay", str(seed)]) == 1  # the failing sample, alone
+    good = ["--disperse", "delay_s=uniform:0.06:0.06"]
+    assert main(["sweep", case, "--samples", "2", *good, "--disperse", "ixx_kg_m2=uniform_rel:0.01",
+                 "--disperse", "iyy_kg_m2=uniform_rel:0.01"]) == 0
+    assert main(["sweep", case, "--samples", "2", "--min-pass-probability", "1.5"]) == 2
+
+
 @pytest.mark.slow
 def test_sweep_through_real_dask_scheduler(mini_suite, dask_cluster, capsys):
     case = str(mini_suite / "roll_lqg.yaml")
     local = sw.sweep(case, samples=4, seed=3)
     code = main(["sweep", case, "--samples", "4", "--seed", "3", "--scheduler", dask_cluster, "--json"])
     out = json.loads(capsys.readouterr().out)
-    assert code == 0
+    assert code == (0 if local.passed == local.samples else 1)
     assert out["passed"] == local.passed
     assert [r["parameters"] for r in out["worst"]] == [r["parameters"] for r in local.worst]

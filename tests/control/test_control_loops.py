@@ -116,13 +116,26 @@ def test_headline_roll_lqg_meets_table5_with_the_60ms_delay():
     assert peak < 0.3, peak
 
 
-def test_roll_lqg_without_prediction_misses_the_settling_spec():
-    """Why predict_delay is on: the Table 8 design alone settles just over 1 s with the delay."""
+def test_roll_lqg_without_prediction_passes_the_spec_band_but_not_a_strict_2pct_band():
+    """What predict_delay buys (README, controllers): with the spec table's settling band
+    (max(2 %, 0.9 deg), the verdicts' band) the Table 8 design alone settles in 0.72 s and passes
+    Table 5; in a strict 2 % band it takes 1.10 s, and the predictor brings that to 0.78 s."""
+    from bench.cases.metrics import step_metrics as verdict_metrics
+    from bench.cases.specs import load_spec_table
+
+    tol = load_spec_table().rows["roll"].settling_abs_tol
     cfg = load_controller(ROLL_LQG)
-    lq = {**cfg.lq.model_dump(), "predict_delay": False}
-    t, y, u, _ = run(ROLL_LQG, delay_s=0.06, stop=4.0, lq=lq)
-    ts, os_, peak = step_metrics(t, y, u, np.deg2rad(10))
-    assert 1.0 < ts < 1.5 and os_ < 5.0 and peak < 0.3
+    r = np.deg2rad(10)
+    out = {}
+    for predict in (False, True):
+        lq = {**cfg.lq.model_dump(), "predict_delay": predict}
+        t, y, u, _ = run(ROLL_LQG, delay_s=0.06, stop=4.0, lq=lq)
+        strict, os_, peak = step_metrics(t, y, u, r)
+        band = verdict_metrics(t, y, t0=0.0, r0=0.0, r1=r, abs_tol=tol).settling_time_s
+        out[predict] = (strict, band)
+        assert os_ < 5.0 and peak < 0.3
+    assert 0.68 < out[False][1] < 0.76 and 1.05 < out[False][0] < 1.15  # passes; strict: misses
+    assert out[True][0] < 0.8 and out[True][1] < out[False][1]
 
 
 @pytest.mark.parametrize("predict", [True, False])
