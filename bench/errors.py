@@ -62,6 +62,10 @@ class DataError(BenchError, ValueError):
     """A data file (CSV, MCAP) is missing, corrupt or lacks the requested signal."""
 
 
+class OutputError(BenchError, OSError):
+    """An output file (a result, a report) could not be written: disk full, permissions."""
+
+
 class HardwareError(BenchError, OSError):
     """A HIL link or device failed."""
 

@@ -59,7 +59,7 @@ def run(case_file, as_json, no_record, output, check_only):
     """Run CASE_FILE against its specs (exit 0 pass, 1 spec failure, 2 error)."""
     from bench.cases.runner import run_case
     from bench.cli import exit_with
-    from bench.errors import ConfigError
+    from bench.errors import ConfigError, OutputError
 
     if not Path(case_file).exists():
         raise ConfigError(f"{case_file}: case file not found")
@@ -89,22 +89,52 @@ def run(case_file, as_json, no_record, output, check_only):
 @click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True,
               help="Local worker processes.")
 @scheduler_options
+@click.option("--timeout", "timeout_s", type=click.FloatRange(0, None, min_open=True),
+              help="Wall-clock budget per case [s]: a case past it stops as an error.")
+@click.option("-k", "keyword", metavar="EXPR",
+              help="Only cases whose file path matches EXPR (words, and/or/not, as pytest -k).")
+@click.option("-x", "--exitfirst", is_flag=True,
+              help="Stop at the first case that does not meet its expectation.")
+@click.option("--lf", "--last-failed", "last_failed", is_flag=True,
+              help="Only the cases that did not meet their expectation last time (all if none).")
 @click.option("--compare", is_flag=True, help="Print the paper's controller comparisons (Fig. 44-46).")
 @click.option("--no-record", is_flag=True, help="Do not write MCAP logs.")
 @click.option("--json", "as_json", is_flag=True, help="Print all results as JSON on stdout.")
 def regress(target, junit, html_out, baseline, update_baseline, workers, scheduler, tls_ca, tls_cert,
-            tls_key, compare, no_record, as_json):
-    """Run every case under TARGET; exit 0 when each meets its expectation, 1 otherwise, 2 on error."""
+            tls_key, timeout_s, keyword, exitfirst, last_failed, compare, no_record, as_json):
+    """Run every case under TARGET; exit 0 when each meets its expectation, 1 otherwise, 2 on error.
+
+    Only case files count: other bench files under TARGET (controllers, model cards, vehicle
+    files, systems) are skipped with one line each.  The cases that did not meet their
+    expectation are remembered in TARGET/.bench_lastfailed.json for --last-failed.
+    """
     from rich.table import Table
 
     from bench.cases import regression as rg
     from bench.cases.scheduler import from_options
     from bench.cases.specs import load_spec_table
     from bench.cli import exit_with
+    from bench.errors import ConfigError
 
     scheduler = from_options(scheduler, tls_ca, tls_cert, tls_key)
-    paths = rg.find_cases(target)
+    selected = rg.keyword_filter(keyword) if keyword is not None else None
     console = _console()
+    skipped: list = []
+    paths = rg.find_cases(target, skipped=skipped)
+    for f, kind in skipped:
+        click.echo(f"skipped {f}: a {kind} file, not a case", err=True)
+    record_file = rg.last_failed_file(target)
+    previous = rg.load_last_failed(record_file)
+    if selected is not None:
+        paths = [p for p in paths if selected(p)]
+    if last_failed:
+        again = [p for p in paths if str(p.resolve()) in previous]
+        if again:
+            paths = again
+        else:
+            console.print("no recorded failures among these cases: running them all")
+    if not paths:
+        raise ConfigError(f"{target}: no case matches -k {keyword!r}")
     console.print(f"running {len(paths)} cases "
                   + (f"on {scheduler.address}" if scheduler else f"with {workers} worker(s)"))
 
@@ -114,7 +144,14 @@ def regress(target, junit, html_out, baseline, update_baseline, workers, schedul
                       + (f"  {r.error}" if r.error else ""))
 
     results = rg.run_suite(paths, workers=workers, scheduler=scheduler, record=not no_record,
-                           progress=progress)
+                           progress=progress, timeout_s=timeout_s, exitfirst=exitfirst)
+    try:
+        rg.save_last_failed(results, previous, record_file)
+    except OutputError as exc:  # a read-only case folder: the run stands, only the record is lost
+        click.echo(f"bench: warning: {exc}", err=True)
+    if len(results) < len(paths):
+        click.echo(f"stopped at the first case that did not meet its expectation (-x): "
+                   f"{len(paths) - len(results)} case(s) not run", err=True)
     table_file = Path(target) / "specs.yaml" if Path(target).is_dir() else None
     tolerances = load_spec_table(table_file if table_file and table_file.exists() else None).drift
     drifts = rg.compare_baseline(results, rg.load_baseline(baseline), tolerances) if baseline else []
@@ -142,7 +179,8 @@ def regress(target, junit, html_out, baseline, update_baseline, workers, schedul
                          for k, v in c.measured.items())
         console.print(f"paper: {c.claim}: simulation {verdict} ({vals}) {c.note}")
     n_ok = sum(r.ok for r in results)
-    console.print(f"{n_ok}/{len(results)} cases met their expectation; {len(drifts)} drift(s)")
+    console.print(f"{n_ok}/{len(results)} cases met their expectation; {len(drifts)} drift(s)"
+                  + (f"; {len(skipped)} non-case file(s) skipped" if skipped else ""))
     if as_json:
         click.echo(json.dumps({
             "results": [r.as_dict() for r in results],

@@ -15,6 +15,8 @@ from __future__ import annotations
 import html
 import json
 import math
+import os
+import re
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -22,11 +24,46 @@ from pathlib import Path
 
 from bench.cases.result import CaseResult
 from bench.cases.specs import limit_text
-from bench.errors import ConfigError
+from bench.errors import ConfigError, OutputError
 
 
-def find_cases(target: str | Path) -> list[Path]:
-    """Case files under ``target`` (a folder, recursively skipping ``systems/``) or the file itself."""
+def case_kind(path: Path) -> str:
+    """``"case"``, or the bench file kind (``controller``, ``model``, ``system``, ``specs``,
+    ``vehicle``) whose top-level keys cover the file's and a case's do not.
+
+    A file that cannot be read or parsed, or matches no kind, counts as a case (so its error is
+    reported, not skipped).
+    """
+    import importlib
+
+    from bench.cases.schema import Case
+    from bench.schema_commands import KINDS
+    from bench.yamlio import load_yaml
+
+    try:
+        data = load_yaml(path)
+    except ConfigError:
+        return "case"
+    if not isinstance(data, dict):
+        return "case"
+    keys = {k for k in data if isinstance(k, str)}
+    if not keys or keys <= set(Case.model_fields):
+        return "case"
+    for kind, (module, attr) in KINDS.items():
+        if kind == "case":
+            continue
+        model = getattr(importlib.import_module(module), attr)
+        if keys <= set(model.model_fields):
+            return kind
+    return "case"
+
+
+def find_cases(target: str | Path, *, skipped: list | None = None) -> list[Path]:
+    """Case files under ``target`` (a folder, recursively skipping ``systems/``) or the file itself.
+
+    Other bench files in the folder (controllers, model cards, systems, vehicle files, spec
+    tables) are not cases: each is appended to ``skipped`` as ``(path, kind)`` and left out.
+    """
     p = Path(target)
     if p.is_file():
         return [p]
@@ -34,7 +71,12 @@ def find_cases(target: str | Path) -> list[Path]:
         raise ConfigError(f"{p}: no such case file or folder")
     cases = []
     for f in sorted(p.rglob("*.yaml")):
-        if f.name == "specs.yaml" or "systems" in f.relative_to(p).parts:
+        if "systems" in f.relative_to(p).parts:
+            continue
+        kind = "specs" if f.name == "specs.yaml" else case_kind(f)
+        if kind != "case":
+            if skipped is not None:
+                skipped.append((f, kind))
             continue
         cases.append(f)
     if not cases:
@@ -42,17 +84,124 @@ def find_cases(target: str | Path) -> list[Path]:
     return cases
 
 
-def run_case_dict(path: str, record: bool = True) -> dict:
+# -- selecting cases: -k EXPR, --last-failed ----------------------------------------------------
+_TOKEN = re.compile(r"\s*(\(|\)|[^\s()]+)")
+
+
+def keyword_filter(expr: str):
+    """A predicate ``f(path) -> bool`` for ``-k EXPR`` (pytest's syntax): words match as
+    case-insensitive substrings of the case file's path without ``.yaml``, combined with
+    ``and``, ``or``, ``not`` and parentheses.  ``-k "roll and not lqr"``.
+
+    Raises
+    ------
+    ConfigError
+        An empty or malformed expression.
+    """
+    tokens = _TOKEN.findall(expr)
+    if not tokens or "".join(tokens) != "".join(expr.split()):
+        raise ConfigError(f"-k: expected words joined by and/or/not, got {expr[:80]!r}")
+    pos = 0
+
+    def peek():
+        return tokens[pos] if pos < len(tokens) else None
+
+    def take(expected=None):
+        nonlocal pos
+        tok = peek()
+        if tok is None or (expected is not None and tok != expected):
+            raise ConfigError(f"-k {expr[:80]!r}: expected {expected or 'a word'} at the end"
+                              if tok is None else
+                              f"-k {expr[:80]!r}: expected {expected or 'a word'}, got {tok!r}")
+        pos += 1
+        return tok
+
+    def primary():
+        tok = peek()
+        if tok == "not":
+            take()
+            inner = primary()
+            return lambda name: not inner(name)
+        if tok == "(":
+            take()
+            inner = disjunction()
+            take(")")
+            return inner
+        if tok in (")", "and", "or", None):
+            take("a word")
+        word = take().lower()
+        return lambda name: word in name
+
+    def conjunction():
+        terms = [primary()]
+        while peek() == "and":
+            take()
+            terms.append(primary())
+        return lambda name: all(t(name) for t in terms)
+
+    def disjunction():
+        terms = [conjunction()]
+        while peek() == "or":
+            take()
+            terms.append(conjunction())
+        return lambda name: any(t(name) for t in terms)
+
+    pred = disjunction()
+    if peek() is not None:
+        take("and/or")
+    return lambda path: pred(str(Path(path).with_suffix("")).lower())
+
+
+def last_failed_file(target: str | Path) -> Path:
+    """Where ``bench regress TARGET`` remembers the cases that did not meet their expectation:
+    ``.bench_lastfailed.json`` in the target folder (beside a single case file)."""
+    p = Path(target)
+    return (p if p.is_dir() else p.parent) / ".bench_lastfailed.json"
+
+
+def load_last_failed(path: Path) -> set[str]:
+    """Resolved paths of the cases the previous run did not pass (empty: none recorded)."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return set()
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{path}: cannot read the last run's failures: {exc}") from None
+    failed = data.get("failed") if isinstance(data, dict) else None
+    if not isinstance(failed, list) or not all(isinstance(f, str) for f in failed):
+        raise ConfigError(f"{path}: expected {{\"failed\": [case files]}}; delete it to start over")
+    return set(failed)
+
+
+def save_last_failed(results: list[CaseResult], previous: set[str], path: Path) -> None:
+    """Record this run's failures: the previous set, minus the cases that now met their
+    expectation, plus those that did not (cases not run keep their state)."""
+    failed = set(previous)
+    for r in results:
+        key = str(Path(r.file).resolve())
+        (failed.add if not r.ok else failed.discard)(key)
+    p = Path(path)
+    tmp = p.with_name(p.name + ".tmp")
+    try:
+        tmp.write_text(json.dumps({"failed": sorted(failed)}, indent=2) + "\n", encoding="utf-8")
+        os.replace(tmp, p)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OutputError(f"{p}: cannot record the failed cases: {exc.strerror}") from None
+
+
+def run_case_dict(path: str, record: bool = True, timeout_s: float | None = None) -> dict:
     """Worker entry point: run one case and return its result as a plain dict (picklable).
 
-    Any error becomes a result with verdict ``"error"`` so one broken case never stops the suite.
+    Any error (a timeout included) becomes a result with verdict ``"error"`` so one broken case
+    never stops the suite.
     """
     from bench.cases.runner import run_case
     from bench.errors import BenchError
 
     t0 = time.perf_counter()
     try:
-        return run_case(path, record=record).as_dict()
+        return run_case(path, record=record, timeout_s=timeout_s).as_dict()
     except BenchError as exc:
         msg = str(exc)
     except Exception as exc:  # a crash in one case is reported, the suite goes on
@@ -71,7 +220,7 @@ def _trusted_call(trust, func, *args):
 
 
 def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None = None,
-                 progress=None) -> list:
+                 progress=None, stop=None) -> list:
     """``[func(*item) for item in items]`` on local processes or a Dask cluster, in input order.
 
     Every task carries the trust in force here (:func:`bench.blocks.trust.current`): a worker
@@ -90,6 +239,9 @@ def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None =
         files); overrides ``workers``.  An empty or malformed address is an error.
     progress : callable(done, total, index, value), optional
         Called as each item finishes.
+    stop : callable(value) -> bool, optional
+        When it returns True for a finished item, the items not yet finished are cancelled and
+        come back as ``None`` (``bench regress -x``).
     """
     from bench.blocks.trust import current
 
@@ -113,6 +265,9 @@ def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None =
                     for i, args in enumerate(items)}
             for fut in as_completed(futs):
                 done(futs[fut], fut.result())
+                if stop is not None and stop(out[futs[fut]]):
+                    client.cancel([f for f in futs if futs[f] not in out])
+                    break
         finally:
             client.close()
     elif workers > 1 and len(items) > 1:
@@ -124,22 +279,32 @@ def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None =
             futs = {pool.submit(_trusted_call, trust, func, *args): i for i, args in enumerate(items)}
             for fut in done_iter(futs):
                 done(futs[fut], fut.result())
+                if stop is not None and stop(out[futs[fut]]):
+                    pool.shutdown(wait=True, cancel_futures=True)
+                    break
     else:
         for i, args in enumerate(items):
             done(i, func(*args))
-    return [out[i] for i in range(len(items))]
+            if stop is not None and stop(out[i]):
+                break
+    return [out.get(i) for i in range(len(items))]
 
 
-def run_suite(paths: list[Path], *, workers: int = 1, scheduler=None,
-              record: bool = True, progress=None) -> list[CaseResult]:
+def run_suite(paths: list[Path], *, workers: int = 1, scheduler=None, record: bool = True,
+              progress=None, timeout_s: float | None = None,
+              exitfirst: bool = False) -> list[CaseResult]:
     """Run every case in ``paths`` (see :func:`parallel_map`); results in the order of ``paths``.
 
-    ``progress(done, total, result)`` is called as each case finishes.
+    ``progress(done, total, result)`` is called as each case finishes.  ``timeout_s`` is each
+    case's wall-clock budget (:func:`bench.cases.runner.run_case`); with ``exitfirst`` the suite
+    stops at the first case that does not meet its expectation and the cases not finished are
+    left out of the results.
     """
     cb = (lambda d, n, i, v: progress(d, n, CaseResult.from_dict(v))) if progress else None
-    res = parallel_map(run_case_dict, [(str(p), record) for p in paths], workers=workers,
-                       scheduler=scheduler, progress=cb)
-    return [CaseResult.from_dict(r) for r in res]
+    res = parallel_map(run_case_dict, [(str(p), record, timeout_s) for p in paths],
+                       workers=workers, scheduler=scheduler, progress=cb,
+                       stop=(lambda v: not v["ok"]) if exitfirst else None)
+    return [CaseResult.from_dict(r) for r in res if r is not None]
 
 
 # -- baseline and drift ------------------------------------------------------------------------

@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+
+from bench.errors import OutputError
 
 
 @dataclass
@@ -54,9 +58,29 @@ class CaseResult:
         return cls(**{k: v for k, v in d.items() if k in cls.__dataclass_fields__})
 
     def write(self, path: str | Path) -> Path:
+        """Write the result JSON atomically (a temporary file in the same folder, renamed over
+        ``path``): a reader sees the old file or the whole new one, never a part.
+
+        Raises
+        ------
+        OutputError
+            The folder or file cannot be written (disk full, permissions); nothing is left.
+        """
         p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(self.as_dict(), indent=2, allow_nan=False, default=_plain) + "\n")
+        text = json.dumps(self.as_dict(), indent=2, allow_nan=False, default=_plain) + "\n"
+        tmp = None
+        try:
+            p.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(text)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, p)
+        except OSError as exc:
+            if tmp is not None:
+                Path(tmp).unlink(missing_ok=True)
+            raise OutputError(f"{p}: cannot write the result: {exc.strerror or exc}") from None
         return p
 
     @property

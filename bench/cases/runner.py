@@ -21,7 +21,7 @@ from bench.cases.result import CaseResult
 from bench.cases.schema import Case, load_case, resolve
 from bench.cases.specs import SpecRow, check, load_spec_table
 from bench.cosim.master import Master, Observer
-from bench.errors import ConfigError
+from bench.errors import ConfigError, SimulationError
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -94,10 +94,35 @@ def check_case(case_file: str | Path) -> Master:
         return Master(build_case(case, case_file).system)
 
 
+class CaseTimeout(SimulationError):
+    """A case ran longer than its wall-clock budget (``bench regress --timeout``)."""
+
+
+class Deadline(Observer):
+    """Stops a run (:class:`CaseTimeout`) once the wall clock passes ``deadline``
+    (``time.monotonic()`` seconds); checked every 256 ticks, so it costs nothing per tick."""
+
+    def __init__(self, deadline: float, timeout_s: float):
+        self.deadline, self.timeout_s = deadline, timeout_s
+
+    def check(self, where: str = "") -> None:
+        if time.monotonic() > self.deadline:
+            raise CaseTimeout(f"timed out: longer than the {self.timeout_s:g} s per case "
+                              f"(--timeout){where}")
+
+    def tick(self, k, t, Y):
+        if not k & 255:
+            self.check(f", at t = {t:g} s of the simulation")
+
+
 def run_case(case_file: str | Path, *, record: bool = True, progress: bool = False,
              write_json: bool = True, plant_override=None, observers=(), pacer=None,
-             case: Case | None = None) -> CaseResult:
+             case: Case | None = None, timeout_s: float | None = None) -> CaseResult:
     """Run the case in ``case_file`` and return its :class:`CaseResult`.
+
+    A previous run's result file is removed before this run starts, and the new one is written
+    atomically when the run is complete, so a failed run (an error, a full disk: the recorder's
+    :class:`~bench.recording.mcapfile.RecordingError`) never leaves a result beside its log.
 
     Parameters
     ----------
@@ -114,12 +139,27 @@ def run_case(case_file: str | Path, *, record: bool = True, progress: bool = Fal
     case : Case, optional
         An already loaded (possibly modified, e.g. by a sweep) case; paths stay relative to
         ``case_file``.
+    timeout_s : float, optional
+        Wall-clock budget [s] from the call (building included); past it the run stops with
+        :class:`CaseTimeout`.
+
+    Raises
+    ------
+    CaseTimeout
+        The run took longer than ``timeout_s``.
     """
+    deadline = Deadline(time.monotonic() + timeout_s, timeout_s) if timeout_s else None
     case = case if case is not None else load_case(case_file)
     row_name, row = spec_row(case, case_file)
     built = build_case(case, case_file, plant_override=plant_override)
     master = Master(built.system)
     obs = list(observers)
+    if deadline is not None:
+        deadline.check(", before the simulation started")
+        obs.append(deadline)
+    json_path = ROOT / "logs" / f"{case.name}.json" if write_json else None
+    if json_path is not None:
+        json_path.unlink(missing_ok=True)  # never beside this run's log if this run fails
     rec = None
     rec_path = record_path(case, case_file) if record else None
     if rec_path is not None:
@@ -134,7 +174,8 @@ def run_case(case_file: str | Path, *, record: bool = True, progress: bool = Fal
         result = evaluate(case, case_file, built, res, row_name, row)
         result.wall_s = time.perf_counter() - t_wall
         if case.variants:
-            result.variants = _run_variants(case, case_file, res, built, row)
+            result.variants = _run_variants(case, case_file, res, built, row,
+                                            observers=[deadline] if deadline else [])
         if rec is not None:
             _record_events(rec, case, result)
             rec.metrics(result.as_dict())
@@ -142,8 +183,8 @@ def run_case(case_file: str | Path, *, record: bool = True, progress: bool = Fal
     finally:
         if rec is not None:
             rec.close()
-    if write_json:
-        result.write(ROOT / "logs" / f"{case.name}.json")
+    if json_path is not None:
+        result.write(json_path)
     return result
 
 
@@ -221,14 +262,14 @@ def evaluate(case: Case, case_file, built, res, row_name: str, row: SpecRow) -> 
                       stopped_by=res.stopped_by)
 
 
-def _run_variants(case: Case, case_file, main_res, built, row: SpecRow) -> dict:
+def _run_variants(case: Case, case_file, main_res, built, row: SpecRow, observers=()) -> dict:
     """Fly each variant and report its metrics and how far its response is from the main run."""
     out = {}
     y_addr = next(iter(built.measured.values()))[0]
     y_main = main_res[y_addr]
     for var in case.variants:
         vb = build_case(case, case_file, plant_spec=var.plant or case.plant, delay_override=var.delay_s)
-        vr = Master(vb.system).run(case.duration_s)
+        vr = Master(vb.system).run(case.duration_s, observers=observers)
         y = vr[y_addr]
         diverged = not np.all(np.isfinite(y))
         denom = float(np.linalg.norm(y_main - y_main.mean()))

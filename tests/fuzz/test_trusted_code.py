@@ -160,7 +160,8 @@ def test_a_trusted_workspace_module_runs(tmp_path, how):
 
 def test_check_imports_a_trusted_plant_but_never_instantiates_it(case_dir):
     (case_dir / "my_plants.py").write_text(LAG)
-    case = write_yaml(case_dir / "case.yaml", base_case(case_dir, plant={"card": str(roll_card(case_dir))}))
+    case = write_yaml(case_dir / "case.yaml", base_case(case_dir, duration_s=4.0,
+                                                        plant={"card": str(roll_card(case_dir))}))
     out = run_bench(["--trust", "my_plants", "run", "--check", case], cwd=case_dir)
     assert out.code == 0 and "ok (" in out.stderr, out  # wiring checked from the class's ports
     assert not (case_dir / "my_plants.py.instantiated").exists()
@@ -226,7 +227,8 @@ def test_trust_travels_with_the_task_to_a_dask_worker(tmp_path, dask_worker_else
     suite.mkdir()
     (suite / "specs.yaml").write_text((ROOT / "testcases" / "specs.yaml").read_text())
     (tmp_path / "my_plants.py").write_text(LAG)
-    write_yaml(suite / "roll.yaml", base_case(suite, plant={"card": str(roll_card(tmp_path))}))
+    write_yaml(suite / "roll.yaml", base_case(suite, duration_s=4.0,
+                                              plant={"card": str(roll_card(tmp_path))}))
     args = ["regress", suite, "--scheduler", dask_worker_elsewhere, "--no-record", "--html", ""]
     out = run_bench(args, cwd=tmp_path, timeout=180)
     assert "'my_plants' is not trusted" in out.stderr, out
