@@ -4,8 +4,9 @@ One reader for every command that takes ``--data FILE`` (identify, diagnose, log
 
 * CSV: one header row; the time column is ``time`` in seconds (``t`` accepted); a signal is a
   column name.
-* MCAP: a signal is ``TOPIC:FIELD`` (e.g. ``/plant/attitude:phi``); decoding is delegated to
-  :func:`bench.recording.reader.read_fields`.
+* MCAP: a signal is ``TOPIC:FIELD`` (e.g. ``/plant/attitude:phi``, ``/px4/vehicle_attitude:q[0]``),
+  or a bare name of the ``/vehicle`` record an imported flight carries (``phi``, ``tau_x_cmd``);
+  decoding is delegated to :func:`bench.recording.reader.read_fields`.
 
 Every problem (missing file, no time column, unknown column with the nearest one, non-numeric
 cell with its line, NaN) is one :class:`~bench.errors.DataError` line.
@@ -118,11 +119,16 @@ def load_signals(path: str | Path, names: list[str] | None = None, *,
     """
     p = Path(path)
     if p.suffix.lower() == ".mcap":
-        if not names:
-            raise DataError(f"{p}: name the signals to read from an MCAP as TOPIC:FIELD")
-        from bench.recording.reader import read_fields
+        from bench.recording.reader import read_fields, vehicle_fields
 
-        sig = Signals(str(p), read_fields(p, names))
+        # a bare name (phi, tau_x_cmd) is a field of the vehicle record an import wrote (/vehicle)
+        vehicle = vehicle_fields(p)
+        if not names and not vehicle:
+            raise DataError(f"{p}: name the signals to read from an MCAP as TOPIC:FIELD")
+        wanted = list(names or vehicle)
+        topical = [n if ":" in n or n not in vehicle else vehicle[n] for n in wanted]
+        cols = read_fields(p, topical)
+        sig = Signals(str(p), {n: cols[a] for n, a in zip(wanted, topical)})
     else:
         sig = read_csv(p, require_time=require_time)
     if names:

@@ -124,14 +124,25 @@ def export_cmd(file, csv_dir):
 
 
 @log.command("import")
-@click.argument("folder", type=click.Path(file_okay=False))
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False))
-def import_cmd(folder, output):
-    """Build an MCAP log from a folder written by `bench log export --csv`."""
-    from bench.recording.csvio import import_csv
+@click.argument("source", type=click.Path())
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="MCAP file to write.")
+@click.option("--mapping", metavar="NAME|FILE",
+              help="Vehicle-signal mapping: a shipped one (px4, ardupilot), a YAML file, or 'none'. "
+                   "Default: the source's shipped mapping.")
+@click.option("--json", "as_json", is_flag=True, help="Print what was imported as JSON on stdout.")
+def import_cmd(source, output, mapping, as_json):
+    """Import a PX4 ULog, ArduPilot DataFlash .bin, ROS 2 bag or `bench log export` folder.
 
-    n = import_csv(folder, output)
-    _err(f"wrote {output} with {n} messages")
+    Every topic and field is kept; the mapping adds /vehicle with bench's signal names (phi, p,
+    tau_x_cmd, ...) for `bench identify` and `bench diagnose`.
+    """
+    from bench.recording.imports import import_log
+
+    r = import_log(source, output, mapping=mapping)
+    if as_json:
+        click.echo(_json(r.to_dict()))
+    else:
+        _err(r.line())
 
 
 @log.command("plot")

@@ -82,6 +82,8 @@ COMPRESSIONS = ("zstd", "lz4", "none")
 
 # -- topics, schemas and message encoding ------------------------------------------------------
 EVENTS_TOPIC = "/bench/events"
+#: the vehicle record of an imported flight: bench's signal names (phi, p, tau_x_cmd ...)
+VEHICLE_TOPIC = "/vehicle"
 METRICS_TOPIC = "/bench/metrics"
 SCHEMA_ENCODING = "jsonschema"
 MESSAGE_ENCODING = "json"

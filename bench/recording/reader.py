@@ -17,8 +17,10 @@ from pathlib import Path
 import numpy as np
 import orjson
 
+from bench.cosim.system import nearest
 from bench.errors import DataError
-from bench.recording.mcapfile import EVENTS_TOPIC, METRICS_TOPIC, MSG_HEAD_SIZE
+from bench.recording import paths
+from bench.recording.mcapfile import EVENTS_TOPIC, METRICS_TOPIC, MSG_HEAD_SIZE, VEHICLE_TOPIC
 from bench.recording.scan import loss_line, loss_summary, scan
 
 @dataclass
@@ -154,8 +156,6 @@ class Log:
     def topic(self, name: str) -> str:
         """Validate a topic name (one-line error with the nearest topic)."""
         if name not in self.channels:
-            from bench.cosim.system import nearest
-
             raise DataError(f"{self.path}: no topic {name!r}{nearest(name, self.channels)}; "
                             f"topics: {', '.join(sorted(self.channels))}")
         return name
@@ -163,6 +163,11 @@ class Log:
     def messages(self, topic: str) -> tuple[np.ndarray, list[dict]]:
         """Log times [ns] (sorted) and decoded messages of ``topic``."""
         self.topic(topic)
+        enc = self.channels[topic].message_encoding
+        if enc != "json":
+            raise DataError(f"{self.path}: topic {topic} is {enc}-encoded "
+                            f"({self.schema_record(topic).name if self.schema_record(topic) else 'no schema'}); "
+                            f"bench reads signals from JSON topics")
         if topic not in self._cache:
             lts, msgs = [], []
             loads = orjson.loads
@@ -181,22 +186,38 @@ class Log:
             self._cache[topic] = (t, msgs)
         return self._cache[topic]
 
+    def signals_of(self, topic: str) -> list[str]:
+        """Numeric leaf paths of a topic (``q[0]``, ``esc[1].esc_rpm``), from its first message."""
+        if self.channels[topic].message_encoding != "json":
+            return []
+        _, msgs = self.messages(topic)
+        if not msgs:
+            return []
+        return [k for k, v in paths.flatten(msgs[0]).items()
+                if isinstance(v, (int, float)) and not isinstance(v, bool) and k not in ("tick", "t_ns")]
+
     def series(self, address: str) -> tuple[np.ndarray, np.ndarray]:
-        """``(t_s, values)`` of ``"TOPIC:FIELD"``; time from the message's ``t_ns`` (else log time)."""
+        """``(t_s, values)`` of ``"TOPIC:PATH"`` (``/plant/attitude:phi``, ``/px4/vehicle_attitude:q[0]``).
+
+        Time is the message's ``t_ns`` when it has one (bench's own topics), else its log time.
+        """
         topic, sep, fld = address.rpartition(":")
         if not sep or not topic.startswith("/") or not fld:
             raise DataError(f"signal {address!r}: expected TOPIC:FIELD, e.g. /plant/attitude:phi")
         self.topic(topic)
         lt, msgs = self.messages(topic)
-        if msgs and fld not in msgs[0]:
-            from bench.cosim.system import nearest
-
-            raise DataError(f"{self.path}: topic {topic} has no field {fld!r}{nearest(fld, msgs[0])}; "
-                            f"fields: {', '.join(msgs[0])}")
-        try:
-            values = np.array([m[fld] for m in msgs], dtype=float)
-        except (KeyError, TypeError, ValueError):
-            raise DataError(f"{self.path}: {address}: expected a number in every message") from None
+        if msgs and fld in msgs[0]:
+            values = [m.get(fld) for m in msgs]
+        else:
+            tokens = paths.parse(fld)
+            if msgs and paths.get(msgs[0], tokens, None) is None:
+                leaves = self.signals_of(topic) or list(paths.flatten(msgs[0]))
+                raise DataError(f"{self.path}: topic {topic} has no field {fld!r}{nearest(fld, leaves)}; "
+                                f"fields: {', '.join(leaves[:40])}{' ...' if len(leaves) > 40 else ''}")
+            values = [paths.get(m, tokens, None) for m in msgs]
+        if any(v is None or isinstance(v, (str, list, dict)) for v in values):
+            raise DataError(f"{self.path}: {address}: expected a number in every message")
+        values = np.array(values, dtype=float)
         if msgs and "t_ns" in msgs[0]:
             t = np.array([m["t_ns"] for m in msgs], dtype=np.int64) / 1e9
         else:
@@ -277,6 +298,18 @@ class Log:
             attachments=[{"name": a.name, "media_type": a.media_type, "size_bytes": len(a.data)}
                          for a in self._scan.attachments],
             events=self.events(), metrics=self.metrics(), truncation=truncation)
+
+
+def vehicle_fields(path: str | Path) -> dict[str, str]:
+    """Bare signal name -> ``/vehicle:NAME`` of the vehicle record in a log ({} when it has none).
+
+    The vehicle record is the ``/vehicle`` topic ``bench log import`` writes from a mapping: the
+    signal names of a vehicle record (``phi``, ``p``, ``tau_x_cmd`` ...).
+    """
+    log = Log(path)
+    if VEHICLE_TOPIC not in log.channels:
+        return {}
+    return {f: f"{VEHICLE_TOPIC}:{f}" for f in log.signals_of(VEHICLE_TOPIC)}
 
 
 def read_fields(path: str | Path, names: list[str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:

@@ -113,3 +113,22 @@ def test_node_reader_reads_a_log_recovered_from_a_damaged_chunk(node_reader, loo
     assert r.state == "damaged" and r.losses["lost_chunks"] == 1
     assert sum(js["counts"].values()) == r.messages == Log(loop_log).info().messages - r.losses["lost_messages"]
     assert js["stream"]["done"] is True and js["counts"]["/bench/metrics"] == 1
+
+
+def test_node_reader_reads_imported_logs(node_reader, tmp_path):
+    """ULog, DataFlash and ROS 2 imports (JSON, and protobuf /tf and /bench/log) by @mcap/core."""
+    from log_writers import write_dataflash, write_ros2_bag, write_ulog_spec
+
+    from bench.recording.imports import import_log
+
+    sources = [write_ulog_spec(tmp_path / "f.ulg"), write_dataflash(tmp_path / "f.bin"),
+               write_ros2_bag(tmp_path / "bag", [(1.0, 0.0, 0.0, 0.0)] * 20)]
+    for i, src in enumerate(sources):
+        out = tmp_path / f"import{i}.mcap"
+        r = import_log(src, out)
+        js = node_reader(out)
+        assert sum(js["counts"].values()) == r.messages == Log(out).info().messages
+        assert js["stream"]["done"] is True and js["ordered"] is True
+        encodings = {c["topic"]: c["messageEncoding"] for c in js["channels"]}
+        if i < 2:  # the PX4 and ArduPilot mappings give a pose: Foxglove's transforms
+            assert encodings["/tf"] == "protobuf" and encodings["/vehicle"] == "json"

@@ -23,7 +23,9 @@ async function main() {
     metadata: Object.fromEntries(c.metadata),
   }));
   const schemas = [...reader.schemasById.values()].map((s) => ({
-    id: s.id, name: s.name, encoding: s.encoding, data: JSON.parse(text.decode(s.data)),
+    id: s.id, name: s.name, encoding: s.encoding,
+    // JSON schemas decoded; other encodings (protobuf descriptors) by size only
+    data: s.encoding === "jsonschema" ? JSON.parse(text.decode(s.data)) : { bytes: s.data.length },
   }));
   const counts = {};
   const first = {};
@@ -31,9 +33,11 @@ async function main() {
   let previous = -1n;
   let ordered = true;
   for await (const msg of reader.readMessages()) {
-    const topic = reader.channelsById.get(msg.channelId).topic;
+    const channel = reader.channelsById.get(msg.channelId);
+    const topic = channel.topic;
     counts[topic] = (counts[topic] ?? 0) + 1;
-    const decoded = JSON.parse(text.decode(msg.data));
+    const decoded = channel.messageEncoding === "json" ? JSON.parse(text.decode(msg.data))
+      : { bytes: msg.data.length };
     if (!(topic in first)) first[topic] = { logTime: big(msg.logTime), message: decoded };
     last[topic] = { logTime: big(msg.logTime), message: decoded };
     if (msg.logTime < previous) ordered = false;
