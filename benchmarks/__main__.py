@@ -21,6 +21,9 @@ scale      testcases/ suite: serial / 2 local workers; Dask 2 workers overhead  
 sweep      Monte Carlo, 200 samples of roll_lqg on 2 workers: samples/s         (reported)
 diagnose   concealed truth-simulator records: CPU s per record (40 s / 200 Hz)  <= 10 s
 hil        1 kHz loop: jitter p99 and overruns, pacer only and emulated rig     (reported)
+commands   whole commands as processes vs the peer's (``benchmarks/commands.py``):  <= 0.5
+           ``bench fmu run`` to CSV / FMPy (quadrotor; VanDerPol FMI 2/3 with
+           ``BENCH_REFERENCE_FMUS``); median of 5 runs after a warm-up
 ========== ==================================================================== ===========
 
 ``--quick`` shortens every part (fewer repeats, shorter runs, 4 cases, 20 samples, 1 record,
@@ -51,6 +54,7 @@ BUDGETS = {
     "sweep": (120, 28),
     "diagnose": (60, 12),
     "hil": (40, 8),
+    "commands": (400, 100),
 }
 
 
@@ -150,8 +154,19 @@ def part_hil(quick: bool) -> dict:
     return out
 
 
+def part_commands(quick: bool) -> dict:
+    import tempfile
+
+    from benchmarks.commands import fmu_run_entries, time_processes
+
+    with tempfile.TemporaryDirectory(prefix="bench-commands-") as tmp:
+        rows = time_processes(fmu_run_entries(Path(tmp), stop=20.0 if quick else 100.0),
+                              runs=5, stream=sys.stderr)
+    return {"rows": rows}
+
+
 PARTS = {"fmu": part_fmu, "closed": part_closed, "recording": part_recording, "scale": part_scale,
-         "sweep": part_sweep, "diagnose": part_diagnose, "hil": part_hil}
+         "sweep": part_sweep, "diagnose": part_diagnose, "hil": part_hil, "commands": part_commands}
 
 
 # -- the table ---------------------------------------------------------------------------------
@@ -165,7 +180,10 @@ def _rows(res: dict) -> list[tuple[str, str, str, str]]:
             return None
         v = r["figures"]
         for k in keys:
-            v = v.get(k) if isinstance(v, dict) else None
+            if isinstance(v, list):
+                v = v[k] if isinstance(k, int) and k < len(v) else None
+            else:
+                v = v.get(k) if isinstance(v, dict) else None
         return v
 
     def add(name, part, keys, fmt, target=None, ok=None):
@@ -195,6 +213,13 @@ def _rows(res: dict) -> list[tuple[str, str, str, str]]:
     add("diagnose: CPU s per record (max)", "diagnose", ["cpu_s_max"], "{:.2f}")
     add("diagnose: CPU s, 40 s / 200 Hz record", "diagnose", ["cpu_s_max_40s_record"], "{:.2f}", "<= 10", lambda v: v <= 10)
     add("diagnose: right effect set", "diagnose", ["right"], "{}")
+    for i, r in enumerate((res.get("commands", {}).get("figures") or {}).get("rows", [])):
+        if "error" in r:
+            rows.append((f"{r['name']}: whole process", "error", "<= 0.5", "MISS"))
+            continue
+        add(f"{r['name']} / {r['reference_name']} (whole processes)", "commands",
+            ["rows", i, "ratio_median"], "{:.3f}", "<= 0.5" if r.get("target") else None,
+            (lambda v: v <= 0.5) if r.get("target") else None)
     for key in sorted((res.get("hil", {}).get("figures") or {})):
         add(f"HIL {key.replace('_', ' ')}: jitter p99 [us]", "hil", [key, "p99_us"], "{:.0f}")
         add(f"HIL {key.replace('_', ' ')}: overruns", "hil", [key, "overruns"], "{}")

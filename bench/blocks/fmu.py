@@ -39,7 +39,7 @@ import numpy as np
 from bench.blocks.fmu_build import ensure_fmu, stepper_library
 from bench.cosim.block import Block, Port, StopSimulation
 from bench.cosim.system import nearest as closest
-from bench.errors import ConfigError, FMUError
+from bench.errors import ConfigError, FMUError, NonFiniteError
 from bench.fmi import apply_start, convert, instantiate, open_fmu, unit_of
 from bench.fmi.fast import PortCalls
 
@@ -193,6 +193,41 @@ class FMUBlock(Block):
         """doStep(s) from ``t`` to ``t + h`` [s] with the inputs held."""
         if self._step(t, h):
             self._failed(self._calls.problem(), t + h)
+
+    def advance(self, k0: int, n: int, h: float, out: np.ndarray):
+        """Run ``n`` ticks of this block ALONE (inputs held) from tick ``k0`` at step ``h`` [s],
+        as a one-block system on the master would, writing each tick's outputs into ``out[i]``.
+
+        For ``bench fmu run``: one foreign call for the whole batch with the C stepper.
+
+        Returns
+        -------
+        (int, Exception or None)
+            Rows written, and what ended the batch early: a :class:`StopSimulation` (the FMU
+            asked to stop; when its outputs at the step end are valid they are in :attr:`y`) or
+            a :class:`~bench.errors.NonFiniteError`; ``None`` after ``n`` ticks.
+        """
+        done, code = self._calls.run(k0, n, h, out)
+        if code == 0:
+            return done, None
+        t = (k0 + done + 1) * h
+        if code == -2:
+            return done, self.nonfinite(t)
+        try:
+            self._failed(self._calls.problem(), t)
+        except StopSimulation as stop:
+            return done, stop
+        return done, None  # pragma: no cover - a problem always raises
+
+    def nonfinite(self, t: float) -> NonFiniteError | None:
+        """The master's error for a NaN/Inf in :attr:`y` at ``t`` [s], or ``None``."""
+        bad = np.flatnonzero(~np.isfinite(self.y))
+        if not bad.size:
+            return None
+        i = int(bad[0])
+        return NonFiniteError(f"non-finite value {self.y[i]} at t = {t:.6g} s in "
+                              f"{self.name}.{self.outputs[i].name} [{self.outputs[i].unit}]; "
+                              "run stopped")
 
     def _failed(self, problem, end: float) -> None:
         """A tick's calls stopped: raise the FMU's error, or end the run on Discard/terminate."""

@@ -238,17 +238,18 @@ def build_all(src_dir: str | os.PathLike, *, fmi_versions=(2, 3), werror: bool =
 _library_cache: dict[tuple[str, str], Path | None] = {}
 
 
-def shared_library(src: Path, build_dir: Path) -> Path | None:
+def shared_library(src: Path, build_dir: Path, flags: tuple[str, ...] = ()) -> Path | None:
     """Compile the C source ``src`` into a shared library once per source version.
 
     Built into ``build_dir`` (or the temp folder when that is not writable) and reused; ``None``
-    without a C compiler or when the build fails, so callers keep a pure-Python path.
+    without a C compiler or when the build fails, so callers keep a pure-Python path.  ``flags``
+    (include folders, defines) are part of the version.
     """
     import hashlib
 
     if not src.is_file():
         return None
-    digest = hashlib.sha1(src.read_bytes()).hexdigest()[:12]
+    digest = hashlib.sha1(src.read_bytes() + "\0".join(flags).encode()).hexdigest()[:12]
     key = (str(src), digest)
     if key in _library_cache:
         return _library_cache[key]
@@ -267,7 +268,7 @@ def shared_library(src: Path, build_dir: Path) -> Path | None:
             os.close(fd)
         except OSError:
             continue
-        proc = subprocess.run([cc, *CFLAGS, "-fvisibility=default", "-o", part, str(src)],
+        proc = subprocess.run([cc, *CFLAGS, "-fvisibility=default", *flags, "-o", part, str(src)],
                               capture_output=True, text=True)
         if proc.returncode == 0:
             os.replace(part, target)  # atomic, as for FMUs: parallel workers may race here
@@ -286,3 +287,17 @@ def stepper_library() -> Path | None:
     without a C compiler the FMU block uses plain ctypes calls.
     """
     return shared_library(COMMON_DIR / "stepper.c", COMMON_DIR / "build")
+
+
+def csv_rows_library() -> Path | None:
+    """The compiled CSV row writer ``bench/blocks/csv_rows.c`` (``None`` without a compiler or
+    without the interpreter's C headers); built against the running Python, into the temp
+    folder's ``bench-native/``."""
+    import sysconfig
+
+    include = sysconfig.get_paths().get("include")
+    if not include or not (Path(include) / "Python.h").is_file():
+        return None
+    here = Path(__file__).resolve().parent
+    return shared_library(here / "csv_rows.c", Path(tempfile.gettempdir()) / "bench-native",
+                          (f"-I{include}",))

@@ -1,25 +1,59 @@
 """Run one FMU standalone on the bench's master and write its outputs as CSV (``bench fmu run``).
 
+Usage::
+
+    run_fmu("fmus/quadrotor.fmu", step_size=1e-3, stop_time=100, output="out.csv")
+
 The CSV follows the Modelica Reference FMUs' ``<Model>_out.csv``: a header ``time,<output>,...``
 with every scalar output variable in model-description order (FMI 3 aliases left out: they are
-other names of a listed output), whatever its type; Booleans as
-``true``/``false``, Strings as text, Binary as lowercase hex, Float32 in its shortest float32
-form, other numbers in their shortest round-trip form (integral values without ``.0``).  Time is
-``k * h`` on the master's integer clock.  The run ends at the stop time or where the FMU asks to
-terminate (the row at that time is written when the FMU's outputs there are valid).  A NaN/Inf
-numeric output stops the run with an error (exit 2); the rows up to it are written.
+other names of a listed output), whatever its type; Booleans as ``true``/``false``, Strings as
+text, Binary as lowercase hex, Float32 in its shortest float32 form, other numbers in their
+shortest round-trip form with an integral value's ``.0`` dropped (``-0`` is written ``0``).
+Time is ``k * h`` on the master's integer clock.  The run ends at the stop time or where the FMU
+asks to terminate (the row at that time is written when the FMU's outputs there are valid).  A
+NaN/Inf numeric output stops the run with an error (exit 2); the rows up to it are written.
+
+Speed: the numeric outputs are the block's ports, read in one bulk call per tick (the C
+stepper's get, or one prebuilt call per C type); each tick's row is copied into a preallocated
+block of rows, and every full block is formatted at once and written, so memory stays flat
+however long the run.  A block is formatted by ``csv_rows.c`` (CPython's own float repr, called
+from C: no Python object per cell) when a compiler and the interpreter's headers are there, else
+by ``repr`` over the whole block in one join; both give the same text (a test holds them equal).
+Columns that need their own format (Boolean, Float32, String, 64-bit integers, Binary) take a
+column-wise path that gives the same text for the plain columns.
 """
 
 from __future__ import annotations
 
-import csv
-import io
+import ctypes
 import math
 import os
 import sys
 
+import numpy as np
+
+from bench.blocks.fmu import FMUBlock
+from bench.blocks.fmu_build import csv_rows_library
 from bench.cosim.master import Master, Observer
-from bench.errors import ConfigError
+from bench.cosim.system import System
+from bench.errors import ConfigError, NonFiniteError
+
+#: rows formatted and written at once (memory: rows x columns x 8 bytes, plus their text)
+BLOCK_ROWS = 20_000
+
+#: output types whose float64 port value is written by repr (integers up to 32 bits are exact)
+_PLAIN = {"Real", "Float64", "Integer", "Enumeration", "Int8", "UInt8", "Int16", "UInt16", "Int32",
+          "UInt32"}
+#: output types read from the FMU in their own type every tick (not ports, or not exact as float64)
+_NATIVE = {"String", "Binary", "Int64", "UInt64"}
+
+
+def format_float(x: float) -> str:
+    """Shortest round-trip decimal; ``1`` rather than ``1.0``, ``0`` for ``-0.0``."""
+    if x == 0:
+        return "0"
+    r = repr(float(x))
+    return r[:-2] if r.endswith(".0") else r
 
 
 def format_value(value, var_type: str) -> str:
@@ -33,29 +67,131 @@ def format_value(value, var_type: str) -> str:
     if isinstance(value, int):
         return str(value)
     if var_type == "Float32":
-        import numpy as np
-
         return format_float(float(str(np.float32(value))))
-    return format_float(float(value))
+    return format_float(value)
 
 
-def format_float(x: float) -> str:
-    """Shortest round-trip decimal; ``1`` rather than ``1.0``."""
-    if math.isfinite(x) and x.is_integer() and abs(x) < 1e15:
-        return str(int(x))
-    return repr(x)
+_C_ROWS: list = []
 
 
-class _CSVRows(Observer):
-    """Reads every output in its native type at every tick."""
+def _c_rows():
+    """``bench_csv_rows`` of ``csv_rows.c`` (same text as the Python path), or ``None``."""
+    if not _C_ROWS:
+        path = csv_rows_library()
+        fn = None
+        if path is not None:
+            try:
+                fn = ctypes.PyDLL(str(path)).bench_csv_rows  # PyDLL: the GIL stays held
+                fn.restype = ctypes.c_long
+                fn.argtypes = [ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_char_p,
+                               ctypes.c_long]
+            except (OSError, AttributeError):
+                fn = None
+        _C_ROWS.append(fn)
+    return _C_ROWS[0]
 
-    def __init__(self, block, names, types):
-        self.block, self.names, self.types = block, names, types
-        self.rows: list[list[str]] = []
 
-    def tick(self, k, t, Y):
-        values = self.block.read_native(self.names)
-        self.rows.append([format_float(t)] + [format_value(v, ty) for v, ty in zip(values, self.types)])
+def format_rows(rows: np.ndarray, types: list[str], native: list[list] | None = None) -> str:
+    """CSV text of ``rows`` (one row per tick, one float64 column per entry of ``types``).
+
+    ``native`` holds the values of the columns of a type in ``_NATIVE`` (one list per such
+    column, in order), whose ``rows`` entries are ignored.  Every cell is what :func:`format_value`
+    gives.  Rows must be finite (the master stops a run at a NaN/Inf output).
+    """
+    if not len(rows):
+        return ""
+    if all(t in _PLAIN for t in types):
+        fast = _c_rows()
+        if fast is not None:
+            rows = np.ascontiguousarray(rows, dtype=np.float64)
+            n, m = rows.shape
+            cap = n * (25 * m + 1)  # a repr is at most 24 characters ("-2.2250738585072014e-308")
+            buf = ctypes.create_string_buffer(cap)
+            size = fast(rows.ctypes.data, n, m, buf, cap)
+            if size >= 0:
+                return ctypes.string_at(buf, size).decode("ascii")
+        # one repr per value and ONE join: an inf column marks the row ends (a finite table has
+        # no other "inf"), -0.0 + 0.0 = +0.0 writes -0 as 0
+        flat = np.empty((len(rows), rows.shape[1] + 1))
+        np.add(rows, 0.0, out=flat[:, :-1])
+        flat[:, -1] = np.inf
+        text = ",".join(map(repr, flat.ravel().tolist()))
+        text = text.replace(",inf,", "\n")[:-4] + "\n"
+        return text.replace(".0,", ",").replace(".0\n", "\n")
+    rows = rows + 0.0
+    native = iter(native or [])
+    columns = []
+    for j, kind in enumerate(types):
+        col = rows[:, j]
+        if kind in _PLAIN:
+            cells = [r[:-2] if r.endswith(".0") else r for r in map(repr, col.tolist())]
+        elif kind == "Boolean":
+            cells = np.where(col != 0, "true", "false").tolist()
+        elif kind == "Float32":
+            cells = [format_value(v, kind) for v in col.astype(np.float32).tolist()]
+        else:
+            cells = [format_value(v, kind) for v in next(native)]
+        columns.append(cells)
+    return "\n".join(map(",".join, zip(*columns))) + "\n"
+
+
+class _CSVWriter(Observer):
+    """Copies every tick's outputs into a preallocated block of rows and writes full blocks.
+
+    Numeric outputs come from the master's buffer ``Y`` (the block's ports); String, Binary and
+    64-bit integer outputs are read from the FMU each tick in their own type.  The time column
+    is ``k * h``, filled in when a block is written.
+    """
+
+    def __init__(self, stream, block: FMUBlock, names: list[str], types: list[str], h: float,
+                 block_rows: int = BLOCK_ROWS):
+        self.stream, self.block, self.types, self.h = stream, block, ["Float64", *types], h
+        ports = [p.name for p in block.outputs]
+        self.native_names = [n for n, t in zip(names, types) if t in _NATIVE]
+        numeric = [i for i, (n, t) in enumerate(zip(names, types)) if n in ports and t not in _NATIVE]
+        self.columns = np.array([1 + i for i in numeric], dtype=np.intp)
+        self.from_y = np.array([ports.index(names[i]) for i in numeric], dtype=np.intp)
+        self.ys = np.zeros((block_rows, len(ports)))  # the master's Y, one row per tick
+        self.table = np.zeros((block_rows, 1 + len(names)))
+        self.native: list[list] = [[] for _ in self.native_names]
+        self.n, self.i, self.k0 = block_rows, 0, None
+        self.written = 0
+        if self.native_names:
+            self.tick = self._tick_native
+        self.stream.write(",".join(["time", *names]) + "\n")
+
+    def tick(self, k, t, Y) -> None:
+        if self.i == 0:
+            self.k0 = k
+        self.ys[self.i] = Y
+        self.i += 1
+        if self.i == self.n:
+            self.flush()
+
+    def _tick_native(self, k, t, Y) -> None:
+        for cells, value in zip(self.native, self.block.read_native(self.native_names)):
+            cells.append(value)
+        _CSVWriter.tick(self, k, t, Y)
+
+    def flush(self) -> None:
+        if self.i:
+            self.write_block(self.k0, self.ys[:self.i])
+            self.native = [[] for _ in self.native_names]
+        self.i = 0
+
+    def write_block(self, k_first: int, ys: np.ndarray) -> None:
+        """Write the rows of ticks ``k_first, k_first + 1, ...``; ``ys`` holds the block's
+        outputs in port order, one row per tick (at most ``block_rows`` rows)."""
+        n = len(ys)
+        if n:
+            table = self.table[:n]
+            table[:, 0] = (k_first + np.arange(n)) * self.h  # the master's t = k * h, bit for bit
+            table[:, self.columns] = ys[:, self.from_y]
+            self.stream.write(format_rows(table, self.types, self.native))
+            self.written += n
+
+    def finish(self, result) -> None:
+        self.flush()
 
 
 def run_fmu(path, *, step_size: float | None = None, stop_time: float | None = None,
@@ -76,11 +212,8 @@ def run_fmu(path, *, step_size: float | None = None, stop_time: float | None = N
     dict
         Summary: ``rows``, ``columns``, ``stop_time``, ``stopped_by`` and ``stop_reason``.
     """
-    from bench.blocks.fmu import FMUBlock
-    from bench.cosim.system import System
-
-    # numeric outputs stay ports so the master's non-finite check applies; the CSV reads every
-    # output in its own type
+    # numeric outputs stay ports so the master's non-finite check applies; String and Binary
+    # outputs are read in their own type
     block = FMUBlock("fmu", path, start=start)
     md = block.archive.md
     de = md.defaultExperiment
@@ -93,37 +226,71 @@ def run_fmu(path, *, step_size: float | None = None, stop_time: float | None = N
     if stop_time is None:
         raise ConfigError(f"{path}: no --stop-time given and the FMU has no default stopTime")
     step_size, stop_time = float(step_size), float(stop_time)
-    if not step_size > 0:
-        raise ConfigError(f"--step-size must be > 0, got {step_size:g}")
+    if not (step_size > 0 and math.isfinite(step_size)):
+        raise ConfigError(f"--step-size must be a finite number > 0, got {step_size:g}")
     # FMI 3 aliases are other names of the same output: not separate columns (as the reference CSVs)
     out_vars = [v for v in md.modelVariables if v.causality == "output" and not v.shape
                 and getattr(v, "alias", None) is None]
     names = [v.name for v in out_vars]
     types = [v.type for v in out_vars]
-    system = System(step_s=step_size)
-    system.add(block)
-    rows = _CSVRows(block, names, types)
-    try:
-        result = Master(system).run(stop_time, start_time=start_time, history=False,
-                                    observers=[rows])
-    finally:
-        _write(output, ["time"] + names, rows.rows)
-    return {"file": str(path), "output": str(output) if output else None, "rows": len(rows.rows),
-            "columns": ["time"] + names, "stop_time": result.stop_time,
-            "stopped_by": result.stopped_by, "stop_reason": result.stop_reason}
-
-
-def _write(output, header, rows) -> None:
+    master = Master(System(step_s=step_size).add(block))  # validates, and its tick grid
+    k0, n_ticks = master.tick_range(start_time, stop_time)
     if output is None:
-        stream = io.StringIO()
-        _csv(stream, header, rows)
-        sys.stdout.write(stream.getvalue())
-        return
-    with open(output, "w", newline="") as f:
-        _csv(f, header, rows)
+        stream, close = sys.stdout, False
+    else:
+        try:
+            stream, close = open(output, "w", newline="", encoding="utf-8"), True
+        except OSError as exc:
+            raise ConfigError(f"-o {output}: cannot write: {exc.strerror}") from None
+    try:
+        writer = _CSVWriter(stream, block, names, types, step_size)
+        if writer.native_names:  # outputs read in their own type every tick: the master's loop
+            result = master.run(stop_time, start_time=start_time, history=False, observers=[writer])
+            end = (result.stop_time, result.stopped_by, result.stop_reason)
+        else:
+            end = _run_alone(block, writer, start_time, k0, n_ticks, step_size)
+    finally:
+        if close:
+            stream.close()
+    stop, stopped_by, reason = end
+    return {"file": str(path), "output": str(output) if output else None, "rows": writer.written,
+            "columns": ["time"] + names, "stop_time": stop, "stopped_by": stopped_by,
+            "stop_reason": reason}
 
 
-def _csv(stream, header, rows) -> None:
-    w = csv.writer(stream, lineterminator="\n")
-    w.writerow(header)
-    w.writerows(rows)
+def _run_alone(block: FMUBlock, writer: _CSVWriter, start_time: float, k0: int, n_ticks: int,
+               h: float) -> tuple[float, str | None, str | None]:
+    """The one-block system's run, as the master runs it, in batches of ticks
+    (:meth:`FMUBlock.advance`: one foreign call per batch with the C stepper).
+
+    Returns (stop time [s], who stopped the run or None, why).
+    """
+    y = block.y
+    batch = np.empty((writer.n, len(y)))
+
+    def record(k):  # the master's output pass and non-finite check at tick k, then the row
+        if block.feedthrough:
+            block.output(k * h)
+        error = block.nonfinite(k * h)
+        if error is not None:
+            raise error
+        writer.write_block(k, y[None, :])
+
+    block.initialize(start_time)
+    try:
+        record(k0)
+        k = 0
+        while k < n_ticks:
+            done, stop = block.advance(k0 + k, min(writer.n, n_ticks - k), h, batch)
+            writer.write_block(k0 + k + 1, batch[:done])
+            k += done
+            if isinstance(stop, NonFiniteError):
+                raise stop
+            if stop is not None:
+                if stop.final_outputs_valid:
+                    k += 1
+                    record(k0 + k)
+                return (k0 + k) * h, block.name, stop.reason
+        return (k0 + k) * h, None, None
+    finally:
+        block.terminate()

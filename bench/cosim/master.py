@@ -359,7 +359,7 @@ class Master:
             A stop or start time off the tick grid.
         """
         h = self.h
-        k0, N = self._ticks(start_time, stop_time)
+        k0, N = self.tick_range(start_time, stop_time)
         Y, buf = self.Y, self._buffer
         hist = np.empty((N + 1, Y.size)) if history else None
         sched, L, due_at = self.schedule, self.hyperperiod, self._due
@@ -468,7 +468,7 @@ class Master:
             for b in self.order:
                 b.terminate()
 
-    def _ticks(self, start_time: float, stop_time: float) -> tuple[int, int]:
+    def tick_range(self, start_time: float, stop_time: float) -> tuple[int, int]:
         """First tick and number of ticks for a run; both times must be on the tick grid."""
         h = self.h
         for name, value in (("start time", start_time), ("stop time", stop_time)):

@@ -105,7 +105,8 @@ class _Stepper(ctypes.Structure):
                 ("vr_out", c_void_p), ("y", c_void_p), ("n_out", c_size_t),
                 ("version", c_int), ("no_set_prior", c_int), ("substeps", c_int),
                 ("failed", c_int), ("terminate", c_int), ("last_t", c_double),
-                ("last_h", c_double), ("last_successful", c_double), ("status", c_int)]
+                ("last_h", c_double), ("last_successful", c_double), ("status", c_int),
+                ("bad_output", c_int)]
 
 
 _stepper_libs: dict[str, ctypes.CDLL] = {}
@@ -219,6 +220,37 @@ class PortCalls:
         self.step = step
         self.io = lambda: io_fn(sp)
         self._sp = sp
+        self._run_c = raw(lib.bench_run)
+
+    # -- many ticks at once ----------------------------------------------------------------------
+    def run(self, k0: int, n: int, h: float, out: np.ndarray) -> tuple[int, int]:
+        """``n`` ticks of a block alone with its inputs held, from tick ``k0`` (``t = k * h``):
+        each tick :attr:`step` (and :attr:`io` for a feedthrough block), then ``y`` is checked
+        finite and copied into ``out[i]`` (``out``: float64, C-contiguous, ``n`` x outputs).
+
+        Returns
+        -------
+        (int, int)
+            Rows written, and 0 (all ``n`` ticks), -2 (a non-finite output: :attr:`bad_output`
+            is its index) or a non-zero step/io code (see :meth:`problem`).
+        """
+        if self.accelerated:
+            done = ctypes.c_long(0)
+            code = self._run_c(self._sp, ctypes.c_long(k0), ctypes.c_long(n), c_double(h),
+                               c_int(int(self.feedthrough)), c_void_p(out.ctypes.data),
+                               ctypes.byref(done))
+            self.bad_output = self._stepper.bad_output
+            return done.value, code
+        step, io, y, isfinite = self.step, self.io, self._y, np.isfinite
+        for i in range(n):
+            code = step((k0 + i) * h, h) or (self.feedthrough and io())
+            if code:
+                return i, code
+            if not isfinite(y).all():
+                self.bad_output = int(np.flatnonzero(~isfinite(y))[0])
+                return i, -2
+            out[i] = y
+        return n, 0
 
     # -- the ctypes path -------------------------------------------------------------------------
     def set_inputs(self) -> int:

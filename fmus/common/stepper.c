@@ -7,8 +7,10 @@
  * Compiled on first use by bench.blocks.fmu_build.stepper_library(); without a C compiler the
  * block falls back to three raw ctypes calls per tick (bench.fmi.fast).
  */
+#include <math.h>
 #include <stdbool.h>
 #include <stddef.h>
+#include <string.h>
 
 typedef int (*Set2)(void *, const unsigned int *, size_t, const double *);
 typedef int (*Get2)(void *, const unsigned int *, size_t, double *);
@@ -39,6 +41,7 @@ typedef struct {
     double last_h;
     double last_successful; /* FMI 3 lastSuccessfulTime */
     int status;     /* FMI status of the call that stopped (failed != 0) */
+    int bad_output; /* bench_run: index of the first non-finite output (failed == 4) */
 } Stepper;
 
 static int set_inputs(Stepper *s)
@@ -112,6 +115,36 @@ int bench_io(Stepper *s)
         s->failed = 3;
         s->status = status;
         return status;
+    }
+    return 0;
+}
+
+/* n ticks of a block running alone with its inputs held, from tick k0 (t = k * h, never an
+   accumulated sum): each tick steps (bench_step; a feedthrough block then sets its inputs and
+   reads its outputs again, as the master's output pass does) and copies y into out[i * n_out],
+   after checking it finite.  Returns 0 after n ticks, the code of the bench_step / bench_io
+   that stopped a tick (s->failed says which call), or -2 when an output is not finite
+   (s->failed = 4, s->bad_output its index); *done is the number of rows written. */
+int bench_run(Stepper *s, long k0, long n, double h, int feedthrough, double *out, long *done)
+{
+    long i;
+    size_t j;
+    int status;
+
+    *done = 0;
+    for (i = 0; i < n; i++) {
+        status = bench_step(s, (double)(k0 + i) * h, h, !feedthrough);
+        if (status == 0 && feedthrough) status = bench_io(s);
+        if (status != 0) return status;
+        for (j = 0; j < s->n_out; j++) {
+            if (!isfinite(s->y[j])) {
+                s->failed = 4;
+                s->bad_output = (int)j;
+                return -2;
+            }
+        }
+        memcpy(out + i * s->n_out, s->y, s->n_out * sizeof(double));
+        *done = i + 1;
     }
     return 0;
 }
