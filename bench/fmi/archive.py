@@ -227,7 +227,7 @@ def open_fmu(path: str | os.PathLike, *, limits: Limits | None = None) -> FMUArc
         try:
             md = read_model_description(str(xml), validate=False)
         except Exception as exc:  # fmpy raises plain Exceptions for malformed descriptions
-            text = " ".join(str(exc).split())[:300]
+            text = " ".join(str(exc).split())[:160]
             raise FMUError(f"{path}: unreadable modelDescription.xml: {text}") from None
         archive = FMUArchive(path, directory, md, version, _dependencies(root, md, version), scratch)
     except BaseException:

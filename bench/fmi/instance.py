@@ -264,7 +264,8 @@ class Instance:
 
     def last_log(self) -> str:
         """``" (FMU says: ...)"`` with the last non-OK log lines (at most 3), or ``""``."""
-        bad = [m for m in self.messages if not m.startswith("[OK]")][-3:]
+        bad = [m if len(m) <= 120 else m[:117] + "..." for m in self.messages
+               if not m.startswith("[OK]")][-3:]  # an error stays one readable line
         return f" (FMU says: {'; '.join(bad)})" if bad else ""
 
     def _keep(self, status, message) -> None:

@@ -1,8 +1,8 @@
 """Hostile FMU archives made from a good one: bombs, escaping paths, bad XML, missing binaries.
 
-Shared by the FMI resource tests and the fuzz suite.  Everything is written with the standard
-zip layout by hand where zipfile cannot (a pre-compressed 3 GiB entry), so the archives are what
-a hostile exporter could really ship.
+Used by the FMU fuzz test here and by tests/fmi/test_fmi_resources.py.  Written with the
+standard zip layout by hand where zipfile cannot (a pre-compressed 3 GiB entry), so the archives
+are what a hostile exporter could really ship.
 """
 
 from __future__ import annotations
