@@ -4,7 +4,15 @@
     for spec, expect in CONCEALED: ...          # score a diagnosis (benchmarks/diagnose.py)
     for spec, expect in dev_twins(1): ...       # develop and tune on these, never on CONCEALED
 
-STATUS: DRAFT (not frozen yet; no diagnosis may run on it).
+FROZEN 2026-12-18 08:31 UTC, before any diagnosis ran on it (101 records; seeds 15000-15100).
+Never edit it: ``tests/vehicletruth/test_frozen.py`` checks every record against its fingerprint
+taken at the freeze, so a simulator change that moves a record fails there.
+
+Categories (``spec.category``): ``clean`` 22 multi-axis flights; ``vehicle`` 34, every
+vehicle-level effect on a full flight at several magnitudes; ``axis`` 15, single-axis input-side
+effects on a flight axis; ``two_effects`` 8; ``tie`` 3, records that by construction cannot
+separate the truth from ``expect.alternatives``; ``ooc`` 7, physics not in the catalogue;
+``stand`` 12 test-stand records (5 clean).
 
 Record names are opaque (``vt000``...); the category and a readable label are in the entries
 (``spec.category``, ``expect.note``), never in the record or its sidecar.  Seeds are 15000 + index;
@@ -57,7 +65,8 @@ for j in range(22):
 _V = [
     ({"motor_efficiency": {"motor": 1, "efficiency": 0.85}}, "weak motor 1 (85 %)"),
     ({"motor_efficiency": {"motor": 2, "efficiency": 0.92}}, "weak motor 2 (92 %)"),
-    ({"motor_efficiency": {"motor": 3, "efficiency": 0.78}}, "weak motor 3 (78 %)"),
+    ({"motor_efficiency": {"motor": 3, "efficiency": 0.8}}, "weak motor 3 (80 %), gentler manoeuvres",
+     {"maneuver": Maneuver(style="chirps", scale=0.8)}),
     ({"motor_efficiency": {"motor": 4, "efficiency": 0.88}}, "weak motor 4 (88 %)"),
     ({"cg_offset": {"x_m": 0.0, "y_m": 0.008}}, "CG 8 mm right"),
     ({"cg_offset": {"x_m": 0.012, "y_m": 0.0}}, "CG 12 mm forward"),
@@ -213,7 +222,6 @@ for j, (kind, style, eff, note, rate) in enumerate(_S):
          sensors=Sensors(mode="rad" if j == 1 else "deg"))
 
 CONCEALED: tuple[tuple[FlightSpec, Expect], ...] = tuple(_entries)
-del _entries
 
 
 def dev_twins(k: int) -> tuple[tuple[FlightSpec, Expect], ...]:

@@ -24,8 +24,10 @@ Decisions
 * The inertia about the shifted centre of mass is kept at its nominal value (a parallel-axis
   change of m d² is 0.5 % for 8 mm); the IMU and the height sensor sit at the geometric centre,
   so the accelerometer also feels the lever-arm terms w' x r + w x (w x r) of r = -r_cg.
-* Flight starts trimmed in hover at ``base_height_m`` (each motor at its own steady thrust), the
-  controller's integrators at zero: an effect shows its transient from t = 0.
+* A closed-loop record starts after 5 s of unlogged hover at ``base_height_m`` (from each motor at
+  its own steady thrust, the integrators at zero): the controller has trimmed the vehicle, as a
+  pilot would before a test, and a bias does not begin with a half-radian swing.  A thrust drift
+  counts its time from the record's start (gain 1 there, 1 - 5 rate during the settle).
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from .spec import AXES, ROT_AXES, FlightSpec, effect_items
 H = 0.0005                 # RK4 step [s]
 FUSION_WC_RP = 1.0         # rad/s, roll/pitch correction of the fusion by gravity (ours)
 FUSION_WC_YAW = 0.1        # rad/s, yaw correction by the magnetometer (ours)
+SETTLE_S = 5.0             # s of unlogged closed-loop hover before a record starts (ours)
 FUSION_PHASE_STEPS = 20    # fusion phase drawn in [0, 20) steps of 0.5 ms (one 100 Hz period)
 _FREE = {"flight": (1, 1, 1, 1, 1, 1), "stand_roll": (0, 0, 0, 1, 0, 0),
          "stand_pitch": (0, 0, 0, 0, 1, 0), "stand_yaw": (0, 0, 0, 0, 0, 1),
@@ -129,6 +132,7 @@ def vehicle_params(spec: FlightSpec, rng: np.random.Generator) -> tuple[np.ndarr
                 put("ABIAS", p[k], i)
         elif name == "thrust_drift":
             put("DRIFT", p["rate_per_s"])
+            put("DRIFT_T0", 0.0 if spec.maneuver.style == "open_chirp" else SETTLE_S)
         elif name == "rotational_drag":
             put("DLIN", p["linear"], rot)
             put("DQUAD", p["quadratic"], rot)
@@ -237,6 +241,7 @@ def open_loop(spec: FlightSpec, commands: np.ndarray, state: dict | None = None)
     """
     kern = Kernel.shared()
     P, _ = vehicle_params(spec, np.random.default_rng([spec.seed, 2]))
+    P[P_INDEX["DRIFT_T0"]] = 0.0     # no settle here: a drift counts from t = 0
     x = _initial_state(spec, P, P[P_INDEX["U0"]])
     for k, v in (state or {}).items():
         x[X_INDEX[k]] = v
@@ -278,30 +283,36 @@ def simulate(spec: FlightSpec) -> Record:
     ctl = FlightController(dt, hover, loops)
     stand_ax = {"stand_roll": 1, "stand_pitch": 2, "stand_yaw": 3, "stand_altitude": 0}.get(spec.kind)
 
+    # closed loop: an unlogged settle in hover first, so the integrators have trimmed the vehicle
+    # (and the fusion its bias error) when the record starts, as after a take-off
+    n_pre = 0 if open_loop else int(round(SETTLE_S * rate))
+    N = n_pre + n
     x = _initial_state(spec, P, hover)
-    wind = _wind(spec, n)
-    u_hist = np.zeros((n + 1, 4))
+    wind = _wind(spec, N)
+    u_hist = np.zeros((N + 1, 4))
     latch = np.zeros(5)
     latch[2:5] = x[X_INDEX["FLAG"]:X_INDEX["FLAG"] + 3]
     out = np.zeros(10)
     sens = spec.sensors
-    n_fusion = int(spec.duration_s * sens.fusion_rate_hz) + 8
+    n_fusion = int(N / rate * sens.fusion_rate_hz) + 8
     eul_noise = (sens.euler_noise * rng_noise.standard_normal((n_fusion, 3))).tolist()
-    gyro_noise = (sens.gyro_noise * rng_noise.standard_normal((n, 3))).tolist()
-    acc_noise = (sens.accel_noise * rng_noise.standard_normal((n, 3))).tolist()
-    h_noise = (sens.height_noise * rng_noise.standard_normal(n)).tolist()
+    gyro_noise = (sens.gyro_noise * rng_noise.standard_normal((N, 3))).tolist()
+    acc_noise = (sens.accel_noise * rng_noise.standard_normal((N, 3))).tolist()
+    h_noise = (sens.height_noise * rng_noise.standard_normal(N)).tolist()
     q = [steps[o] for o in K_OUTPUTS]
     ptr = Kernel.ptr
     pP, px, pu, pl, po = ptr(P), ptr(x), ptr(u_hist), ptr(latch), ptr(out)
     pw = ptr(wind) if wind is not None else None
     kern.advance_ptr(pP, px, 0, 0, pu, 0, pw, pl, po)   # the sensors at t = 0
-    rphi, rth, rpsi, rh = (refs[k].tolist() for k in ("ref_phi", "ref_theta", "ref_psi", "ref_height"))
+    h0 = [float(refs["ref_height"][0])] * n_pre
+    rphi, rth, rpsi = ([0.0] * n_pre + refs[k].tolist() for k in ("ref_phi", "ref_theta", "ref_psi"))
+    rh = h0 + refs["ref_height"].tolist()
     ol = olc.tolist() if open_loop else None
     rows = []
     floor = math.floor
     two_pi = 2 * math.pi
     step = 0
-    for k in range(n):
+    for k in range(N):
         c = int(latch[0])
         en = eul_noise[c]
         meas = []
@@ -327,7 +338,8 @@ def simulate(spec: FlightSpec) -> Record:
             u = ctl.step(meas[0], meas[1], meas[2], meas[3], meas[4], meas[5], meas[9],
                          rphi[k], rth[k], rpsi[k], rh[k])
         u_hist[k] = u
-        rows.append((*u, *meas))
+        if k >= n_pre:
+            rows.append((*u, *meas))
         step = kern.advance_ptr(pP, px, step, nsub, pu, k, pw, pl, po)
     data = np.array(rows)
     return _record(spec, t, data, refs, steps)

@@ -76,7 +76,7 @@ static void deriv(const double *P, const double *x, const double mc[4], double t
     double ph = x[X_PHI], th = x[X_THETA];
     rot_zyx(ph, th, x[X_PSI], R);
     double r = P[P_ARM], bT = P[P_BT], ratio = P[P_BD] / P[P_BT];
-    double gain = 1.0 + P[P_DRIFT] * t;
+    double gain = 1.0 + P[P_DRIFT] * (t - P[P_DRIFT_T0]);   /* from the record start */
     double h = -x[X_Z];
     double ge = 1.0;
     if (P[P_GE_R] > 0.0) {   /* Cheeseman-Bennett ground effect, capped to keep it finite */

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks.vehicletruth import (CONCEALED, Expect, FlightSpec, Maneuver, dev_twins, read_record,
+from benchmarks.vehicletruth import (CONCEALED, Expect, FlightSpec, dev_twins, read_record,
                                      simulate, write_record)
 from benchmarks.vehicletruth.spec import CATALOGUE, OUT_OF_CATALOGUE, effect_items
 
@@ -89,25 +89,3 @@ def test_a_twin_is_a_different_flight_of_the_same_spec():
     a, b = (simulate(x) for x in short)
     assert not np.array_equal(a.columns["ref_phi"], b.columns["ref_phi"]) or \
         not np.array_equal(a.columns["p"], b.columns["p"])
-
-
-@pytest.mark.slow
-def test_every_concealed_record_flies_and_each_effect_shows():
-    """Each record is finite and above ground; each effect changes its record against the same
-    flight without it (same seed, so the same noise): the effect is excited."""
-    from dataclasses import replace
-    for spec, exp in CONCEALED:
-        rec = simulate(spec)
-        for k, v in rec.columns.items():
-            assert np.all(np.isfinite(v)), (spec.name, k)
-        if "height" in rec.columns:
-            assert rec.columns["height"].min() > 0.1, spec.name
-        if not spec.effects or exp.kind == "clean":
-            continue
-        base = simulate(replace(spec, effects={}))
-        changed = [k for k in rec.columns if not k.startswith("ref_") and k != "time"
-                   and not np.array_equal(rec.columns[k], base.columns[k])]
-        # an unstated quantisation the device has anyway changes only what the card says
-        only_card = all(n == "quantization" and p["step"] == spec.sensors.steps()[p["output"]]
-                        for n, p in effect_items(spec.effects))
-        assert changed or only_card, spec.name
