@@ -13,11 +13,18 @@ and warnings go to stderr.  Exit codes: 0 ok/pass, 1 spec failed, 2 error.  Any
 from __future__ import annotations
 
 import importlib
+import os
 import signal
 import sys
 import threading
 
 import click
+
+# One BLAS thread per process, unless the user chose otherwise; set before numpy is imported.
+# bench's matrices are tiny (3-5 states): OpenBLAS's threads only cost there, and on a loaded
+# 2-core machine each small threaded solve (scipy's Riccati solvers) waited ~25 ms for a core
+# instead of taking 15 us.  Worker processes (``--workers``) inherit it; parallelism is theirs.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 #: command name -> ("module", "attribute", "one-line help"); imported lazily on use
 COMMANDS: dict[str, tuple[str, str, str]] = {

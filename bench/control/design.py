@@ -12,8 +12,18 @@ Design models (Hong et al. 2023):
   the design uses the gain ``g`` (the sign is applied by the position block).
 
 LQ servo (Fig. 8): the integral of the tracking error ``xi' = r - y`` is appended to the state, and
-``u = -K [x; xi]`` with K from :func:`control.lqr`.  Weights are ordered as the paper prints them
-(state weights first, the integral weight last).
+``u = -K [x; xi]`` with K the LQR gain.  Weights are ordered as the paper prints them (state
+weights first, the integral weight last).
+
+Decisions
+---------
+The gains a run needs (:func:`lqr_gain`, :func:`kalman_gain`, :func:`discrete_kalman`) come from
+scipy.linalg's Riccati solvers, called exactly as python-control's ``lqr``/``lqe`` call them when
+slycot is absent (``solve_continuous_are``, then ``solve(R, B' X)`` and ``eig(A - B K)``); a test
+holds them to python-control's results.  Importing python-control costs 1.5-1.9 s here (it imports
+scipy.signal and matplotlib), ten times the simulation of a test case, so it stays in the analysis
+functions only (margins, Padé delay, transfer-function loops: ``bench design`` and the paper's
+tables).
 
 Altitude sign (ours, documented in README): the paper's z points down with gain -313.5; we design
 and estimate in *height* = -z (positive up) with gain +313.5.  The Kalman and LQ poles are the
@@ -25,6 +35,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg import expm, solve_continuous_are, solve_discrete_are
 
 from bench.errors import ConfigError
 
@@ -96,8 +107,21 @@ def _check_rank(M, n, what: str, where: str):
         raise ConfigError(f"{where}{what}")
 
 
+def controllability(A, B) -> np.ndarray:
+    """Controllability matrix [B, AB, ..., A^(n-1) B] (python-control's ``ctrb``)."""
+    cols = [np.asarray(B, float)]
+    for _ in range(A.shape[0] - 1):
+        cols.append(A @ cols[-1])
+    return np.hstack(cols)
+
+
+def observability(A, C) -> np.ndarray:
+    """Observability matrix [C; CA; ...; C A^(n-1)] (python-control's ``obsv``)."""
+    return controllability(np.asarray(A, float).T, np.asarray(C, float).T).T
+
+
 def lqr_gain(A, B, Q, R, *, where: str = ""):
-    """LQR gain with python-control, after checking the problem is well posed.
+    """LQR gain ``u = -K x`` (as ``control.lqr``), after checking the problem is well posed.
 
     Parameters
     ----------
@@ -122,8 +146,6 @@ def lqr_gain(A, B, Q, R, *, where: str = ""):
         Q of the wrong size or not positive semidefinite, R not positive definite, (A, B) not
         controllable.
     """
-    import control
-
     n = A.shape[0]
     Qm = np.diag(np.asarray(Q, float)) if np.ndim(Q) == 1 else np.atleast_2d(np.asarray(Q, float))
     Rm = np.atleast_2d(np.asarray(R, float))
@@ -134,14 +156,27 @@ def lqr_gain(A, B, Q, R, *, where: str = ""):
         raise ConfigError(f"{where}Q: expected positive semidefinite weights, got {Q}")
     if Rm.shape != (B.shape[1], B.shape[1]) or np.linalg.eigvalsh((Rm + Rm.T) / 2).min() <= 0:
         raise ConfigError(f"{where}R: expected a positive definite input weight, got {R}")
-    _check_rank(control.ctrb(A, B), n, "design model is not controllable (check the plant gain "
-                "and the integrator): LQR has no stabilising solution", where)
-    K, _, poles = control.lqr(A, B, Qm, Rm)
-    return np.asarray(K), np.asarray(poles)
+    _check_rank(controllability(A, B), n, "design model is not controllable (check the plant "
+                "gain and the integrator): LQR has no stabilising solution", where)
+    return _care_gain(A, B, Qm, Rm)
+
+
+def _care_gain(A, B, Q, R):
+    """K = R^-1 B' X with X the stabilising solution of the CARE, and eig(A - B K).
+
+    The same three calls as python-control's ``care`` without slycot, so the results are the same.
+    """
+    A, B = np.asarray(A, float), np.asarray(B, float)
+    X = solve_continuous_are(A, B, Q, R)
+    K = np.linalg.solve(R, B.T @ X)
+    poles, _ = np.linalg.eig(A - B @ K)
+    return K, poles
 
 
 def kalman_gain(A, G, C, Qw, Rv, *, where: str = ""):
-    """Continuous steady-state Kalman gain (eq. 22-25) with python-control's ``lqe``.
+    """Continuous steady-state Kalman gain (eq. 22-25), as python-control's ``lqe``.
+
+    The dual LQR problem: L' is the LQR gain of (A', C') with the weights G Qw G' and Rv.
 
     Returns
     -------
@@ -149,18 +184,17 @@ def kalman_gain(A, G, C, Qw, Rv, *, where: str = ""):
     poles : ndarray (n,)
         eig(A - L C), the Kalman poles of Tables 3-4.
     """
-    import control
-
+    A, G, C = (np.atleast_2d(np.asarray(m, float)) for m in (A, G, C))
     Qm = np.atleast_2d(np.asarray(Qw, float))
     Rm = np.diag(np.asarray(Rv, float)) if np.ndim(Rv) == 1 else np.atleast_2d(np.asarray(Rv, float))
     if np.linalg.eigvalsh((Rm + Rm.T) / 2).min() <= 0:
         raise ConfigError(f"{where}estimator R: expected positive measurement variances, got {Rv}")
     if np.linalg.eigvalsh((Qm + Qm.T) / 2).min() < 0:
         raise ConfigError(f"{where}estimator Q: expected a non-negative process variance, got {Qw}")
-    _check_rank(control.obsv(A, C), A.shape[0], "estimator model is not observable from the "
+    _check_rank(observability(A, C), A.shape[0], "estimator model is not observable from the "
                 "measured outputs", where)
-    L, _, poles = control.lqe(A, G, C, Qm, Rm)
-    return np.asarray(L), np.asarray(poles)
+    LT, poles = _care_gain(A.T, C.T, G @ Qm @ G.T, Rm)
+    return LT.T, poles
 
 
 def discrete_kalman(A, B, G, C, Qw, Rv, h: float):
@@ -178,8 +212,6 @@ def discrete_kalman(A, B, G, C, Qw, Rv, h: float):
     M : ndarray (n, p)
         Measurement-update gain (x+ = x- + M (y - C x-)).
     """
-    from scipy.linalg import expm, solve_discrete_are
-
     n = A.shape[0]
     Qc = G @ np.atleast_2d(Qw) @ G.T
     # Van Loan: expm of [[-A, Qc], [0, A']] h gives Phi and Qd together

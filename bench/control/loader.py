@@ -48,9 +48,39 @@ class Design:
     est_C: np.ndarray | None = None
     est_L: np.ndarray | None = None
     est_poles: np.ndarray | None = None
-    controller_tf: object = None         # PID/compensator: u = -C(s) y (r = 0)
-    plant_tf: object = None
     extra: dict = field(default_factory=dict)
+
+    # Transfer functions (python-control) are for analysis only (``bench design``, margins): built
+    # on first use, so that a run, which needs none of them, never imports python-control.
+    @property
+    def controller_tf(self):
+        """PID/compensator C(s) with u = -C(s) y for r = 0; ``None`` for LQ designs."""
+        cfg = self.cfg
+        if cfg.type == "pid":
+            from bench.control.pid import pid_tf
+
+            return pid_tf(cfg.pid.inner.model_dump(), cfg.pid.outer.model_dump(),
+                          cfg.pid.derivative_cutoff_hz)
+        if cfg.type == "leadlag":
+            import control
+
+            from bench.control.compensator import zpk_tf
+
+            return zpk_tf(cfg.compensator.inner.model_dump()) * (
+                zpk_tf(cfg.compensator.outer.model_dump()) + control.tf("s"))
+        return None
+
+    @property
+    def plant_tf(self):
+        """The axis plant K / (s^2 (s + omega_m)) (eq. 28-31); ``None`` for position."""
+        if self.cfg.axis == "position":
+            return None
+        import control
+
+        from bench.control.design import plant_gain
+
+        k = plant_gain(self.vehicle, self.cfg.axis)
+        return control.tf([k], [1, self.vehicle.motor_cutoff_rad_s, 0, 0])
 
 
 def _where(path, cfg_data, *keys) -> str:
@@ -92,7 +122,7 @@ def load_controller(path, **overrides) -> ControllerFile:
 
 
 def synthesize(cfg: ControllerFile, *, where_data=None) -> Design:
-    """Design the controller of ``cfg`` (python-control ``lqr``/``lqe``; TFs for PID/lead-lag).
+    """Design the controller of ``cfg`` (LQR and Kalman gains; PID/lead-lag need no synthesis).
 
     Raises
     ------
@@ -100,8 +130,6 @@ def synthesize(cfg: ControllerFile, *, where_data=None) -> Design:
         Non-positive-definite R, wrong number of weights, uncontrollable or unobservable design
         model, delay not a whole number of controller periods (with ``predict_delay``).
     """
-    import control
-
     from bench.control import design as d
     from bench.control.kalman import estimator_model
     from bench.vehicle import load_vehicle
@@ -128,20 +156,6 @@ def synthesize(cfg: ControllerFile, *, where_data=None) -> Design:
                 raise ConfigError(f"{w}predict_delay: the delay {out.delay_s:g} s is not a whole "
                                   f"(>= 1) number of controller periods (1/{cfg.rate_hz:g} s)")
             out.extra["predict_steps"] = int(round(n))
-    elif cfg.type == "pid":
-        from bench.control.pid import pid_tf
-
-        out.controller_tf = pid_tf(cfg.pid.inner.model_dump(), cfg.pid.outer.model_dump(),
-                                   cfg.pid.derivative_cutoff_hz)
-    elif cfg.type == "leadlag":
-        from bench.control.compensator import zpk_tf
-
-        out.controller_tf = zpk_tf(cfg.compensator.inner.model_dump()) * (
-            zpk_tf(cfg.compensator.outer.model_dump()) + control.tf("s"))
-    if cfg.axis != "position":
-        k = d.plant_gain(veh, cfg.axis)
-        w_m = veh.motor_cutoff_rad_s
-        out.plant_tf = control.tf([k], [1, w_m, 0, 0])
     if cfg.estimator is not None or cfg.axis == "position":
         est = cfg.estimator
         w = _where(path, where_data, "estimator", "measure") if est and est.measure else \
