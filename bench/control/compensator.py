@@ -3,7 +3,9 @@
 ``rate_ref = C_o(s) (r - angle)``, ``cmd = C_i(s) (rate_ref - rate)``.  Each continuous C(s) is
 discretised at ``rate_hz`` with python-control's ``c2d`` (default Tustin: it keeps a stable
 continuous compensator stable and maps its integrator to z = 1) and run as a discrete
-state-space recursion.  The altitude compensator is ours (the paper shows one in Fig. 42 but
+state-space recursion.  The discretisation is kept in the gains cache
+(:mod:`bench.control.gains_cache`): a run of a compensator designed before does not import
+python-control.  The altitude compensator is ours (the paper shows one in Fig. 42 but
 gives no equation), designed to the Table 5 height row.
 
 Anti-windup (clamping): while ``cmd`` is at its limit and the inner error would push it further,
@@ -17,6 +19,7 @@ import math
 import numpy as np
 
 from bench.control.base import RateBlock
+from bench.control.gains_cache import cached
 from bench.cosim.block import Port
 from bench.errors import ConfigError
 
@@ -34,17 +37,30 @@ def zpk_tf(spec: dict):
     return control.tf(num, den)
 
 
+def discretize(spec: dict, h: float, method: str):
+    """Discrete (A, B, C, D) of the ``{gain, zeros, poles}`` C(s) at step ``h`` [s] (cached c2d)."""
+    def c2d():
+        import control
+
+        sysd = control.c2d(control.ss(zpk_tf(spec)), h, method=method)
+        return tuple(np.asarray(m, float) for m in (sysd.A, sysd.B, sysd.C, sysd.D))
+
+    roots = [np.asarray(spec.get(k, ()), float) for k in ("zeros", "poles")]
+    if roots[0].size > roots[1].size:  # checked before the cache: an improper C(s) has no entry
+        zpk_tf(spec)
+    return cached("c2d", (float(spec["gain"]), *roots, float(h), method), c2d,
+                  libraries=("control",))
+
+
 class _DiscreteSS:
     """x[k+1] = A x + B e, v = C x + D e (SISO)."""
 
-    def __init__(self, tf, h: float, method: str):
-        import control
-
-        sysd = control.c2d(control.ss(tf), h, method=method)
-        self.A = np.asarray(sysd.A, float)
-        self.B = np.asarray(sysd.B, float)[:, 0]
-        self.C = np.asarray(sysd.C, float)[0]
-        self.D = float(np.asarray(sysd.D)[0, 0])
+    def __init__(self, spec: dict, h: float, method: str):
+        A, B, C, D = discretize(spec, h, method)
+        self.A = A
+        self.B = B[:, 0]
+        self.C = C[0]
+        self.D = float(D[0, 0])
         self.x = np.zeros(self.A.shape[0])
 
     def out(self, e: float) -> float:
@@ -92,9 +108,9 @@ class CascadeCompensator(RateBlock):
         super().__init__(name, rate_hz=rate_hz, step_s=step_s)
         if method not in ("tustin", "zoh", "matched"):
             raise ConfigError(f"method: expected tustin, zoh or matched, got {method!r}")
-        self.Ci_tf, self.Co_tf = zpk_tf(inner), zpk_tf(outer)
-        self.Ci = _DiscreteSS(self.Ci_tf, self.h, method)
-        self.Co = _DiscreteSS(self.Co_tf, self.h, method)
+        self._specs = (dict(inner), dict(outer))
+        self.Ci = _DiscreteSS(inner, self.h, method)
+        self.Co = _DiscreteSS(outer, self.h, method)
         self.limit, self.offset, self.rate_limit = float(limit), float(offset), float(rate_limit)
         self._e = np.zeros(2)
         self._v = 0.0
@@ -128,4 +144,5 @@ class CascadeCompensator(RateBlock):
         """C(s) with cmd = -C(s) angle for r = 0: C_i(s) (C_o(s) + s) (for margins)."""
         import control
 
-        return self.Ci_tf * (self.Co_tf + control.tf("s"))
+        Ci_tf, Co_tf = (zpk_tf(spec) for spec in self._specs)
+        return Ci_tf * (Co_tf + control.tf("s"))

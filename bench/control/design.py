@@ -20,7 +20,9 @@ Decisions
 The gains a run needs (:func:`lqr_gain`, :func:`kalman_gain`, :func:`discrete_kalman`) come from
 scipy.linalg's Riccati solvers, called exactly as python-control's ``lqr``/``lqe`` call them when
 slycot is absent (``solve_continuous_are``, then ``solve(R, B' X)`` and ``eig(A - B K)``); a test
-holds them to python-control's results.  Importing python-control costs 1.5-1.9 s here (it imports
+holds them to python-control's results.  The solutions are kept in the gains cache
+(:mod:`bench.control.gains_cache`), keyed by the matrices they solve, after the checks of the
+problem (which run every time: they are what names a bad file).  Importing python-control costs 1.5-1.9 s here (it imports
 scipy.signal and matplotlib), ten times the simulation of a test case, so it stays in the analysis
 functions only (margins, Padé delay, transfer-function loops: ``bench design`` and the paper's
 tables).
@@ -37,6 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm, solve_continuous_are, solve_discrete_are
 
+from bench.control.gains_cache import cached
 from bench.errors import ConfigError
 
 #: design model names and their state order
@@ -158,7 +161,7 @@ def lqr_gain(A, B, Q, R, *, where: str = ""):
         raise ConfigError(f"{where}R: expected a positive definite input weight, got {R}")
     _check_rank(controllability(A, B), n, "design model is not controllable (check the plant "
                 "gain and the integrator): LQR has no stabilising solution", where)
-    return _care_gain(A, B, Qm, Rm)
+    return cached("lqr", (A, B, Qm, Rm), lambda: _care_gain(A, B, Qm, Rm))
 
 
 def _care_gain(A, B, Q, R):
@@ -193,7 +196,7 @@ def kalman_gain(A, G, C, Qw, Rv, *, where: str = ""):
         raise ConfigError(f"{where}estimator Q: expected a non-negative process variance, got {Qw}")
     _check_rank(observability(A, C), A.shape[0], "estimator model is not observable from the "
                 "measured outputs", where)
-    LT, poles = _care_gain(A.T, C.T, G @ Qm @ G.T, Rm)
+    LT, poles = cached("lqe", (A, G, C, Qm, Rm), lambda: _care_gain(A.T, C.T, G @ Qm @ G.T, Rm))
     return LT.T, poles
 
 
@@ -212,8 +215,14 @@ def discrete_kalman(A, B, G, C, Qw, Rv, h: float):
     M : ndarray (n, p)
         Measurement-update gain (x+ = x- + M (y - C x-)).
     """
+    Rd = (np.diag(np.asarray(Rv, float)) if np.ndim(Rv) == 1 else np.atleast_2d(Rv)) / h
+    return cached("discrete_kalman", (A, B, G, C, np.atleast_2d(Qw), Rd, h),
+                  lambda: _discrete_kalman(A, B, G, C, np.atleast_2d(Qw), Rd, h))
+
+
+def _discrete_kalman(A, B, G, C, Qw, Rd, h: float):
     n = A.shape[0]
-    Qc = G @ np.atleast_2d(Qw) @ G.T
+    Qc = G @ Qw @ G.T
     # Van Loan: expm of [[-A, Qc], [0, A']] h gives Phi and Qd together
     V = np.zeros((2 * n, 2 * n))
     V[:n, :n], V[:n, n:], V[n:, n:] = -A, Qc, A.T
@@ -224,7 +233,6 @@ def discrete_kalman(A, B, G, C, Qw, Rv, h: float):
     M_ = np.zeros((n + 1, n + 1))
     M_[:n, :n], M_[:n, n:] = A, B
     Bd = expm(M_ * h)[:n, n:]
-    Rd = (np.diag(np.asarray(Rv, float)) if np.ndim(Rv) == 1 else np.atleast_2d(Rv)) / h
     P = solve_discrete_are(Ad.T, C.T, Qd, Rd)  # a-priori covariance
     M = P @ C.T @ np.linalg.inv(C @ P @ C.T + Rd)
     return Ad, Bd, M
