@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import subprocess
+from functools import lru_cache
 import sys
 import time
 from pathlib import Path
@@ -65,6 +66,7 @@ class Progress(Observer):
         self.bar.stop()
 
 
+@lru_cache(maxsize=1)  # one git process per process, not per case of a regression
 def _git_revision() -> str | None:
     try:
         out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],

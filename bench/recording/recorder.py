@@ -23,6 +23,7 @@ from __future__ import annotations
 import operator
 import subprocess
 import time
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -94,6 +95,7 @@ def _tokens(values: np.ndarray) -> tuple[list[bytes], np.ndarray]:
     return raw.split(b","), np.diff(bounds) - 1
 
 
+@lru_cache(maxsize=1)  # one git process per process, not per recording
 def _git_revision() -> str:
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
