@@ -21,9 +21,13 @@ scale      testcases/ suite: serial / 2 local workers; Dask 2 workers overhead  
 sweep      Monte Carlo, 200 samples of roll_lqg on 2 workers: samples/s         (reported)
 diagnose   concealed truth-simulator records: CPU s per record (40 s / 200 Hz)  <= 10 s
 hil        1 kHz loop: jitter p99 and overruns, pacer only and emulated rig     (reported)
-commands   whole commands as processes vs the peer's (``benchmarks/commands.py``):  <= 0.5
-           ``bench fmu run`` to CSV / FMPy (quadrotor; VanDerPol FMI 2/3 with
-           ``BENCH_REFERENCE_FMUS``); median of 5 runs after a warm-up
+commands   whole commands as processes (``benchmarks/commands.py``), median of 5
+           runs after a warm-up: ``bench fmu run`` to CSV / FMPy (quadrotor;          <= 0.5
+           VanDerPol FMI 2/3 with ``BENCH_REFERENCE_FMUS``); ``bench run roll_lqg`` /  <= 2.0
+           the import floor; every other case: (wall - sim/30) / floor;                <= 2.5
+           ``bench regress`` serial; its speed-up with ``--workers 2``;                <= 6 s; >= 1.6x
+           ``bench diagnose`` of a 1 s record: (wall - compute) / floor;              <= 1.5
+           every ``--help``                                                            <= 0.3 s
 ========== ==================================================================== ===========
 
 ``--quick`` shortens every part (fewer repeats, shorter runs, 4 cases, 20 samples, 1 record,
@@ -54,7 +58,7 @@ BUDGETS = {
     "sweep": (120, 28),
     "diagnose": (60, 12),
     "hil": (40, 8),
-    "commands": (400, 100),
+    "commands": (720, 120),
 }
 
 
@@ -157,12 +161,12 @@ def part_hil(quick: bool) -> dict:
 def part_commands(quick: bool) -> dict:
     import tempfile
 
-    from benchmarks.commands import fmu_run_entries, time_processes
+    from benchmarks.commands import entries, summary, time_processes, why_workers_missed
 
     with tempfile.TemporaryDirectory(prefix="bench-commands-") as tmp:
-        rows = time_processes(fmu_run_entries(Path(tmp), stop=20.0 if quick else 100.0),
-                              runs=5, stream=sys.stderr)
-    return {"rows": rows}
+        rows = time_processes(entries(Path(tmp), quick=quick), runs=5, stream=sys.stderr)
+    s = summary(rows)
+    return {"rows": rows, "summary": s, "why_workers_missed": why_workers_missed(s)}
 
 
 PARTS = {"fmu": part_fmu, "closed": part_closed, "recording": part_recording, "scale": part_scale,
@@ -214,12 +218,34 @@ def _rows(res: dict) -> list[tuple[str, str, str, str]]:
     add("diagnose: CPU s, 40 s / 200 Hz record", "diagnose", ["cpu_s_max_40s_record"], "{:.2f}", "<= 10", lambda v: v <= 10)
     add("diagnose: right effect set", "diagnose", ["right"], "{}")
     for i, r in enumerate((res.get("commands", {}).get("figures") or {}).get("rows", [])):
+        if not r["name"].startswith("bench fmu run"):
+            continue  # the other commands: one summary row each, below
         if "error" in r:
             rows.append((f"{r['name']}: whole process", "error", "<= 0.5", "MISS"))
             continue
         add(f"{r['name']} / {r['reference_name']} (whole processes)", "commands",
             ["rows", i, "ratio_median"], "{:.3f}", "<= 0.5" if r.get("target") else None,
             (lambda v: v <= 0.5) if r.get("target") else None)
+    for err in [e for e in get("commands", "summary", "errors") or [] if not e.startswith("bench fmu")]:
+        rows.append((f"{err}: whole process", "error", "", "MISS"))
+    add("import floor (numpy, scipy.linalg, fmpy, mcap, yaml, pydantic) [s]", "commands",
+        ["summary", "floor_s"], "{:.2f}")
+    add("bench run roll_lqg (recorded) / import floor", "commands", ["summary", "run_roll_lqg_over_floor"],
+        "{:.2f}", "<= 2.0", lambda v: v <= 2.0)
+    add("bench run, other cases: worst (wall - sim/30) / floor", "commands",
+        ["summary", "run_other_worst_over_floor"], "{:.2f}", "<= 2.5", lambda v: v <= 2.5)
+    add("bench run, other cases: worst case", "commands", ["summary", "run_other_worst"], "{}")
+    add("bench regress testcases/ serial [s]", "commands", ["summary", "regress_serial_s"], "{:.1f}",
+        "<= 6 s", lambda v: v <= 6)
+    add("bench regress --workers 2: speed-up over serial", "commands",
+        ["summary", "regress_speedup_workers2"], "{:.2f}x", ">= 1.6x", lambda v: v >= 1.6)
+    add("bench regress --workers 2: cores the workers got", "commands",
+        ["summary", "regress_workers2_cores"], "{:.2f}")
+    add("bench diagnose, 1 s record: (wall - compute) / floor", "commands",
+        ["summary", "diagnose_startup_over_floor"], "{:.2f}", "<= 1.5", lambda v: v <= 1.5)
+    add("bench ... --help: slowest [s]", "commands", ["summary", "help_max_s"], "{:.2f}", "<= 0.3 s",
+        lambda v: v <= 0.3)
+    add("bench ... --help: slowest command", "commands", ["summary", "help_slowest"], "{}")
     for key in sorted((res.get("hil", {}).get("figures") or {})):
         add(f"HIL {key.replace('_', ' ')}: jitter p99 [us]", "hil", [key, "p99_us"], "{:.0f}")
         add(f"HIL {key.replace('_', ' ')}: overruns", "hil", [key, "overruns"], "{}")

@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from benchmarks.__main__ import _rows, print_table
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -54,3 +56,50 @@ def test_a_child_part_prints_its_figures_as_json():
     figures = json.loads(proc.stdout.strip().splitlines()[-1])
     assert figures["steps"] == 2000
     assert figures["bench_us_per_step"] > 0 and figures["bench_vs_fmpy"] > 0
+
+
+def _commands_part(**summary):
+    return {"commands": {"status": "ok", "figures": {"rows": [], "summary": summary}}}
+
+
+def test_command_rows_follow_their_limits():
+    rows = _rows(_commands_part(floor_s=0.47, run_roll_lqg_over_floor=2.1, run_other_worst_over_floor=2.4,
+                                run_other_worst="position_lqg_square", regress_serial_s=5.5,
+                                regress_speedup_workers2=1.4, regress_workers2_cores=1.3,
+                                diagnose_startup_over_floor=1.2, help_max_s=0.31,
+                                help_slowest="bench diagnose --help", errors=["bench run x"]))
+    assert _row(rows, "bench run roll_lqg")[1:] == ("2.10", "<= 2.0", "MISS")
+    assert _row(rows, "bench run, other cases: worst (")[1:] == ("2.40", "<= 2.5", "ok")
+    assert _row(rows, "bench run, other cases: worst case")[1] == "position_lqg_square"
+    assert _row(rows, "bench regress testcases/ serial")[1:] == ("5.5", "<= 6 s", "ok")
+    assert _row(rows, "bench regress --workers 2: speed-up")[1:] == ("1.40x", ">= 1.6x", "MISS")
+    assert _row(rows, "bench diagnose, 1 s")[3] == "ok"
+    assert _row(rows, "bench ... --help: slowest [s]")[1:] == ("0.31", "<= 0.3 s", "MISS")
+    assert _row(rows, "bench run x: whole process")[1:] == ("error", "", "MISS")
+
+
+def test_time_processes_limits_and_summary(tmp_path):
+    """Plumbing only: the limits are set so that no timing decides a verdict."""
+    from benchmarks.commands import Entry, summary, time_processes, why_workers_missed
+
+    quick = [sys.executable, "-c", "pass"]
+    rows = time_processes([Entry("bench run roll_lqg", quick, {"floor": quick}, 0.0),
+                           Entry("bench run other", quick, {"floor": quick}, 1000.0, offset_s=0.1),
+                           Entry("bench x --help", quick, offset_s=1000.0),
+                           Entry("bench regress --workers 2", quick, {"serial": quick}, 1 / 1.6),
+                           Entry("bench broken", [sys.executable, "-c", "raise SystemExit(3)"])],
+                          runs=2, warmup=1, stream=open(tmp_path / "log", "w"))
+    by = {r["name"]: r for r in rows}
+    assert by["bench run roll_lqg"]["ok"] is False and by["bench run other"]["ok"] is True
+    other = by["bench run other"]
+    assert other["value"] == pytest.approx((other["command"]["median_s"] - 0.1)
+                                           / other["reference"]["median_s"])
+    assert len(other["command"]["runs_s"]) == 2
+    assert by["bench x --help"]["reference"] is None and by["bench x --help"]["ok"] is True
+    assert "exit 3" in by["bench broken"]["error"]
+    s = summary(rows)
+    assert s["errors"] == ["bench broken"] and s["help_count"] == 1 and s["run_other_worst"] == "other"
+    assert s["regress_speedup_workers2"] == pytest.approx(1 / by["bench regress --workers 2"]["ratio_median"])
+    slow = {**s, "regress_speedup_workers2": 1.2, "regress_workers2_cores": 1.1}
+    assert why_workers_missed(slow).startswith("--workers 2 gave 1.20x: the two workers got 1.10 of")
+    assert why_workers_missed({**s, "regress_speedup_workers2": 1.7}) is None
