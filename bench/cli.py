@@ -5,7 +5,7 @@ groups live next to the code they drive (``bench/<area>/commands.py``) and are i
 invoked, so ``bench --help`` and ``bench fmu run`` start fast (no numpy/scipy/control at start-up
 beyond what the command needs).
 
-Conventions (DESIGN.md): ``--json`` prints JSON on stdout and nothing else there; tables, progress
+Conventions (docs/design.md): ``--json`` prints JSON on stdout and nothing else there; tables, progress
 and warnings go to stderr.  Exit codes: 0 ok/pass, 1 spec failed, 2 error.  Any
 :class:`bench.errors.BenchError` becomes one line on stderr, never a traceback.
 """
@@ -33,6 +33,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "plant": ("bench.plants.commands", "plant", "Quadrotor plant tools (linearize)."),
     "design": ("bench.control.commands", "design", "Design a controller; reproduce the paper's tables."),
     "schema": ("bench.schema_commands", "schema", "Write the JSON Schema of a bench file kind."),
+    "init": ("bench.workspace_commands", "init", "Write a starter workspace (vehicle, specs, cases)."),
     "run": ("bench.cases.commands", "run", "Run one test case against its specs."),
     "regress": ("bench.cases.commands", "regress", "Run every test case (nightly regression)."),
     "sweep": ("bench.cases.sweep_commands", "sweep", "Monte Carlo sweep of a test case."),

@@ -3,7 +3,7 @@
 The paper's vehicle (Hong et al. 2023, Sec. 3.1) is ``fmus/quadrotor/params.yaml``;
 ``bench identify`` writes files of the same schema.  SI units, names carry their unit.
 
-Reconciliations of the paper (DESIGN.md):
+Reconciliations of the paper (docs/design.md):
 
 * ``thrust_gain_n`` is b_T = 9.134 N per M_cmd, the dynamic fit of eq. (26), which eq. (28)-(31)
   use; the static fit is 8.8381 (Sec. 3.1.3).
@@ -23,8 +23,10 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from bench.yamlio import bounded
 
+from bench.resources import shipped
+
 #: the paper's vehicle file, shipped with the FMU sources
-DEFAULT_PARAMS = Path(__file__).resolve().parent.parent / "fmus" / "quadrotor" / "params.yaml"
+DEFAULT_PARAMS = shipped("fmus/quadrotor/params.yaml")
 
 
 #: a transport delay [s]: 0 .. 10 s (ours; the paper's are 60 ms, Sec. 3.1.5)

@@ -1,4 +1,4 @@
-# LQG servo for pitch: the motor-aware 4-weight design (Table 8's row printed "LQR"; DESIGN.md
+# LQG servo for pitch: the motor-aware 4-weight design (Table 8's row printed "LQR"; docs/design.md
 # explains the label swap) on the estimates of the Table 3 Kalman filter.  Closed-loop poles
 # -4.3 +- 6.1i, -5.4, -15.6.  predict_delay (ours): the servo predicts the state across the 60 ms
 # delay from the commands still in flight; without it this design settles in about 1.1 s on the

@@ -1,5 +1,5 @@
 # LQR servo for roll on measured angle and rate: the 3-weight design without the motor state.
-# Table 8 prints this row as "LQG"; the dimensions decide (DESIGN.md): a 3-weight Q is the model
+# Table 8 prints this row as "LQG"; the dimensions decide (docs/design.md): a 3-weight Q is the model
 # without the motor state, so it is the LQR on measured states.  Closed-loop poles -3.6 +- 4.8i, -4.4.
 name: roll_lqr
 axis: roll

@@ -3,8 +3,8 @@ name: altitude_leadlag
 description: Altitude compensator (ours), 0.5 m height step, no delay
 axis: altitude
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/altitude_leadlag.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/altitude_leadlag.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

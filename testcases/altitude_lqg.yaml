@@ -3,8 +3,8 @@ name: altitude_lqg
 description: Altitude LQG (weights ours), 0.5 m height step, no delay
 axis: altitude
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/altitude_lqg.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/altitude_lqg.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

@@ -4,7 +4,7 @@ description: altitude_lqg on the Python plant instead of the FMU
 axis: altitude
 plant:
   python: quadrotor
-controller: controllers/altitude_lqg.yaml
+controller: ../controllers/altitude_lqg.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

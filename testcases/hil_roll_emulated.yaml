@@ -10,7 +10,7 @@ description: Roll LQG against the emulated rig (slcan + BNO055 over ptys), 10 de
 axis: roll
 plant:
   python: quadrotor              # its ports are the bridge's ports; the emulated rig runs the same plant
-controller: controllers/roll_lqg.yaml
+controller: ../controllers/roll_lqg.yaml
 stimulus: {kind: step, amplitude_deg: 10, time_s: 2.0}
 duration_s: 10.0
 specs: roll

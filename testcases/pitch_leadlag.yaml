@@ -3,8 +3,8 @@ name: pitch_leadlag
 description: Lead-lag cascade eq. (32)-(33), 10 deg pitch step, 60 ms delay
 axis: pitch
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/pitch_leadlag.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/pitch_leadlag.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

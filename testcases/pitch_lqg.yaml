@@ -3,8 +3,8 @@ name: pitch_lqg
 description: Motor-aware LQG, 10 deg pitch step, 60 ms delay (pitch = roll by symmetry)
 axis: pitch
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/pitch_lqg.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/pitch_lqg.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

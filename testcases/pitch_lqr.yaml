@@ -3,8 +3,8 @@ name: pitch_lqr
 description: LQR servo on measured states, 10 deg pitch step, 60 ms delay
 axis: pitch
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/pitch_lqr.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/pitch_lqr.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

@@ -3,8 +3,8 @@ name: pitch_pid
 description: Cascade PID, Table 6 gains, 10 deg pitch step, 60 ms delay
 axis: pitch
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/pitch_pid.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/pitch_pid.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

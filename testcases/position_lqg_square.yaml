@@ -4,13 +4,13 @@ name: position_lqg_square
 description: Position LQG with integrator (Table 10), 1 m square, 8 s per side
 axis: position
 plant:
-  fmu: fmus/quadrotor.fmu
+  fmu: ../fmus/quadrotor.fmu
   rig: free
-controller: controllers/position_lqg_integrator.yaml
+controller: ../controllers/position_lqg_integrator.yaml
 inner:
-  roll: controllers/roll_lqg.yaml
-  pitch: controllers/pitch_lqg.yaml
-  altitude: controllers/altitude_lqg.yaml
+  roll: ../controllers/roll_lqg.yaml
+  pitch: ../controllers/pitch_lqg.yaml
+  altitude: ../controllers/altitude_lqg.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

@@ -4,13 +4,13 @@ name: position_lqg_step
 description: Position LQG with integrator (Table 10), 1 m step in x, angle command <= 0.17 rad
 axis: position
 plant:
-  fmu: fmus/quadrotor.fmu
+  fmu: ../fmus/quadrotor.fmu
   rig: free
-controller: controllers/position_lqg_integrator.yaml
+controller: ../controllers/position_lqg_integrator.yaml
 inner:
-  roll: controllers/roll_lqg.yaml
-  pitch: controllers/pitch_lqg.yaml
-  altitude: controllers/altitude_lqg.yaml
+  roll: ../controllers/roll_lqg.yaml
+  pitch: ../controllers/pitch_lqg.yaml
+  altitude: ../controllers/altitude_lqg.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

@@ -4,13 +4,13 @@ name: position_lqg_step_no_integrator
 description: Position LQG without integrator (Table 10 row 1), 1 m step in x
 axis: position
 plant:
-  fmu: fmus/quadrotor.fmu
+  fmu: ../fmus/quadrotor.fmu
   rig: free
-controller: controllers/position_lqg.yaml
+controller: ../controllers/position_lqg.yaml
 inner:
-  roll: controllers/roll_lqg.yaml
-  pitch: controllers/pitch_lqg.yaml
-  altitude: controllers/altitude_lqg.yaml
+  roll: ../controllers/roll_lqg.yaml
+  pitch: ../controllers/pitch_lqg.yaml
+  altitude: ../controllers/altitude_lqg.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

@@ -3,8 +3,8 @@ name: roll_leadlag
 description: Lead-lag cascade eq. (32)-(33), 10 deg roll step, 60 ms delay
 axis: roll
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/roll_leadlag.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/roll_leadlag.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

@@ -6,8 +6,8 @@ name: roll_leadlag_models
 description: Lead-lag eq. (32)-(33) on the detailed plant vs simplified plants (Fig. 38)
 axis: roll
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/roll_leadlag.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/roll_leadlag.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

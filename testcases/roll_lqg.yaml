@@ -1,13 +1,13 @@
 # The headline case: the motor-aware LQG (4 weights, Q = diag(80, 0, 0, 3000), R = 1000 — the row
-# Table 8 prints as "LQR"; DESIGN.md explains the label swap) with the Table 3 Kalman filter, on the
+# Table 8 prints as "LQR"; docs/design.md explains the label swap) with the Table 3 Kalman filter, on the
 # nonlinear quadrotor FMU on the roll rig (Fig. 31a), with the measured 60 ms command delay
 # (Sec. 3.1.5) and the paper's sensor noise (Sec. 3.2.1), flying a 10° roll step.
 name: roll_lqg
 description: Motor-aware LQG servo, 10 deg roll step, 60 ms delay, Table 5 roll row
 axis: roll
 plant:
-  fmu: fmus/quadrotor.fmu        # built from fmus/quadrotor/ on first use
-controller: controllers/roll_lqg.yaml
+  fmu: ../fmus/quadrotor.fmu        # built from fmus/quadrotor/ on first use
+controller: ../controllers/roll_lqg.yaml
 delay_s: paper                   # 0.06 s from fmus/quadrotor/params.yaml
 sensors:
   rate_hz: 100                   # the paper logged at 100 Hz

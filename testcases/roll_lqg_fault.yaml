@@ -6,8 +6,8 @@ name: roll_lqg_fault
 description: roll_lqg with a motor 1 efficiency drop to 0.8 at 6 s and a roll torque gust at 9 s
 axis: roll
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/roll_lqg.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/roll_lqg.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

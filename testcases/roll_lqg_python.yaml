@@ -1,5 +1,5 @@
 # The headline case: the motor-aware LQG (4 weights, Q = diag(80, 0, 0, 3000), R = 1000 — the row
-# Table 8 prints as "LQR"; DESIGN.md explains the label swap) with the Table 3 Kalman filter, on the
+# Table 8 prints as "LQR"; docs/design.md explains the label swap) with the Table 3 Kalman filter, on the
 # nonlinear quadrotor FMU on the roll rig (Fig. 31a), with the measured 60 ms command delay
 # (Sec. 3.1.5) and the paper's sensor noise (Sec. 3.2.1), flying a 10° roll step.
 name: roll_lqg_python
@@ -7,7 +7,7 @@ description: roll_lqg on the Python plant instead of the FMU (must give the same
 axis: roll
 plant:
   python: quadrotor              # the Python twin of the FMU (same physics, bench/plants/quadrotor.py)
-controller: controllers/roll_lqg.yaml
+controller: ../controllers/roll_lqg.yaml
 delay_s: paper                   # 0.06 s from fmus/quadrotor/params.yaml
 sensors:
   rate_hz: 100                   # the paper logged at 100 Hz

@@ -3,8 +3,8 @@ name: roll_lqr
 description: LQR servo on measured states, 10 deg roll step, 60 ms delay
 axis: roll
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/roll_lqr.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/roll_lqr.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

@@ -3,8 +3,8 @@ name: roll_pid
 description: Cascade PID, Table 6 gains, 10 deg roll step, 60 ms delay
 axis: roll
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/roll_pid.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/roll_pid.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

@@ -4,14 +4,14 @@
 # (Sec. 3.3.1). Schema: bench/cases/specs.py.
 #
 # settling_abs_tol (ours) is the absolute floor of the settling band, max(2 % of the step, floor)
-# (DESIGN.md): the 1-sigma of the sensor that measures the response — sqrt(2.5e-4) rad = 0.9 deg for
+# (docs/design.md): the 1-sigma of the sensor that measures the response — sqrt(2.5e-4) rad = 0.9 deg for
 # attitude (Table 3 R(1,1), the measured encoder-vs-IMU error of Fig. 25), sqrt(3.385e-5) m for height
 # (Table 4), our 0.02 m for position. A band tighter than the sensor resolves cannot be verified in
 # flight, and in simulation the noise fed back through the loop keeps the true angle wandering by a
 # few tenths of a degree.
 #
 # A range (min..max) passes when the value is <= max; below min is reported as a note, not a failure
-# (DESIGN.md). `drift` is the regression tolerance per metric: a metric that moves by more than it from
+# (docs/design.md). `drift` is the regression tolerance per metric: a metric that moves by more than it from
 # the baseline is reported as drift even when its spec still passes (values ours).
 version: 1
 rows:

@@ -3,8 +3,8 @@ name: yaw_leadlag
 description: Lead-lag cascade eq. (34)-(35), 10 deg yaw step, 60 ms delay
 axis: yaw
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/yaw_leadlag.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/yaw_leadlag.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

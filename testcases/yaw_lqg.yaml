@@ -3,8 +3,8 @@ name: yaw_lqg
 description: Motor-aware LQG, 10 deg yaw step, 60 ms delay
 axis: yaw
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/yaw_lqg.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/yaw_lqg.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

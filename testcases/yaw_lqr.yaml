@@ -3,8 +3,8 @@ name: yaw_lqr
 description: LQR servo on measured states, 10 deg yaw step, 60 ms delay
 axis: yaw
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/yaw_lqr.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/yaw_lqr.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

@@ -3,8 +3,8 @@ name: yaw_pid
 description: Cascade PID, Table 7 gains, 10 deg yaw step, 60 ms delay
 axis: yaw
 plant:
-  fmu: fmus/quadrotor.fmu
-controller: controllers/yaw_pid.yaml
+  fmu: ../fmus/quadrotor.fmu
+controller: ../controllers/yaw_pid.yaml
 delay_s: paper
 sensors:
   rate_hz: 100

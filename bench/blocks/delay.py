@@ -1,6 +1,6 @@
 """Transport delay on the tick grid: ``y(t) = u(t - delay_s)``.
 
-DESIGN.md: a delay is a whole number ``n`` of the block's periods (within 1e-9 of one),
+docs/design.md: a delay is a whole number ``n`` of the block's periods (within 1e-9 of one),
 otherwise a validation error — unless ``interpolate: true``, which splits a fractional delay
 ``n + a`` periods into ``(1 - a) * u[k - n] + a * u[k - n - 1]`` (linear interpolation between the
 two stored samples; a first-order-hold approximation, exact for ramps).
@@ -20,7 +20,7 @@ from bench.blocks.params import number
 from bench.cosim.block import Block, Port
 from bench.errors import ConfigError
 
-#: how close ``delay_s / period_s`` must be to a whole number (DESIGN.md)
+#: how close ``delay_s / period_s`` must be to a whole number (docs/design.md)
 TICK_TOLERANCE = 1e-9
 
 

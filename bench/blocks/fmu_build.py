@@ -17,6 +17,7 @@ renamed, so parallel builds (test workers, Dask) never see a half-written FMU.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import platform
 import shutil
@@ -29,9 +30,13 @@ from pathlib import Path
 
 from bench.errors import FMUError
 from bench.fmi.scratch import Scratch
+from bench.resources import cache_dir, shipped
 
 #: the shared framework, next to the model folders
-COMMON_DIR = Path(__file__).resolve().parents[2] / "fmus" / "common"
+COMMON_DIR = shipped("fmus/common")
+
+#: prefix of a model bench ships (``bench:quadrotor.fmu``), see :func:`shipped_fmu`
+SHIPPED_PREFIX = "bench:"
 
 #: compiler flags; -fvisibility=hidden keeps the model's helpers private (the FMI headers mark
 #: the API functions visible)
@@ -199,6 +204,10 @@ def build_fmu(src_dir: str | os.PathLike, *, fmi_version: int = 2, out: str | os
 def ensure_fmu(fmu_path: str | os.PathLike, *, fmi_version: int | None = None) -> Path:
     """Return ``fmu_path``, building it first when missing or older than any source file.
 
+    ``bench:<name>.fmu`` (or ``bench:<name>.fmi3.fmu``) names a model bench ships (e.g.
+    ``bench:quadrotor.fmu``); it is built from the shipped sources into the user cache, once per
+    version of those sources (:func:`shipped_fmu`).
+
     The source folder and version follow from the name: ``fmus/quadrotor.fmu`` is built from
     ``fmus/quadrotor/`` for FMI 2, ``fmus/quadrotor.fmi3.fmu`` for FMI 3.  An existing FMU without
     a source folder (a third-party FMU) is returned as is.
@@ -208,6 +217,8 @@ def ensure_fmu(fmu_path: str | os.PathLike, *, fmi_version: int | None = None) -
     FMUError
         The FMU is missing and there is no source folder to build it from.
     """
+    if str(fmu_path).startswith(SHIPPED_PREFIX):
+        return shipped_fmu(str(fmu_path)[len(SHIPPED_PREFIX):])
     fmu_path = Path(fmu_path)
     name = fmu_path.name
     if name.endswith(".fmi3.fmu"):
@@ -230,6 +241,25 @@ def ensure_fmu(fmu_path: str | os.PathLike, *, fmi_version: int | None = None) -
     return build_fmu(src_dir, fmi_version=version, out=fmu_path)
 
 
+def shipped_fmu(name: str) -> Path:
+    """The shipped model ``name`` (``quadrotor.fmu`` or ``quadrotor.fmi3.fmu``), built on first use.
+
+    Built into ``<cache>/fmus/<digest>/`` where the digest covers every source file, so an upgraded
+    bench (or an edited checkout) builds anew and a stale archive is never used.
+    """
+    stem = name.removesuffix(".fmu").removesuffix(".fmi3")
+    version = 3 if name.endswith(".fmi3.fmu") else 2
+    src_dir = shipped("fmus/common").parent / stem
+    if not name.endswith(".fmu") or "/" in stem or not description_file(src_dir, version).is_file():
+        raise FMUError(f"{SHIPPED_PREFIX}{name}: no such shipped model (bench ships "
+                       f"{SHIPPED_PREFIX}quadrotor.fmu and {SHIPPED_PREFIX}quadrotor.fmi3.fmu)")
+    digest = hashlib.sha1()
+    for p in sorted(source_files(src_dir)):
+        digest.update(p.name.encode() + b"\0" + p.read_bytes())
+    out = cache_dir("fmus", digest.hexdigest()[:16]) / name
+    return out if out.is_file() else build_fmu(src_dir, fmi_version=version, out=out)
+
+
 def build_all(src_dir: str | os.PathLike, *, fmi_versions=(2, 3), werror: bool = False) -> list[Path]:
     """Build ``src_dir`` for each version in ``fmi_versions``; returns the archives."""
     return [build_fmu(src_dir, fmi_version=v, werror=werror) for v in fmi_versions]
@@ -238,66 +268,56 @@ def build_all(src_dir: str | os.PathLike, *, fmi_versions=(2, 3), werror: bool =
 _library_cache: dict[tuple[str, str], Path | None] = {}
 
 
-def shared_library(src: Path, build_dir: Path, flags: tuple[str, ...] = ()) -> Path | None:
+def shared_library(src: Path, flags: tuple[str, ...] = ()) -> Path | None:
     """Compile the C source ``src`` into a shared library once per source version.
 
-    Built into ``build_dir`` (or the temp folder when that is not writable) and reused; ``None``
-    without a C compiler or when the build fails, so callers keep a pure-Python path.  ``flags``
-    (include folders, defines) are part of the version.
+    Built into the user cache (``<cache>/native/<stem>-<digest>.so``) and reused; ``None`` without
+    a C compiler or when the build fails, so callers keep a pure-Python path.  ``flags`` (include
+    folders, defines) are part of the version.
     """
-    import hashlib
-
     if not src.is_file():
         return None
     digest = hashlib.sha1(src.read_bytes() + "\0".join(flags).encode()).hexdigest()[:12]
     key = (str(src), digest)
-    if key in _library_cache:
-        return _library_cache[key]
-    lib = None
-    for folder in (build_dir, Path(tempfile.gettempdir()) / "bench-native"):
-        target = folder / f"{src.stem}-{digest}{_shared_suffix()}"
-        if target.is_file():
-            lib = target
-            break
-        cc = os.environ.get("CC", "gcc")
-        if shutil.which(cc) is None:
-            break
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            fd, part = tempfile.mkstemp(prefix=target.name + ".", suffix=".part", dir=folder)
-            os.close(fd)
-        except OSError:
-            continue
-        proc = subprocess.run([cc, *CFLAGS, "-fvisibility=default", *flags, "-o", part, str(src)],
-                              capture_output=True, text=True)
-        if proc.returncode == 0:
-            os.replace(part, target)  # atomic, as for FMUs: parallel workers may race here
-            lib = target
-            break
+    if key not in _library_cache:
+        target = cache_dir("native") / f"{src.stem}-{digest}{_shared_suffix()}"
+        _library_cache[key] = _compile(src, target, flags)
+    return _library_cache[key]
+
+
+def _compile(src: Path, target: Path, flags: tuple[str, ...]) -> Path | None:
+    if target.is_file():
+        return target
+    cc = os.environ.get("CC", "gcc")
+    if shutil.which(cc) is None:
+        return None
+    fd, part = tempfile.mkstemp(prefix=target.name + ".", suffix=".part", dir=target.parent)
+    os.close(fd)
+    proc = subprocess.run([cc, *CFLAGS, "-fvisibility=default", *flags, "-o", part, str(src)],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
         Path(part).unlink(missing_ok=True)
-        break
-    _library_cache[key] = lib
-    return lib
+        return None
+    os.replace(part, target)  # atomic, as for FMUs: parallel workers may race here
+    return target
 
 
 def stepper_library() -> Path | None:
     """The compiled importer-side accelerator ``fmus/common/stepper.c`` (``None`` if unavailable).
 
-    Built once per source version into ``fmus/common/build/`` (see :func:`shared_library`);
-    without a C compiler the FMU block uses plain ctypes calls.
+    Built once per source version into the user cache (see :func:`shared_library`); without a C
+    compiler the FMU block uses plain ctypes calls.
     """
-    return shared_library(COMMON_DIR / "stepper.c", COMMON_DIR / "build")
+    return shared_library(COMMON_DIR / "stepper.c")
 
 
 def csv_rows_library() -> Path | None:
     """The compiled CSV row writer ``bench/blocks/csv_rows.c`` (``None`` without a compiler or
-    without the interpreter's C headers); built against the running Python, into the temp
-    folder's ``bench-native/``."""
+    without the interpreter's C headers); built against the running Python, into the user cache."""
     import sysconfig
 
     include = sysconfig.get_paths().get("include")
     if not include or not (Path(include) / "Python.h").is_file():
         return None
     here = Path(__file__).resolve().parent
-    return shared_library(here / "csv_rows.c", Path(tempfile.gettempdir()) / "bench-native",
-                          (f"-I{include}",))
+    return shared_library(here / "csv_rows.c", (f"-I{include}",))

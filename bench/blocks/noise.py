@@ -1,7 +1,7 @@
 """Seeded Gaussian noise added to a signal: ``y = u + mean + sigma * n_k``.
 
 The noise level is given as ``variance`` (the paper's measurement-noise R values in Tables 3-4
-are variances) or ``sigma`` (standard deviation), exactly one of them (DESIGN.md).  One sample
+are variances) or ``sigma`` (standard deviation), exactly one of them (docs/design.md).  One sample
 ``n_k ~ N(0, 1)`` is drawn per block update from ``numpy.random.default_rng(seed)``, in chunks
 of :data:`CHUNK` (no per-step generator call); the sequence restarts at every
 :meth:`~Noise.initialize`, so a rerun with the same seed is identical.  The input defaults to 0

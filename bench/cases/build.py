@@ -59,11 +59,12 @@ def plant_block(spec: PlantSpec, *, case_file: str | Path, axis: str, name: str 
     rig = spec.rig or ("free" if axis == "position" else AXES[axis]["rig"])
     params = str(resolve(spec.params, case_file)) if spec.params else None
     if spec.fmu:
-        from bench.blocks.fmu_build import ensure_fmu
+        from bench.blocks.fmu_build import SHIPPED_PREFIX, ensure_fmu
 
         from bench.plants.fmu_description import fmu_start
 
-        fmu = ensure_fmu(resolve(spec.fmu, case_file))
+        shipped = spec.fmu.startswith(SHIPPED_PREFIX)  # bench:quadrotor.fmu, built in the cache
+        fmu = ensure_fmu(spec.fmu if shipped else resolve(spec.fmu, case_file))
         vehicle = load_vehicle(params, spec.overrides)
         block = make_block("fmu", name, {"path": str(fmu), "start": fmu_start(vehicle, rig=rig)})
         block.output_groups = _quadrotor_groups(block)

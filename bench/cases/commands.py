@@ -8,7 +8,11 @@ from pathlib import Path
 
 import click
 
+from bench import workspace
 from bench.cases.scheduler import scheduler_options
+
+#: ``--log-dir`` of every command that writes logs
+LOG_DIR_HELP = "Log folder (default: ./logs, or $BENCH_LOG_DIR)."
 
 
 def _console():
@@ -55,7 +59,8 @@ def print_result(result, console=None) -> None:
 @click.option("--no-record", is_flag=True, help="Do not write the MCAP log.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="Also write the result JSON here.")
 @click.option("--check", "check_only", is_flag=True, help="Validate and build the case, do not run it.")
-def run(case_file, as_json, no_record, output, check_only):
+@click.option("--log-dir", type=click.Path(file_okay=False), help=LOG_DIR_HELP)
+def run(case_file, as_json, no_record, output, check_only, log_dir):
     """Run CASE_FILE against its specs (exit 0 pass, 1 spec failure, 2 error)."""
     from bench.cases.runner import run_case
     from bench.cli import exit_with
@@ -69,7 +74,8 @@ def run(case_file, as_json, no_record, output, check_only):
         master = check_case(case_file)
         click.echo(f"{case_file}: ok ({len(master.order)} blocks, {len(master.names)} signals)", err=True)
         return
-    result = run_case(case_file, record=not no_record, progress=sys.stderr.isatty() and not as_json)
+    result = run_case(case_file, record=not no_record, progress=sys.stderr.isatty() and not as_json,
+                      log_dir=log_dir)
     if output:
         result.write(output)
     if as_json:
@@ -82,8 +88,8 @@ def run(case_file, as_json, no_record, output, check_only):
 @click.command("regress")
 @click.argument("target", default="testcases", type=click.Path())
 @click.option("--junit", type=click.Path(dir_okay=False), help="Write JUnit XML here.")
-@click.option("--html", "html_out", type=click.Path(dir_okay=False), default="logs/regression.html",
-              show_default=True, help="Write the HTML summary here.")
+@click.option("--html", "html_out", type=click.Path(dir_okay=False),
+              help="Write the HTML summary here (default: regression.html in the log folder).")
 @click.option("--baseline", type=click.Path(dir_okay=False), help="Compare metrics with this baseline JSON.")
 @click.option("--update-baseline", type=click.Path(dir_okay=False), help="Write the metrics as a baseline.")
 @click.option("--workers", type=click.IntRange(1, 64), default=1, show_default=True,
@@ -100,13 +106,14 @@ def run(case_file, as_json, no_record, output, check_only):
 @click.option("--compare", is_flag=True, help="Print the paper's controller comparisons (Fig. 44-46).")
 @click.option("--no-record", is_flag=True, help="Do not write MCAP logs.")
 @click.option("--json", "as_json", is_flag=True, help="Print all results as JSON on stdout.")
+@click.option("--log-dir", type=click.Path(file_okay=False), help=LOG_DIR_HELP)
 def regress(target, junit, html_out, baseline, update_baseline, workers, scheduler, tls_ca, tls_cert,
-            tls_key, timeout_s, keyword, exitfirst, last_failed, compare, no_record, as_json):
+            tls_key, timeout_s, keyword, exitfirst, last_failed, compare, no_record, as_json, log_dir):
     """Run every case under TARGET; exit 0 when each meets its expectation, 1 otherwise, 2 on error.
 
     Only case files count: other bench files under TARGET (controllers, model cards, vehicle
     files, systems) are skipped with one line each.  The cases that did not meet their
-    expectation are remembered in TARGET/.bench_lastfailed.json for --last-failed.
+    expectation are remembered in the log folder's .bench_lastfailed.json for --last-failed.
     """
     from rich.table import Table
 
@@ -123,7 +130,7 @@ def regress(target, junit, html_out, baseline, update_baseline, workers, schedul
     paths = rg.find_cases(target, skipped=skipped)
     for f, kind in skipped:
         click.echo(f"skipped {f}: a {kind} file, not a case", err=True)
-    record_file = rg.last_failed_file(target)
+    record_file = rg.last_failed_file(log_dir)
     previous = rg.load_last_failed(record_file)
     if selected is not None:
         paths = [p for p in paths if selected(p)]
@@ -135,6 +142,8 @@ def regress(target, junit, html_out, baseline, update_baseline, workers, schedul
             console.print("no recorded failures among these cases: running them all")
     if not paths:
         raise ConfigError(f"{target}: no case matches -k {keyword!r}")
+    rg.log_owners(paths, log_dir)  # refused before the first line of output (run_suite checks too)
+    html_out = html_out or workspace.log_dir(log_dir) / "regression.html"
     console.print(f"running {len(paths)} cases "
                   + (f"on {scheduler.address}" if scheduler else f"with {workers} worker(s)"))
 
@@ -144,7 +153,8 @@ def regress(target, junit, html_out, baseline, update_baseline, workers, schedul
                       + (f"  {r.error}" if r.error else ""))
 
     results = rg.run_suite(paths, workers=workers, scheduler=scheduler, record=not no_record,
-                           progress=progress, timeout_s=timeout_s, exitfirst=exitfirst)
+                           progress=progress, timeout_s=timeout_s, exitfirst=exitfirst,
+                           log_dir=log_dir)
     try:
         rg.save_last_failed(results, previous, record_file)
     except OutputError as exc:  # a read-only case folder: the run stands, only the record is lost
@@ -152,8 +162,7 @@ def regress(target, junit, html_out, baseline, update_baseline, workers, schedul
     if len(results) < len(paths):
         click.echo(f"stopped at the first case that did not meet its expectation (-x): "
                    f"{len(paths) - len(results)} case(s) not run", err=True)
-    table_file = Path(target) / "specs.yaml" if Path(target).is_dir() else None
-    tolerances = load_spec_table(table_file if table_file and table_file.exists() else None).drift
+    tolerances = load_spec_table(workspace.spec_table_file(target)).drift
     drifts = rg.compare_baseline(results, rg.load_baseline(baseline), tolerances) if baseline else []
     if update_baseline:
         Path(update_baseline).parent.mkdir(parents=True, exist_ok=True)

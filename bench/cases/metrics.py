@@ -1,4 +1,4 @@
-"""Step-response metrics: one definition, versioned (DESIGN.md "Step-response metrics").
+"""Step-response metrics: one definition, versioned (docs/design.md "Step-response metrics").
 
 MATLAB ``stepinfo`` semantics, written out because python-control's ``step_info`` differs when the
 initial value is not zero:

@@ -22,6 +22,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bench import workspace
 from bench.cases.result import CaseResult
 from bench.cases.specs import limit_text
 from bench.errors import ConfigError, OutputError
@@ -152,11 +153,11 @@ def keyword_filter(expr: str):
     return lambda path: pred(str(Path(path).with_suffix("")).lower())
 
 
-def last_failed_file(target: str | Path) -> Path:
-    """Where ``bench regress TARGET`` remembers the cases that did not meet their expectation:
-    ``.bench_lastfailed.json`` in the target folder (beside a single case file)."""
-    p = Path(target)
-    return (p if p.is_dir() else p.parent) / ".bench_lastfailed.json"
+def last_failed_file(log_dir: str | Path | None = None) -> Path:
+    """Where ``bench regress`` remembers the cases that did not meet their expectation:
+    ``.bench_lastfailed.json`` in the log folder (bench writes nowhere else; the record holds
+    resolved case paths, so one log folder serves several case folders)."""
+    return workspace.log_dir(log_dir) / ".bench_lastfailed.json"
 
 
 def load_last_failed(path: Path) -> set[str]:
@@ -183,6 +184,7 @@ def save_last_failed(results: list[CaseResult], previous: set[str], path: Path) 
     p = Path(path)
     tmp = p.with_name(p.name + ".tmp")
     try:
+        p.parent.mkdir(parents=True, exist_ok=True)
         tmp.write_text(json.dumps({"failed": sorted(failed)}, indent=2) + "\n", encoding="utf-8")
         os.replace(tmp, p)
     except OSError as exc:
@@ -190,18 +192,56 @@ def save_last_failed(results: list[CaseResult], previous: set[str], path: Path) 
         raise OutputError(f"{p}: cannot record the failed cases: {exc.strerror}") from None
 
 
-def run_case_dict(path: str, record: bool = True, timeout_s: float | None = None) -> dict:
+def log_owners(paths: list[Path], log_dir: str | Path | None = None) -> dict[Path, Path]:
+    """``{log file: case file}`` of the cases in ``paths``.
+
+    Raises
+    ------
+    ConfigError
+        Two cases would write the same log (one line naming both); a case that does not load is
+        left to fail on its own when it runs.
+    """
+    from bench.cases.runner import record_path
+    from bench.cases.schema import load_case
+    from bench.errors import BenchError
+
+    owners: dict[Path, Path] = {}
+    for p in paths:
+        try:
+            case = load_case(p)
+        except BenchError:
+            continue
+        log = record_path(case.model_copy(update={"record": case.record or True}), p, log_dir)
+        if log in owners:
+            raise ConfigError(f"{owners[log]} and {p} would both write {log}: rename one file or give "
+                              "one of them its own record: name")
+        owners[log] = p
+    return owners
+
+
+def case_id(case_file: str | Path) -> str:
+    """A dotted name of the case *file* (``testcases.roll_lqg``): JUnit's classname, unique per file."""
+    p = Path(case_file).resolve()
+    try:
+        p = p.relative_to(Path.cwd())
+    except ValueError:
+        pass
+    return ".".join(p.with_suffix("").parts).lstrip(".")
+
+
+def run_case_dict(path: str, record: bool = True, timeout_s: float | None = None,
+                  log_dir: str | None = None) -> dict:
     """Worker entry point: run one case and return its result as a plain dict (picklable).
 
     Any error (a timeout included) becomes a result with verdict ``"error"`` so one broken case
-    never stops the suite.
+    never stops the suite.  ``log_dir`` is absolute (a Dask worker runs in another folder).
     """
     from bench.cases.runner import run_case
     from bench.errors import BenchError
 
     t0 = time.perf_counter()
     try:
-        return run_case(path, record=record, timeout_s=timeout_s).as_dict()
+        return run_case(path, record=record, timeout_s=timeout_s, log_dir=log_dir).as_dict()
     except BenchError as exc:
         msg = str(exc)
     except Exception as exc:  # a crash in one case is reported, the suite goes on
@@ -291,17 +331,20 @@ def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None =
 
 
 def run_suite(paths: list[Path], *, workers: int = 1, scheduler=None, record: bool = True,
-              progress=None, timeout_s: float | None = None,
-              exitfirst: bool = False) -> list[CaseResult]:
+              progress=None, timeout_s: float | None = None, exitfirst: bool = False,
+              log_dir: str | Path | None = None) -> list[CaseResult]:
     """Run every case in ``paths`` (see :func:`parallel_map`); results in the order of ``paths``.
 
     ``progress(done, total, result)`` is called as each case finishes.  ``timeout_s`` is each
     case's wall-clock budget (:func:`bench.cases.runner.run_case`); with ``exitfirst`` the suite
     stops at the first case that does not meet its expectation and the cases not finished are
-    left out of the results.
+    left out of the results.  Two cases that would write the same log are refused (ConfigError)
+    before any runs.
     """
+    log_owners(paths, log_dir)
+    folder = str(workspace.log_dir(log_dir))
     cb = (lambda d, n, i, v: progress(d, n, CaseResult.from_dict(v))) if progress else None
-    res = parallel_map(run_case_dict, [(str(p), record, timeout_s) for p in paths],
+    res = parallel_map(run_case_dict, [(str(Path(p).resolve()), record, timeout_s, folder) for p in paths],
                        workers=workers, scheduler=scheduler, progress=cb,
                        stop=(lambda v: not v["ok"]) if exitfirst else None)
     return [CaseResult.from_dict(r) for r in res if r is not None]
@@ -383,7 +426,7 @@ def junit_xml(results: list[CaseResult], *, drifts: list[Drift] = ()) -> str:
     for d in drifts:
         drift_by_case.setdefault(d.case, []).append(d)
     for r in results:
-        cls = f"bench.{r.case}"
+        cls = case_id(r.file) if r.file else f"bench.{r.case}"
         tc = ET.Element("testcase", classname=cls, name="expectation", time=f"{r.wall_s:.3f}")
         if r.verdict == "error":
             ET.SubElement(tc, "error", message=(r.error or "error")[:500], type="error").text = r.error

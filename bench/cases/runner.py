@@ -23,20 +23,20 @@ from bench.cases.schema import Case, load_case, resolve
 from bench.cases.specs import SpecRow, check, load_spec_table
 from bench.cosim.master import Master, Observer
 from bench.errors import ConfigError, SimulationError
-
-ROOT = Path(__file__).resolve().parents[2]
+from bench.workspace import log_file, spec_table_file
 
 
 def spec_row(case: Case, case_file) -> tuple[str, SpecRow]:
-    """The spec row a case refers to (a name in ``testcases/specs.yaml``) or its inline row."""
+    """The spec row a case refers to (a name in the spec table, see
+    :func:`bench.workspace.spec_table_file`) or its inline row."""
     if isinstance(case.specs, SpecRow):
         return "inline", case.specs
-    table_file = Path(case_file).resolve().parent / "specs.yaml"
-    table = load_spec_table(table_file if table_file.exists() else None)
+    table_file = spec_table_file(case_file)
+    table = load_spec_table(table_file)
     if case.specs not in table.rows:
         from bench.cosim.system import nearest
 
-        raise ConfigError(f"{case_file}: specs: no row {case.specs!r} in the spec table"
+        raise ConfigError(f"{case_file}: specs: no row {case.specs!r} in the spec table {table_file}"
                           f"{nearest(case.specs, table.rows)}; rows: {', '.join(table.rows)}")
     return case.specs, table.rows[case.specs]
 
@@ -66,22 +66,27 @@ class Progress(Observer):
         self.bar.stop()
 
 
-@lru_cache(maxsize=1)  # one git process per process, not per case of a regression
-def _git_revision() -> str | None:
+@lru_cache(maxsize=64)  # one git process per folder, not per case of a regression
+def _git_revision(folder: Path) -> str | None:
+    """The git revision of the repository holding ``folder`` (the case's), if any."""
     try:
-        out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
+        out = subprocess.run(["git", "-C", str(folder), "rev-parse", "--short", "HEAD"],
                              capture_output=True, text=True, timeout=5)
         return out.stdout.strip() or None
     except (OSError, subprocess.SubprocessError):
         return None
 
 
-def record_path(case: Case, case_file) -> Path | None:
+def _log_name(case: Case) -> str | None:
+    """The log name ``record:`` gives (``None``: the case file's stem)."""
+    return case.record.removesuffix(".mcap") if isinstance(case.record, str) else None
+
+
+def record_path(case: Case, case_file, log_dir=None) -> Path | None:
+    """The case's MCAP log: ``<log folder>/<case file stem>.mcap`` or the name ``record:`` gives."""
     if case.record is False:
         return None
-    if case.record is True:
-        return ROOT / "logs" / f"{case.name}.mcap"
-    return resolve(case.record, case_file)
+    return log_file(case_file, ".mcap", name=_log_name(case), folder=log_dir)
 
 
 def check_case(case_file: str | Path) -> Master:
@@ -119,7 +124,7 @@ class Deadline(Observer):
 
 def run_case(case_file: str | Path, *, record: bool = True, progress: bool = False,
              write_json: bool = True, plant_override=None, observers=(), pacer=None,
-             case: Case | None = None, timeout_s: float | None = None) -> CaseResult:
+             case: Case | None = None, timeout_s: float | None = None, log_dir=None) -> CaseResult:
     """Run the case in ``case_file`` and return its :class:`CaseResult`.
 
     A previous run's result file is removed before this run starts, and the new one is written
@@ -129,11 +134,11 @@ def run_case(case_file: str | Path, *, record: bool = True, progress: bool = Fal
     Parameters
     ----------
     record : bool
-        Write the MCAP log (``record:`` of the case; default ``logs/<name>.mcap``).
+        Write the MCAP log (``record:`` of the case; default ``<log folder>/<case file stem>.mcap``).
     progress : bool
         Show a progress bar on stderr.
     write_json : bool
-        Write ``logs/<name>.json``.
+        Write the result beside the log (``<log folder>/<stem>.json``).
     plant_override : Block, optional
         Fly this block instead of the case's plant (HIL bridge).
     pacer : callable, optional
@@ -149,6 +154,8 @@ def run_case(case_file: str | Path, *, record: bool = True, progress: bool = Fal
     ------
     CaseTimeout
         The run took longer than ``timeout_s``.
+    log_dir : path, optional
+        The log folder (default: :func:`bench.workspace.log_dir`).
     """
     deadline = Deadline(time.monotonic() + timeout_s, timeout_s) if timeout_s else None
     case = case if case is not None else load_case(case_file)
@@ -159,11 +166,11 @@ def run_case(case_file: str | Path, *, record: bool = True, progress: bool = Fal
     if deadline is not None:
         deadline.check(", before the simulation started")
         obs.append(deadline)
-    json_path = ROOT / "logs" / f"{case.name}.json" if write_json else None
+    json_path = log_file(case_file, ".json", name=_log_name(case), folder=log_dir) if write_json else None
     if json_path is not None:
         json_path.unlink(missing_ok=True)  # never beside this run's log if this run fails
     rec = None
-    rec_path = record_path(case, case_file) if record else None
+    rec_path = record_path(case, case_file, log_dir) if record else None
     if rec_path is not None:
         rec = _recorder(rec_path, case, case_file, built, master)
         if rec is not None:
@@ -204,7 +211,7 @@ def _recorder(path: Path, case: Case, case_file, built, master):
             attachments[f"controller/{ctrl.name}"] = ctrl
     metadata = {
         "case": case.name, "case_file": str(case_file), "bench_version": bench.__version__,
-        "git_revision": _git_revision() or "unknown", "seed": str(case.sensors.seed),
+        "git_revision": _git_revision(Path(case_file).resolve().parent) or "unknown", "seed": str(case.sensors.seed),
         "parameters": built.vehicle.model_dump_json(), "step_s": repr(case.step_s),
         "metric_definition_version": DEFINITION_VERSION,
     }

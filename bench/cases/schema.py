@@ -1,9 +1,8 @@
 """The test-case file: what to fly, against which controller, with which specs.
 
 ``bench schema case`` writes the JSON Schema of :class:`Case` so editors can complete and check case
-files.  Paths inside a case are relative to the case file's folder's parent project root when they
-start with a project folder (``fmus/``, ``controllers/``, ``testcases/``, ``logs/``), otherwise
-relative to the case file.  Units: SI (angles in rad; ``amplitude_deg`` is accepted for humans).
+files.  Paths inside a case are relative to the case file's folder (:mod:`bench.workspace`).
+Units: SI (angles in rad; ``amplitude_deg`` is accepted for humans).
 
 Every number has a range checked at load (ours; ``bench schema case`` lists them): times within
 the longest run (3600 s), delays up to 10 s, rates up to 100 kHz, at most 10 million master steps
@@ -16,8 +15,9 @@ import math
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from bench import workspace
 from bench.cases.specs import SpecRow
 from bench.yamlio import bounded
 
@@ -42,7 +42,8 @@ class _Strict(BaseModel):
 class PlantSpec(_Strict):
     """Exactly one of ``fmu``, ``python`` or ``card``."""
 
-    fmu: str | None = Field(None, description="path to an FMU (built from fmus/<name>/ if missing or stale)")
+    fmu: str | None = Field(None, description="path to an FMU (built from the folder <name>/ beside it if "
+                                                      "missing or stale), or bench:quadrotor.fmu (shipped)")
     python: Literal["quadrotor", "linear_axis"] | None = Field(None, description="a Python plant")
     card: str | None = Field(None, description="a model card (bench diagnose writes them)")
     params: str | None = Field(None, description="vehicle parameter file (default: the paper's)")
@@ -190,12 +191,23 @@ class Case(_Strict):
     specs: str | SpecRow = Field(description="a row of testcases/specs.yaml, or inline limits")
     expect: Literal["pass", "fail"] = "pass"
     reason: str | None = Field(None, description="required with expect: fail")
-    record: str | bool = Field(True, description="MCAP path; true = logs/<name>.mcap; false = none")
+    record: str | bool = Field(True, description="true = <log folder>/<case file stem>.mcap; a file "
+                                                 "name (inside the log folder); false = no log")
     variants: list[Variant] = Field(default_factory=list)
     dispersions: dict[str, Dispersion] = Field(
         default_factory=dict, description="Monte Carlo dispersions (bench sweep): vehicle parameter "
                                           "names or delay_s")
     hil: dict | None = Field(None, description="HIL session settings (bench hil)")
+
+    @field_validator("record")
+    @classmethod
+    def _log_name(cls, v):
+        # a log name, never a path: a case file must not make bench write outside the log folder
+        if isinstance(v, str) and not (workspace.SAFE_NAME.fullmatch(v.removesuffix(".mcap"))
+                                       and ".." not in v):
+            raise ValueError("expected true, false or a plain file name inside the log folder "
+                             "(letters, digits, _ . + -; no folders)")
+        return v
 
     @model_validator(mode="after")
     def _checks(self):
@@ -222,14 +234,5 @@ def load_case(path: str | Path) -> Case:
 
 
 def resolve(path: str, case_file: str | Path) -> Path:
-    """Resolve a path written in a case file (see module docstring)."""
-    p = Path(path)
-    if p.is_absolute():
-        return p
-    case_dir = Path(case_file).resolve().parent
-    for base in (case_dir, *case_dir.parents):
-        if (base / "pyproject.toml").exists() or (base / ".ci").is_dir():
-            if (base / p).exists() or p.parts[0] in ("fmus", "controllers", "testcases", "logs"):
-                return base / p
-            break
-    return case_dir / p
+    """Resolve a path written in a case file: absolute, or relative to the case file's folder."""
+    return workspace.resolve(path, case_file)

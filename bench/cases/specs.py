@@ -2,7 +2,7 @@
 
 A spec is a bound on one metric of :class:`bench.cases.metrics.StepMetrics`.  A range
 ``{min, max}`` passes when the value is <= ``max``; a value below ``min`` passes with a note
-(DESIGN.md: Table 5's settling "0.7~1 s" is an upper bound the design must meet, the lower bound
+(docs/design.md: Table 5's settling "0.7~1 s" is an upper bound the design must meet, the lower bound
 only says how fast the paper aimed).  A missing value (the response never settled) fails.
 """
 
@@ -15,12 +15,14 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from bench.errors import ConfigError
+from bench.resources import shipped
 from bench.yamlio import bounded
 
 #: a spec limit: finite, any sign (metrics are times, percentages and normalised efforts)
 Limit = bounded(-1e9, 1e9)
 
-DEFAULT_SPECS = Path(__file__).resolve().parents[2] / "testcases" / "specs.yaml"
+#: the spec table bench ships (the repository's ``testcases/specs.yaml``)
+DEFAULT_SPECS = shipped("testcases/specs.yaml")
 
 #: metrics a spec may bound (keys of StepMetrics)
 METRICS = ("settling_time_s", "rise_time_s", "overshoot_pct", "undershoot_pct", "control_effort",
@@ -83,7 +85,7 @@ class SpecTable(BaseModel):
 
 
 def load_spec_table(path: str | Path | None = None) -> SpecTable:
-    """Read and validate the spec table (default ``testcases/specs.yaml``)."""
+    """Read and validate the spec table (default: the shipped ``testcases/specs.yaml``)."""
     from bench.yamlio import load_yaml, validate
 
     p = Path(path) if path else DEFAULT_SPECS

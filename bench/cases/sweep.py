@@ -75,7 +75,7 @@ def draw(dispersions: dict[str, Dispersion], nominal: dict[str, float], rng: np.
             v = rng.uniform(*d.uniform)
         else:
             v = nom * rng.normal(1.0, d.normal_rel)
-        if name == "delay_s":  # random delays are drawn on the tick grid (DESIGN.md)
+        if name == "delay_s":  # random delays are drawn on the tick grid (docs/design.md)
             v = round(v / step_s) * step_s
         out[name] = float(v)
     return out
@@ -187,6 +187,6 @@ def replay(case_file: str | Path, sample_seed: int, *, extra: dict[str, Dispersi
     case = load_case(case_file)
     disp = {**DEFAULT_DISPERSIONS, **case.dispersions, **(extra or {})}
     sampled, values = sample_case(case, nominal_values(case, case_file), disp, sample_seed)
-    sampled = sampled.model_copy(update={"record": f"logs/{case.name}_seed{sample_seed}.mcap",
+    sampled = sampled.model_copy(update={"record": f"{Path(case_file).stem}_seed{sample_seed}.mcap",
                                          "name": f"{case.name}_seed{sample_seed}"})
     return run_case(case_file, case=sampled), values

@@ -1,6 +1,6 @@
 """Common base of the discrete controller and estimator blocks.
 
-A controller is a feedthrough block (DESIGN.md, Block contract): ``output(t)`` computes the
+A controller is a feedthrough block (docs/design.md, Block contract): ``output(t)`` computes the
 command from the inputs at ``t`` and the held state, ``step(t, h)`` updates the state with the
 inputs held.  The block is designed for ``rate_hz`` (its difference equations use
 ``h = 1 / rate_hz``); a system that steps it at another period is a configuration error, caught at

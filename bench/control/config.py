@@ -14,7 +14,7 @@ lqg        ``lq`` (+          :class:`bench.control.lq.LQServo` on Kalman estima
 =========  =================  ====================================================
 
 ``source: paper`` marks values taken from the paper (with ``reference``: table/equation);
-``source: ours`` marks values the paper does not give (DESIGN.md: label what is ours).
+``source: ours`` marks values the paper does not give (docs/design.md: label what is ours).
 The JSON Schema is written by ``bench schema controller``.
 
 Every number is finite and within a range checked at load (ours, listed by ``bench schema

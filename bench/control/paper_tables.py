@@ -12,7 +12,7 @@ differs and, when a single changed input reproduces the print, which one (comput
 asserted).
 
 Table 8/9 labels: the paper prints the 3-weight row as "LQG" and the 4-weight row as "LQR"; the
-dimensions decide the design model (DESIGN.md): 3 weights = angle, rate, integral (``rigid``);
+dimensions decide the design model (docs/design.md): 3 weights = angle, rate, integral (``rigid``);
 4 weights = angle, rate, motor acceleration, integral (``motor``).
 """
 

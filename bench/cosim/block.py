@@ -120,7 +120,7 @@ class Block:
     #: True when :meth:`step` does nothing (static maps such as a gain): the master skips it
     stateless: bool = False
     #: MCAP topic grouping of the outputs: topic suffix -> output port names, recorded on
-    #: ``/<name>/<suffix>``; outputs in no group go on ``/<name>`` (DESIGN.md: one topic per port group)
+    #: ``/<name>/<suffix>``; outputs in no group go on ``/<name>`` (docs/design.md: one topic per port group)
     output_groups: dict[str, tuple[str, ...]] = {}
 
     #: the block's own period [s] (``period_ticks * step_s``), set by :meth:`bind`

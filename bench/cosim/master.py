@@ -220,7 +220,7 @@ class Master:
           runs such a block before its sources; where that is impossible it copies instead);
         * zero-order hold: a block without feedthrough and ``period_ticks = p > 1`` steps into a
           private ``y``; the master publishes it at the next due tick, so ticks k+1 .. k+p-1 still
-          see the value of tick k (DESIGN.md: ZOH between updates).  p = 1 blocks write in place;
+          see the value of tick k (docs/design.md: ZOH between updates).  p = 1 blocks write in place;
         * a block whose ``output`` is :meth:`Block.output` (nothing to refresh) is not called.
         """
         import heapq

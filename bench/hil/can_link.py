@@ -9,7 +9,7 @@ The in-memory twin for unit tests is python-can's own ``virtual`` interface
 
 Why a wrapper at all: the bench needs (1) a send that never raises into the real-time loop but
 reports ``can_error`` to the watchdog, (2) counters for the session summary, and (3) a hook that
-sees every raw frame in both directions for the MCAP log (DESIGN.md: raw frames recorded by
+sees every raw frame in both directions for the MCAP log (docs/design.md: raw frames recorded by
 default in HIL sessions).
 """
 

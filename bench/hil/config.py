@@ -79,7 +79,8 @@ class EmulatedConfig(_Strict):
     plant: str = Field("quadrotor", description="block kind of the emulated plant")
     params: dict = Field(default_factory=dict, description="plant parameters (default rig: roll, input_mode: motors)")
     esc_timeout_s: bounded(0.1, 0.02, 1.0, "s", "the emulated ESC's command timeout (real ESCs: 20 ms to 1 s)")
-    log: str | None = Field(None, description="JSON-lines log of what the devices saw (default logs/<case>_rig.jsonl)")
+    log: str | None = Field(None, description="file name (inside the log folder) of the JSON-lines log of "
+                                                   "what the devices saw (default <case file stem>_rig.jsonl)")
     realtime: bool = Field(True, description="the rig asks for SCHED_FIFO (when permitted)")
     command_delay_s: bounded(None, 0.0, 0.5, "s", "ESC-to-plant delay; null: the vehicle's delay_s for "
                              "the rig axis less the sensing path (Sec. 3.1.5)", optional=True)

@@ -12,7 +12,7 @@ counting instead of exceptions.  ``dronecan``'s own ``TransferManager`` is not u
 ``remove_inactive_transfers`` deletes from the dict it iterates.  Its python-can driver is not used
 either (receive timeout multiplied by 1000, pydronecan issue #77; frames stamped on return).
 
-Command scaling (DESIGN.md, eq. 7-8): a RawCommand value is ``round(8191 * M*_cmd)`` with
+Command scaling (docs/design.md, eq. 7-8): a RawCommand value is ``round(8191 * M*_cmd)`` with
 ``M*_cmd = sqrt(M_cmd)``; quadrotors send only values >= 0.
 """
 

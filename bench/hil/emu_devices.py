@@ -164,7 +164,7 @@ class EmulatedEsc:
                          after_s=now - self.last_cmd_t)
 
     def m_cmd(self) -> list[float]:
-        """Plant motor commands M_cmd = (raw/8191)^2 (M* = sqrt(M_cmd), DESIGN.md)."""
+        """Plant motor commands M_cmd = (raw/8191)^2 (M* = sqrt(M_cmd), docs/design.md)."""
         return [(r / RAW_COMMAND_MAX) ** 2 for r in self.raw]
 
     def due_frames(self, now: float) -> list[tuple[int, bytes]]:

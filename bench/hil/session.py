@@ -1,6 +1,6 @@
 """A HIL session: ``bench hil CASE.yaml [--arm]`` and ``bench hil motor-test``.
 
-Sequence (DESIGN.md safety rules)::
+Sequence (docs/design.md safety rules)::
 
     start the emulated rig (hil.emulated) ─▶ open CAN + serial ─▶ configure the BNO055 (NDOF)
       ─▶ I/O thread ─▶ pre-flight (zero commands; IMU frames arriving and plausible, every ESC's
@@ -40,8 +40,8 @@ from pathlib import Path
 from bench.errors import BenchError, ConfigError, HardwareError, NonFiniteError, SimulationError
 from bench.hil.config import HilConfig, load_hil
 from bench.hil.realtime import GcHold
+from bench.workspace import log_file
 
-ROOT = Path(__file__).resolve().parents[2]
 
 
 @dataclass
@@ -246,7 +246,9 @@ class Session:
         can_cfg = cfg.can.model_dump()
         imu_port = cfg.imu.port
         if cfg.emulator is not None:
-            log_path = Path(cfg.emulator.log) if cfg.emulator.log else ROOT / "logs" / f"{self.case.name}_rig.jsonl"
+            # a name from the case file, so only inside the log folder
+            log_path = log_file(self.case_file, ".jsonl" if cfg.emulator.log else "_rig.jsonl",
+                                name=cfg.emulator.log and cfg.emulator.log.removesuffix(".jsonl"))
             if log_path.exists():
                 log_path.unlink()
             self.rig = RigProcess(cfg.emulator, log_path=log_path, baud=cfg.imu.baud,

@@ -4,7 +4,7 @@ One table (:func:`variables`) is the single source of the FMU's interface: it wr
 ``fmus/quadrotor/modelDescription.xml`` (FMI 2.0), ``modelDescription3.xml`` (FMI 3.0) and
 ``variables.h`` (value references and start values for ``model.c``), so names, value references
 and defaults cannot drift apart.  Start values of the vehicle parameters come from
-``fmus/quadrotor/params.yaml`` (the paper's vehicle), as DESIGN.md requires.  The GUID is a UUID5
+``fmus/quadrotor/params.yaml`` (the paper's vehicle), as docs/design.md requires.  The GUID is a UUID5
 of the table, so it changes exactly when the interface or a default changes.
 
 Regenerate after editing the table or params.yaml (a test fails while they are stale)::
@@ -19,8 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from bench.plants.quadrotor import DISTURBANCE_INPUTS, OUTPUTS
+from bench.resources import shipped
 
-FMU_DIR = Path(__file__).resolve().parent.parent.parent / "fmus" / "quadrotor"
+FMU_DIR = shipped("fmus/quadrotor")
 
 #: SI base-unit exponents (kg, m, s, rad) of every unit the FMU uses
 UNITS = {

@@ -50,7 +50,7 @@ def _friction_kernel():
     global _KERNEL
     if _KERNEL is False:
         here = Path(__file__).resolve().parent
-        lib = shared_library(here / "friction.c", here / "build")
+        lib = shared_library(here / "friction.c")
         _KERNEL = None
         if lib is not None:
             fn = ctypes.CDLL(str(lib)).friction_sim

@@ -7,7 +7,7 @@ Around hover (eq. 12-13) each axis decouples into
 
 with, from :meth:`bench.vehicle.VehicleParams.axis_gain`, K = 2 r b_T omega_m / I_xx = 2687 (roll,
 pitch), 4 b_d omega_m / I_zz = 220.6 (yaw) and -4 b_T omega_m / m = -313.7 (altitude, z down; the
-paper prints -313.5, DESIGN.md).  u is the normalised command (tau_xCMD, tau_yCMD, tau_zCMD, or
+paper prints -313.5, docs/design.md).  u is the normalised command (tau_xCMD, tau_yCMD, tau_zCMD, or
 f_tCMD minus the hover command of eq. 13 for altitude) and y the angle [rad] or z [m].  Either model
 may carry the axis' transport delay (Sec. 3.1.5: 60 ms on roll, pitch and yaw, none on altitude)
 as a Pade approximant (continuous) or as whole sample delays (discrete).
@@ -165,7 +165,7 @@ def _delay_s(vehicle, axis: str, delay: bool | float) -> float:
 
 
 def delay_steps(delay_s: float, dt_s: float) -> int:
-    """``delay_s / dt_s`` as a whole number (DESIGN.md: delays live on the tick grid)."""
+    """``delay_s / dt_s`` as a whole number (docs/design.md: delays live on the tick grid)."""
     ratio = delay_s / dt_s
     n = round(ratio)
     if abs(ratio - n) > 1e-9 * max(1.0, ratio):

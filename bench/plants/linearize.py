@@ -243,7 +243,7 @@ def _clean(v: float, eps: float = 1e-6) -> float:
 def linearize(target: str = "python", *, params=None, overrides: dict | None = None,
               h: float = 0.01) -> Linearization:
     """Linearise the Python plant (``target="python"``) or a quadrotor FMU (a ``.fmu`` path, or
-    ``"fmu"`` for ``fmus/quadrotor.fmu``) around hover.
+    ``"fmu"`` for the shipped ``bench:quadrotor.fmu``) around hover.
 
     Parameters
     ----------
@@ -265,12 +265,9 @@ def linearize(target: str = "python", *, params=None, overrides: dict | None = N
     if target == "python":
         step = PythonStepper(vehicle)
     else:
-        path = Path(__file__).resolve().parents[2] / "fmus" / "quadrotor.fmu" if target == "fmu" \
-            else Path(target)
-        if path.suffix != ".fmu":
+        path = "bench:quadrotor.fmu" if target == "fmu" else str(target)
+        if not path.endswith(".fmu"):
             raise ConfigError(f"target: expected 'python', 'fmu' or a .fmu file, got {target!r}")
-        if not path.exists() and not (path.parent / path.name.split(".")[0]).is_dir():
-            raise ConfigError(f"{path}: FMU not found")
         params_for_fmu = {k: v for k, v in vehicle.model_dump().items() if k != "delay_s"}
         step = FMUStepper(path, params_for_fmu)
         closer = step.close

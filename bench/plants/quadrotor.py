@@ -10,7 +10,7 @@ thrusts T1..T4 [N] (first-order lag of eq. 8).
 
 Physics
 -------
-* eq. (10) mixing with the frame of DESIGN.md: M1 right (+y), M2 rear (-x), M3 left (-y), M4 front
+* eq. (10) mixing with the frame of docs/design.md: M1 right (+y), M2 rear (-x), M3 left (-y), M4 front
   (+x); M2 and M4 spin counter-clockwise seen from above, so their drag torque is +tau_z.  Each
   M_cmd is clamped to [0, 1] (``sat_i`` = 1 when clamped).
 * eq. (8)-(9) per motor: T_i' = omega_m (eff_i b_T M_i - T_i).  The drag torque obeys the same lag
@@ -30,7 +30,7 @@ Physics
   a_B - g R^T e_z with a_B = V_B' + omega_B x V_B, i.e. (-f_t e_z + f_w) / m in free flight and
   -g R^T e_z on an attitude rig whose pivot does not move.
 
-Reconciliations of the paper relied on (DESIGN.md)
+Reconciliations of the paper relied on (docs/design.md)
 -------------------------------------------------
 * b_T = 9.134 N per M_cmd is the dynamic fit of eq. (26), the one eq. (28)-(31) use (static fit
   8.8381); it comes from the vehicle file (``thrust_gain_n``).

@@ -1,6 +1,6 @@
 """``bench log``: inspect, plot, export/import, compare and recover MCAP logs.
 
-Human output goes to stderr, ``--json`` output alone to stdout (DESIGN.md, CLI conventions).
+Human output goes to stderr, ``--json`` output alone to stdout (docs/design.md, CLI conventions).
 Heavy imports (numpy, matplotlib) happen inside the commands.
 """
 

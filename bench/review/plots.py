@@ -1,6 +1,6 @@
 """Plots of a bench log: step responses with their spec marks, control effort, events; A/B compare.
 
-What a step-response panel shows (DESIGN.md, "Step-response metrics"): the response and the ideal
+What a step-response panel shows (docs/design.md, "Step-response metrics"): the response and the ideal
 step r0 -> r1, the settling band yfinal ± band·|Δ| (2 % by default) shaded from t0 to the window
 end, the settling instant (and the spec's upper settling bound when the log holds the spec table),
 the overshoot peak, and every event as a vertical marker.  The metrics come from the log's
@@ -225,7 +225,7 @@ def draw_effort(ax, log, addresses, metrics_msg) -> None:
     off = found[1] if found else 0.0
     spec = _spec(metrics_msg, "control_effort")
     if spec and spec.get("max") is not None:
-        # the effort is measured from the same offset (altitude: |f_tCMD - hover|, DESIGN.md)
+        # the effort is measured from the same offset (altitude: |f_tCMD - hover|, docs/design.md)
         for s in (1, -1):
             ax.axhline(off + s * spec["max"], color="tab:orange", ls="--", lw=0.9,
                        label=f"effort spec {limit_text(spec)}" if s == 1 else None)

@@ -7,7 +7,7 @@
   amplitude 0.0725, 0-10 Hz, 60 s.
 
 Each record carries ``m_cmd`` (the modified command, thrust ∝ M_cmd, eq. 8) and ``m_star_cmd``
-= √M_cmd, what the ESC is sent (eq. 7; DESIGN.md). The default rate, 1 kHz, is the paper's
+= √M_cmd, what the ESC is sent (eq. 7; docs/design.md). The default rate, 1 kHz, is the paper's
 load-cell rate (Sec. 3.1.3).
 """
 

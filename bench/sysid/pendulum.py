@@ -12,7 +12,7 @@
       T² = 16π² I_zz / (m g D²) · (Δh + h₀)
 
   Linear in Δh: slope and intercept by linear least squares give I_zz and h₀. The paper does not
-  give D (DESIGN.md), so the user passes it.
+  give D (docs/design.md), so the user passes it.
 """
 
 from __future__ import annotations

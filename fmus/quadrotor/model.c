@@ -11,7 +11,7 @@
  * State x[16]: position x y z [m] (NED earth frame), body velocity u v w [m/s] (V_B),
  * Euler angles phi theta psi [rad] (ZYX), body rates p q r [rad/s], motor thrusts T1..T4 [N].
  *
- * Reconciliations of the paper relied on here (DESIGN.md):
+ * Reconciliations of the paper relied on here (docs/design.md):
  *  - b_T = 9.134 N per M_cmd is the dynamic fit of eq. (26), which eq. (28)-(31) use (static
  *    fit 8.8381); it is a parameter (thrust_gain_n), the default from params.yaml.
  *  - Sec. 2.3 cites "(13), (14)" for the motor models; they are eq. (8) and (9), used below.

@@ -15,9 +15,9 @@ ROOT = Path(__file__).resolve().parents[2]
 def mini_case(src: str, dst: Path, **changes) -> Path:
     """Copy ``testcases/<src>.yaml`` to ``dst`` with absolute paths and ``changes`` applied."""
     doc = yaml.safe_load((ROOT / "testcases" / f"{src}.yaml").read_text())
-    doc["controller"] = str(ROOT / doc["controller"])
+    doc["controller"] = str(ROOT / "testcases" / doc["controller"])
     if "fmu" in doc["plant"]:
-        doc["plant"]["fmu"] = str(ROOT / doc["plant"]["fmu"])
+        doc["plant"]["fmu"] = str(ROOT / "testcases" / doc["plant"]["fmu"])
     for key, value in changes.items():
         doc[key] = value
     doc.setdefault("record", False)

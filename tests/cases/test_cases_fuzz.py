@@ -12,7 +12,7 @@ from bench.cli import main
 ROOT = Path(__file__).resolve().parents[2]
 BASE = yaml.safe_load((ROOT / "testcases" / "roll_lqg.yaml").read_text())
 BASE["plant"] = {"python": "quadrotor"}  # the FMU is exercised elsewhere; keep the fuzz fast
-BASE["controller"] = str(ROOT / BASE["controller"])
+BASE["controller"] = str(ROOT / "testcases" / BASE["controller"])
 
 WRONG_VALUES = ["text", [1, 2], {"a": 1}, None, 1e308, -1, -1e9, True, "", "1 m", 0]
 

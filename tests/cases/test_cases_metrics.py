@@ -1,4 +1,4 @@
-"""Step metrics (DESIGN.md definitions) on hand-computed responses and against python-control."""
+"""Step metrics (docs/design.md definitions) on hand-computed responses and against python-control."""
 
 import math
 

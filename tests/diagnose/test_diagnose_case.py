@@ -24,7 +24,7 @@ stimulus: {{kind: chirp, amplitude_deg: 8, f0_hz: 0.2, f1_hz: 3.0, duration_s: 1
 duration_s: 16.0
 step_s: 0.001
 specs: roll
-record: {tmp}/diag_roll.mcap
+record: diag_roll.mcap
 """
 
 CARD = """kind: transfer_function
@@ -42,7 +42,7 @@ def test_case_record_against_its_own_model_and_a_card_without_the_delay(tmp_path
     case.write_text(CASE.format(root=ROOT, tmp=tmp_path))
     from bench.cases.runner import run_case
 
-    run_case(case, record=True, write_json=False)  # nothing written under the repo's logs/
+    run_case(case, record=True, write_json=False, log_dir=tmp_path)
     mcap = tmp_path / "diag_roll.mcap"
     assert mcap.exists()
     capsys.readouterr()

@@ -20,7 +20,7 @@ def write_case(path: Path, hil: dict, *, duration_s: float = 3.0, name: str = "h
     doc = {"name": name, "axis": "roll", "plant": {"python": "quadrotor"},
            "controller": str(ROOT / "controllers" / "roll_lqg.yaml"),
            "stimulus": {"kind": "step", "amplitude_deg": 10, "time_s": 1.0},
-           "duration_s": duration_s, "specs": "roll", "record": str(path.with_suffix(".mcap")), "hil": hil}
+           "duration_s": duration_s, "specs": "roll", "record": path.stem + ".mcap", "hil": hil}
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
 

@@ -22,7 +22,7 @@ def test_bench_hil_roll_case_meets_the_roll_spec(tmp_path):
         return subprocess.run([PY, "-m", "bench.cli", "hil", "testcases/hil_roll_emulated.yaml", "--arm", "--json"],
                               cwd=ROOT, capture_output=True, text=True, timeout=150)
 
-    proc = retry_if_starved(run, ROOT / "logs" / "hil_roll_emulated_rig.jsonl",
+    proc = retry_if_starved(run, tmp_path / "hil_roll_emulated_rig.jsonl",
                             lambda p: p.stdout and json.loads(p.stdout)["reason"] == "imu_stale")
     out = json.loads(proc.stdout)  # --json: only JSON on stdout
     assert proc.returncode == 0, (out["reason"], out["detail"], proc.stderr[-2000:])

@@ -18,7 +18,7 @@ def _bench(*args, **kw):
 
 
 def test_motor_test_spins_only_the_named_motor_at_the_low_command(tmp_path):
-    case = write_case(tmp_path / "mt.yaml", {"rate_hz": 100, "emulated": {"log": str(tmp_path / "rig.jsonl")},
+    case = write_case(tmp_path / "mt.yaml", {"rate_hz": 100, "emulated": {"log": "rig.jsonl"},
                                              "esc": {"motors": [3, 2, 1, 0]},  # M1 on index 3 ...
                                              "motor_test": {"command": 0.12, "duration_s": 1.0}})
     p = _bench("hil", "motor-test", str(case), "--arm", "--motor", "2", "--json")

@@ -31,7 +31,7 @@ pytestmark = pytest.mark.timeout(120)
 
 def _session(tmp_path, *, faults=(), arm=True, duration_s=3.0, factory=None, name="hil_test", **hil):
     case = write_case(tmp_path / f"{name}.yaml",
-                      {"rate_hz": 100, "emulated": {"faults": list(faults), "log": str(tmp_path / "rig.jsonl"),
+                      {"rate_hz": 100, "emulated": {"faults": list(faults), "log": "rig.jsonl",
                                                     "command_delay_s": 0.0}, **hil},
                       duration_s=duration_s, name=name)
     keep = []
@@ -238,7 +238,7 @@ def test_failed_preflight_never_arms(tmp_path, fault, problem):
     from bench.errors import HardwareError
 
     case = write_case(tmp_path / "pf.yaml", {"rate_hz": 100, "preflight": {"timeout_s": 1.0},
-                                             "emulated": {"faults": [fault], "log": str(tmp_path / "rig.jsonl")}})
+                                             "emulated": {"faults": [fault], "log": "rig.jsonl"}})
     with pytest.raises(HardwareError, match="pre-flight failed: " + re.escape(problem)):
         run_session(case, arm=True, log=lambda m: None,
                     system_factory=lambda b: pd_roll_system(b, rate_hz=100.0))

@@ -1,12 +1,15 @@
 """Acceptance: an independent reader (TypeScript @mcap/core under node) reads a bench MCAP.
 
-The npm packages are installed by this test into ``tests/_node/`` (gitignored), pinned, from the
-npm registry; the test is skipped only where node/npm are absent.
+The reader and its pinned npm packages live in ``tests/recording/node/`` (``package.json`` and
+its lock file); ``.ci/run`` installs them from the npm registry (``npm ci``).  A test never fetches
+anything: without the installed packages it is skipped with the command to run -- except under CI
+(``CI`` set), where a missing reader is a failure, not a silent skip.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -17,35 +20,36 @@ from recording_blocks import SPECS
 
 from bench.recording.reader import Log
 
-HERE = Path(__file__).parent
-NODE_DIR = HERE.parent / "_node"
-PACKAGES = {"@mcap/core": "2.2.2", "@mcap/nodejs": "1.0.2", "@mcap/support": "1.1.0"}
+NODE_DIR = Path(__file__).parent / "node"
+PACKAGES = json.loads((NODE_DIR / "package.json").read_text())["dependencies"]
 
 pytestmark = pytest.mark.slow
 
 
+def _missing() -> str | None:
+    """Why the independent reader cannot run here, or None."""
+    if shutil.which("node") is None:
+        return "node is not installed"
+    for name, version in PACKAGES.items():
+        pkg = NODE_DIR / "node_modules" / name / "package.json"
+        if not pkg.is_file() or json.loads(pkg.read_text())["version"] != version:
+            return f"{name} {version} is not installed in {NODE_DIR}"
+    return None
+
+
 @pytest.fixture(scope="module")
 def node_reader():
-    node, npm = shutil.which("node"), shutil.which("npm")
-    if node is None or npm is None:
-        pytest.skip("node/npm not installed: cannot run the independent @mcap/core reader")
-    NODE_DIR.mkdir(exist_ok=True)
-    pkg = {"name": "bench-mcap-reader-test", "private": True, "dependencies": PACKAGES}
-    (NODE_DIR / "package.json").write_text(json.dumps(pkg, indent=2) + "\n")
-    installed = all((NODE_DIR / "node_modules" / name / "package.json").is_file() and
-                    json.loads((NODE_DIR / "node_modules" / name / "package.json").read_text())["version"] == v
-                    for name, v in PACKAGES.items())
-    if not installed:
-        r = subprocess.run([npm, "install", "--no-audit", "--no-fund", "--ignore-scripts",
-                            "--loglevel=error"], cwd=NODE_DIR, capture_output=True, text=True,
-                           timeout=400)
-        assert r.returncode == 0, f"npm install failed: {r.stderr[-2000:]}"
-    script = NODE_DIR / "read_mcap.js"
-    shutil.copyfile(HERE / "node" / "read_mcap.js", script)
+    why = _missing()
+    if why:
+        if os.environ.get("CI"):
+            pytest.fail(f"{why}: .ci/run installs it with `npm ci --prefix tests/recording/node`")
+        pytest.skip(f"{why}: the independent @mcap/core reader needs "
+                    "`npm ci --prefix tests/recording/node` (as .ci/run does)")
+    node = shutil.which("node")
 
     def read(path) -> dict:
-        r = subprocess.run([node, str(script), str(path)], cwd=NODE_DIR, capture_output=True,
-                           text=True, timeout=300)
+        r = subprocess.run([node, str(NODE_DIR / "read_mcap.js"), str(path)], cwd=NODE_DIR,
+                           capture_output=True, text=True, timeout=300)
         assert r.returncode == 0, r.stderr
         return json.loads(r.stdout)
 

@@ -19,8 +19,8 @@ def record_case(path: Path) -> Path:
     from bench.cases.runner import run_case
     from bench.cases.schema import load_case
 
-    case = load_case(CASE).model_copy(update={"record": str(path)})
-    run_case(CASE, case=case, write_json=False)
+    case = load_case(CASE).model_copy(update={"record": path.name})
+    run_case(CASE, case=case, write_json=False, log_dir=path.parent)
     return path
 
 
