@@ -68,7 +68,7 @@ def test_wheel_carries_bench_only_with_its_shipped_files(wheel):
                    "bench/_shipped/fmus/common/stepper.c", "bench/_shipped/fmus/quadrotor/model.c",
                    "bench/_shipped/fmus/quadrotor/modelDescription.xml",
                    "bench/_shipped/fmus/quadrotor/params.yaml", "bench/_shipped/testcases/specs.yaml",
-                   "bench/_shipped/controllers/roll_lqg.yaml", "bench/diagnose/friction.c"):
+                   "bench/_shipped/controllers/roll_lqg.yaml", "bench/plants/friction.c"):
         assert needed in names, needed
     assert not any("truthsim" in n or n.startswith("benchmarks/") for n in names)
 

@@ -88,10 +88,10 @@ def test_junit_rows_name_the_case_file(ws, capsys):
     assert (ws / "logs" / "regression.html").is_file()
 
 
-@pytest.mark.parametrize("record", ["../../../tmp/x", "/tmp/x.mcap", "sub/x.mcap", ".hidden", "a\0b"])
+@pytest.mark.parametrize("record", ["../../../tmp/x", "/tmp/x.mcap", "sub/x.mcap", ".hidden", "a b"])
 def test_a_record_name_cannot_leave_the_log_folder(ws, capsys, record):
     case = ws / "cases" / "roll_lqg.yaml"
-    case.write_text(case.read_text() + f"record: {record!r}\n".replace("'", '"').replace("\0", "\\0"))
+    case.write_text(case.read_text() + f"record: \"{record}\"\n")
     assert main(["run", "cases/roll_lqg.yaml", "--check"]) == 2
     err = capsys.readouterr().err
     assert "cases/roll_lqg.yaml:23: record:" in err and "plain file name" in err and "Traceback" not in err
