@@ -57,16 +57,17 @@ def log_dir(override: str | os.PathLike | None = None) -> Path:
 
 
 def log_file(case_file: str | os.PathLike, suffix: str, *, name: str | None = None,
-             folder: str | os.PathLike | None = None) -> Path:
+             folder: str | os.PathLike | None = None, field: str = "record") -> Path:
     """``<log folder>/<name or the case file's stem><suffix>``, checked to stay inside the folder.
 
     Raises
     ------
     ConfigError
-        ``name`` is not a plain file name (a path separator, ``..``, a leading dot, a NUL, too long).
+        ``name`` (the case's ``field``) is not a plain file name (a path separator, ``..``, a
+        leading dot, a NUL, too long).
     """
     stem = name if name is not None else Path(case_file).stem
-    check_name(stem, field="record", source=str(case_file))
+    check_name(stem, field=field, source=str(case_file))
     return log_dir(folder) / f"{stem}{suffix}"
 
 

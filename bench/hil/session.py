@@ -248,7 +248,8 @@ class Session:
         if cfg.emulator is not None:
             # a name from the case file, so only inside the log folder
             log_path = log_file(self.case_file, ".jsonl" if cfg.emulator.log else "_rig.jsonl",
-                                name=cfg.emulator.log and cfg.emulator.log.removesuffix(".jsonl"))
+                                name=cfg.emulator.log and cfg.emulator.log.removesuffix(".jsonl"),
+                                field="hil.emulated.log")
             if log_path.exists():
                 log_path.unlink()
             self.rig = RigProcess(cfg.emulator, log_path=log_path, baud=cfg.imu.baud,

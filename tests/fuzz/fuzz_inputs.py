@@ -16,7 +16,7 @@ def base_case(tmp: Path, **changes) -> dict:
     """``testcases/roll_lqg.yaml`` on the Python plant, absolute paths, no log, 2 s."""
     doc = yaml.safe_load((ROOT / "testcases" / "roll_lqg.yaml").read_text())
     doc["plant"] = {"python": "quadrotor"}
-    doc["controller"] = str(ROOT / doc["controller"])
+    doc["controller"] = str(ROOT / "testcases" / doc["controller"])
     doc.update(record=False, duration_s=2.0)
     doc.update(changes)
     return doc

@@ -194,10 +194,10 @@ def test_an_installed_entry_point_plant_is_trusted(tmp_path):
 def test_popen_from_hil_emulated_plant_in_a_dry_run_is_refused(tmp_path):
     marker = tmp_path / "ran"
     doc = yaml.safe_load((ROOT / "testcases" / "hil_roll_emulated.yaml").read_text())
-    doc["controller"] = str(ROOT / doc["controller"])
+    doc["controller"] = str(ROOT / "testcases" / doc["controller"])
     doc["record"] = False
     doc["hil"]["emulated"] = {"plant": "python_plant", **{"params": popen_params(marker)},
-                              "realtime": False, "log": str(tmp_path / "rig.jsonl")}
+                              "realtime": False, "log": "rig.jsonl"}
     case = write_yaml(tmp_path / "hil.yaml", doc)
     out = run_bench(["hil", case, "--duration", "1"], cwd=tmp_path, timeout=90)
     assert untrusted(assert_clean_error(out))

@@ -26,7 +26,7 @@ pytestmark = pytest.mark.timeout(150)
 def _run(tmp_path, hil=None, *, factory=None, duration_s=3.0, name="hil_motion"):
     rig_log = tmp_path / "rig.jsonl"
     case = write_case(tmp_path / f"{name}.yaml", {
-        "rate_hz": 100, "emulated": {"log": str(rig_log), "command_delay_s": 0.0}, **(hil or {})},
+        "rate_hz": 100, "emulated": {"log": rig_log.name, "command_delay_s": 0.0}, **(hil or {})},
         duration_s=duration_s, name=name)
     keep = []
 

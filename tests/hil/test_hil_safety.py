@@ -103,7 +103,7 @@ def test_with_the_widest_legal_staleness_a_silent_imu_still_flies_into_the_fails
     rig_log = tmp_path / "rig.jsonl"
     case = write_case(tmp_path / "stale.yaml", {
         "rate_hz": 100, "imu": {"stale_periods": 10},
-        "emulated": {"faults": ["imu_silent@1.0"], "log": str(rig_log), "command_delay_s": 0.0}}, duration_s=4.0)
+        "emulated": {"faults": ["imu_silent@1.0"], "log": rig_log.name, "command_delay_s": 0.0}}, duration_s=4.0)
     out = run_session(case, arm=True, log=lambda m: None, system_factory=lambda b: pd_roll_system(b, rate_hz=100.0))
     assert out.exit_code == 1 and out.reason == "imu_stale", out.detail
     log = read_rig_log(rig_log)
@@ -135,7 +135,7 @@ def test_fault_injection_on_a_real_port_needs_an_explicit_flag(tmp_path):
 def test_the_emulated_rig_dies_with_a_sigkilled_bench(tmp_path):
     rig_log = tmp_path / "rig.jsonl"
     case = write_case(tmp_path / "kill.yaml", {
-        "rate_hz": 100, "emulated": {"log": str(rig_log), "command_delay_s": 0.0}}, duration_s=30.0, name="hil_kill")
+        "rate_hz": 100, "emulated": {"log": rig_log.name, "command_delay_s": 0.0}}, duration_s=30.0, name="hil_kill")
     bench = subprocess.Popen([PY, str(ROOT / "tests" / "hil" / "hil_helpers.py"), str(case), "--arm"],
                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
