@@ -16,6 +16,7 @@ The figures depend on the host's load and on whether SCHED_FIFO was granted (pri
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -48,9 +49,11 @@ def emulated(rate_hz: float, duration_s: float, tmp: Path):
     case = tmp / f"hil_timing_{int(rate_hz)}.yaml"
     case.write_text(yaml.safe_dump({
         "name": f"hil_timing_{int(rate_hz)}", "axis": "roll", "plant": {"python": "quadrotor"},
-        "controller": "controllers/roll_lqg.yaml", "stimulus": {"kind": "step", "amplitude_deg": 10, "time_s": 1.0},
-        "duration_s": duration_s, "specs": "roll", "record": str(tmp / f"hil_timing_{int(rate_hz)}.mcap"),
-        "hil": {"rate_hz": rate_hz, "emulated": {"log": str(tmp / "rig.jsonl"), "command_delay_s": 0.0}}}))
+        "controller": str(ROOT / "controllers" / "roll_lqg.yaml"),
+        "stimulus": {"kind": "step", "amplitude_deg": 10, "time_s": 1.0},
+        "duration_s": duration_s, "specs": "roll", "record": f"hil_timing_{int(rate_hz)}.mcap",
+        "hil": {"rate_hz": rate_hz, "emulated": {"log": "rig.jsonl", "command_delay_s": 0.0}}}))
+    os.environ["BENCH_LOG_DIR"] = str(tmp)  # the session's MCAP and rig log stay in the temp folder
     out = run_session(case, arm=True, log=lambda m: None,
                       system_factory=lambda b: pd_roll_system(b, rate_hz=rate_hz))
     from bench.hil.realtime import TimingStats

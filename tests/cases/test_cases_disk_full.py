@@ -20,10 +20,9 @@ ROOT = Path(__file__).resolve().parents[2]
 # bench's main() with the result folder moved under the test's tmp_path (the default is the
 # checkout's logs/, which a test must not touch) and the file-size limit applied
 RUNNER = r"""
-import resource, signal, sys
+import os, resource, signal, sys
 from pathlib import Path
-import bench.cases.runner as runner
-runner.ROOT = Path(sys.argv[1])
+os.environ["BENCH_LOG_DIR"] = sys.argv[1] + "/logs"
 limit = int(sys.argv[2])
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (limit, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
@@ -34,8 +33,8 @@ sys.exit(main(sys.argv[3:]))
 
 def _case(tmp_path: Path) -> Path:
     doc = yaml.safe_load((ROOT / "testcases" / "roll_lqg.yaml").read_text())
-    doc.update(plant={"python": "quadrotor"}, controller=str(ROOT / doc["controller"]),
-               duration_s=3.0, record=str(tmp_path / "logs" / "roll.mcap"))
+    doc.update(plant={"python": "quadrotor"}, controller=str(ROOT / "testcases" / doc["controller"]),
+               duration_s=3.0, record="roll.mcap")
     (tmp_path / "specs.yaml").write_text((ROOT / "testcases" / "specs.yaml").read_text())
     p = tmp_path / "roll.yaml"
     p.write_text(yaml.safe_dump(doc, sort_keys=False))
@@ -52,7 +51,7 @@ def test_full_disk_while_recording_is_one_line_and_leaves_no_stale_result(tmp_pa
     case = _case(tmp_path)
     ok = _run(tmp_path, 2**40, "run", str(case))  # a previous, complete run
     assert ok.returncode == 0, ok.stderr
-    result = tmp_path / "logs" / "roll_lqg.json"
+    result = tmp_path / "logs" / "roll.json"  # beside its log, named as the log
     assert json.loads(result.read_text())["verdict"] == "pass"
     mcap = tmp_path / "logs" / "roll.mcap"
     assert mcap.stat().st_size > 200_000
@@ -62,7 +61,7 @@ def test_full_disk_while_recording_is_one_line_and_leaves_no_stale_result(tmp_pa
     assert bad.returncode == 2 and "Traceback" not in bad.stderr, bad.stderr
     assert len(lines) == 1 and lines[0].startswith("bench: error: "), lines
     assert not result.exists()  # the previous run's result is gone, not left beside this log
-    assert not list(result.parent.glob(".roll_lqg.json.*"))  # and no temporary file
+    assert not list(result.parent.glob(".roll.json.*"))  # and no temporary file
 
 
 def test_result_json_is_replaced_atomically(tmp_path):
