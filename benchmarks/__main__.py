@@ -20,7 +20,7 @@ recording  all-in CPU µs per MCAP message on roll_lqg                          
 scale      testcases/ suite: serial / 2 local workers; Dask 2 workers overhead  >= 1.6x; <= 15 %
 sweep      Monte Carlo, 200 samples of roll_lqg on 2 workers: samples/s         (reported)
 diagnose   concealed truth-simulator records: CPU s per record (40 s / 200 Hz)  <= 10 s
-hil        1 kHz loop: jitter p99 and overruns, pacer only and emulated rig     (reported)
+hil        1 kHz loop: jitter p99 and misses, pacer only and emulated rig       (reported)
 commands   whole commands as processes (``benchmarks/commands.py``), median of 5
            runs after a warm-up: ``bench fmu run`` to CSV / FMPy (quadrotor;          <= 0.5
            VanDerPol FMI 2/3 with ``BENCH_REFERENCE_FMUS``); ``bench run roll_lqg`` /  <= 2.0
@@ -153,7 +153,7 @@ def part_hil(quick: bool) -> dict:
                              ("rig", lambda r: emulated(r, duration, Path(tmp)))):
                 st, _ = fn(rate)
                 out[f"{name}_{int(rate)}hz"] = {"p99_us": st.lateness_p99_us, "max_us": st.lateness_max_us,
-                                               "overruns": st.overruns, "periods": st.periods,
+                                               "misses": st.misses, "periods": st.periods,
                                                "notes": list(st.notes)}
     return out
 
@@ -248,7 +248,7 @@ def _rows(res: dict) -> list[tuple[str, str, str, str]]:
     add("bench ... --help: slowest command", "commands", ["summary", "help_slowest"], "{}")
     for key in sorted((res.get("hil", {}).get("figures") or {})):
         add(f"HIL {key.replace('_', ' ')}: jitter p99 [us]", "hil", [key, "p99_us"], "{:.0f}")
-        add(f"HIL {key.replace('_', ' ')}: overruns", "hil", [key, "overruns"], "{}")
+        add(f"HIL {key.replace('_', ' ')}: misses", "hil", [key, "misses"], "{}")
     return rows
 
 

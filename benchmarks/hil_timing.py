@@ -1,16 +1,18 @@
 """HIL loop timing: ``python benchmarks/hil_timing.py [--duration 5] [--rates 100 250 1000]``.
 
-Prints (never asserts), per loop rate, the jitter (lateness of each period start after its
-absolute deadline) p50 / p99 / max, execution time p99, and overruns (periods that started late
-because the previous one ran past their deadline; the first 10 periods are start-up grace), for
+Prints (never asserts), per loop rate, the **misses by the timing rule** (a period that starts
+more than half a period after its deadline, whatever the cause; the first 10 periods apart), the
+lateness of the period starts p50 / p99 / max and the worst period, the execution time p99, and
+the recording's dropped messages, for
 
 * **pacer only**: the real-time pacer with an empty loop (the floor of this machine), and
 * **emulated rig**: a full armed HIL session: the PD roll loop (bench.hil.loops) through the
-  HIL bridge, DroneCAN RawCommand over slcan on a pty, the BNO055 polled over a pty paced at
-  115200 baud by the emulated rig in its own process (at 250 Hz and 1 kHz the IMU data are held
-  between its 100 Hz fusion updates), recording to MCAP.
+  HIL bridge, DroneCAN RawCommand over slcan on a pty, the BNO055 read at its 100 Hz fusion
+  rate over a pty paced at 115200 baud by the emulated rig in its own process, recording to
+  MCAP on the writer thread.
 
-The figures depend on the host's load and on whether SCHED_FIFO was granted (printed).
+The figures depend on the host's load (printed: the load average before and after) and on
+whether SCHED_FIFO was granted (printed).
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ def emulated(rate_hz: float, duration_s: float, tmp: Path):
     import yaml
 
     from bench.hil.loops import pd_roll_system
+    from bench.hil.realtime import TimingStats
     from bench.hil.session import run_session
 
     case = tmp / f"hil_timing_{int(rate_hz)}.yaml"
@@ -56,34 +59,40 @@ def emulated(rate_hz: float, duration_s: float, tmp: Path):
     os.environ["BENCH_LOG_DIR"] = str(tmp)  # the session's MCAP and rig log stay in the temp folder
     out = run_session(case, arm=True, log=lambda m: None,
                       system_factory=lambda b: pd_roll_system(b, rate_hz=rate_hz))
-    from bench.hil.realtime import TimingStats
-
     st = TimingStats(**out.timing)
-    return st, {"failsafe": out.reason, "imu_samples": out.devices.get("imu_samples"),
-                "imu_timeouts": out.devices.get("timeouts"), "esc_status": out.devices.get("esc_status")}
+    return st, {"failsafe": out.reason, "rec_dropped": out.recording.get("dropped"),
+                "imu_reads": out.devices.get("imu_samples"), "imu_timeouts": out.devices.get("timeouts")}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=5.0, help="seconds per rate")
     ap.add_argument("--rates", type=float, nargs="+", default=[100.0, 250.0, 1000.0])
+    ap.add_argument("--rig-only", action="store_true", help="skip the pacer-only rows")
     args = ap.parse_args(argv)
     rows = []
     notes = set()
+    load0 = os.getloadavg()
+    loops = [("emulated rig", lambda r, tmp: emulated(r, args.duration, tmp))]
+    if not args.rig_only:
+        loops.insert(0, ("pacer only", lambda r, tmp: pacer_only(r, args.duration)))
     with tempfile.TemporaryDirectory() as tmp:
         for rate in args.rates:
-            for name, fn in (("pacer only", lambda r: pacer_only(r, args.duration)),
-                             ("emulated rig", lambda r: emulated(r, args.duration, Path(tmp)))):
-                st, extra = fn(rate)
+            for name, fn in loops:
+                st, extra = fn(rate, Path(tmp))
                 notes.update(st.notes)
                 rows.append((name, rate, st, extra))
                 time.sleep(0.5)
-    print(f"{'loop':14s} {'rate':>6s} {'periods':>7s} {'p50 us':>8s} {'p99 us':>8s} {'max us':>9s} "
-          f"{'exec p99':>9s} {'overruns':>8s}  notes")
+    print(f"{'loop':13s} {'rate':>5s} {'periods':>7s} {'misses':>13s} {'p50 us':>7s} {'p99 us':>7s} "
+          f"{'max us':>8s} {'worst at':>9s} {'exec p99':>8s}  notes")
     for name, rate, st, extra in rows:
         note = ", ".join(f"{k} {v}" for k, v in extra.items() if v is not None)
-        print(f"{name:14s} {rate:6.0f} {st.periods:7d} {st.lateness_p50_us:8.1f} {st.lateness_p99_us:8.1f} "
-              f"{st.lateness_max_us:9.1f} {st.exec_p99_us:9.1f} {st.overruns:8d}  {note}")
+        misses = f"{st.misses} ({st.miss_pct:.2f}%)"
+        print(f"{name:13s} {rate:5.0f} {st.periods:7d} {misses:>13s} {st.lateness_p50_us:7.1f} "
+              f"{st.lateness_p99_us:7.1f} {st.lateness_max_us:8.0f} {st.worst_period_t_s:8.2f}s "
+              f"{st.exec_p99_us:8.1f}  {note}")
+    print(f"miss: a start more than half a period late (first 10 periods apart); "
+          f"load average {load0[0]:.1f} before, {os.getloadavg()[0]:.1f} after on {os.cpu_count()} CPUs")
     print("real-time priority: " + ("; ".join(sorted(notes)) if notes else "SCHED_FIFO granted"))
     return 0
 

@@ -53,6 +53,7 @@ from bench.errors import ConfigError, HardwareError
 from bench.hil.bno055 import BURST_LEN, Bno055, ImuSample
 from bench.hil.dronecan_esc import command_value
 from bench.hil.esc_codec import EscCodec, EscHeartbeat, EscStatus
+from bench.hil.realtime import try_realtime
 
 #: plant outputs the bridge measures, from the IMU sample
 _IMU_OUTPUTS = ("phi", "theta", "psi", "p", "q", "r", "acc_x", "acc_y", "acc_z")
@@ -67,6 +68,9 @@ REASONS = ("operator_stop", "nonfinite_command", "attitude_limit", "can_error", 
 
 #: a read is timed to complete this long before a loop deadline [s] (ours: OS and pty/USB latency)
 IMU_READ_MARGIN_S = 0.001
+#: received CAN frames are drained this often [ns] (ours: ESC Status at 10-50 Hz, watched over
+#: 0.5 s; a 5 ms wait costs nothing there, and the I/O thread wakes 200 times a second, not 1000)
+CAN_DRAIN_NS = 5_000_000
 
 
 class CommandRamp:
@@ -87,19 +91,21 @@ class CommandRamp:
 
     def __init__(self, ramp_per_s: float, n: int = 4):
         self.ramp_per_s = float(ramp_per_s)
-        self.m_star = np.zeros(n)
+        self.m_star = [0.0] * n
         self.last_ns: int | None = None
 
-    def limit(self, target, now_ns: int) -> np.ndarray:
+    def limit(self, target, now_ns: int) -> list[float]:
         """``target`` moved towards from the last sent M* by at most ramp x elapsed."""
         if self.last_ns is None:
             self.last_ns = now_ns
         step = self.ramp_per_s * max(0, now_ns - self.last_ns) * 1e-9
-        return np.clip(np.asarray(target, dtype=float), self.m_star - step, self.m_star + step)
+        # plain floats: four values, where numpy's per-call overhead would be most of the cost
+        return [min(max(float(x), m - step), m + step) for x, m in zip(target, self.m_star)]
 
     def sent(self, m_star, now_ns: int) -> None:
-        """Record what was sent at ``now_ns``."""
-        self.m_star[:] = m_star
+        """Record what was sent (a value per motor, or one for all) at ``now_ns``."""
+        n = len(self.m_star)
+        self.m_star = [float(m_star)] * n if np.ndim(m_star) == 0 else [float(x) for x in m_star]
         self.last_ns = now_ns
 
 
@@ -155,6 +161,7 @@ class HilIO:
         self.can_failed = False
         self.zero_stream_sends = 0
         self._streaming = False
+        self._stream_on = threading.Event()
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self._t0 = time.monotonic()
@@ -179,6 +186,7 @@ class HilIO:
 
     def stop(self) -> None:
         self._stop.set()
+        self._stream_on.set()  # wake the zero stream so it sees the stop
         for t in self._threads:
             t.join(timeout=1.0)
 
@@ -187,10 +195,18 @@ class HilIO:
         none (``off``: the loop or the motor test owns the commands from the next send)."""
         with self._send_lock:  # the stream's check-and-send cannot straddle a change of owner
             self._streaming = on
+            if on:
+                self._stream_on.set()
+            else:
+                self._stream_on.clear()
 
     def _zero_stream(self) -> None:
+        if self.realtime:
+            try_realtime(priority=44)  # below the I/O thread: its work is one send a period
         period = self.period_ns
         while not self._stop.is_set():
+            # off: sleep until switched on (no wake-ups, no GIL, while the loop owns the commands)
+            self._stream_on.wait(0.5)
             with self._send_lock:
                 now = time.monotonic_ns()
                 last = self.ramp.last_ns
@@ -212,23 +228,23 @@ class HilIO:
 
     def _run(self) -> None:
         if self.realtime:
-            from bench.hil.realtime import try_realtime
-
             # the IMU and ESC data path is part of the loop: just below the loop thread's priority
             self.notes = try_realtime(priority=45)
-        next_read = time.monotonic_ns()
+        next_read = next_drain = time.monotonic_ns()
         while not self._stop.is_set():
             now = time.monotonic_ns()
             if now >= next_read:
                 self._read_imu()
                 next_read = self._next_read_ns(time.monotonic_ns() + 1)
-            self._drain_can()
+            if now >= next_drain:
+                self._drain_can()
+                next_drain = now + CAN_DRAIN_NS
             if now * 1e-9 - self._last_node_status >= 1.0:
                 self._last_node_status = now * 1e-9
                 for can_id, data in self.codec.node_status(int(now * 1e-9 - self._t0)):
                     self.can.send(can_id, data, extended=True)
-            # wake for CAN at least every millisecond, and on time for the next read
-            time.sleep(min(0.001, max(0.0, (next_read - time.monotonic_ns()) * 1e-9)))
+            # on time for the next read and the next drain (each wake-up takes the GIL a moment)
+            time.sleep(max(0.0, (min(next_read, next_drain) - time.monotonic_ns()) * 1e-9))
 
     def _read_imu(self) -> None:
         try:

@@ -31,13 +31,12 @@ def _print(out, as_json: bool) -> None:
     if as_json:
         click.echo(json.dumps(out.as_dict(), indent=2, default=str))
     else:
-        t = out.timing
-        if t:
-            click.echo(f"timing: {t['rate_hz']:g} Hz, {t['periods']} periods, jitter p50 "
-                       f"{t['lateness_p50_us']:.0f} us p99 {t['lateness_p99_us']:.0f} us max "
-                       f"{t['lateness_max_us']:.0f} us, overruns {t['overruns']}", err=True)
+        if out.timing:
+            from bench.hil.realtime import TimingStats
+
+            click.echo("timing: " + TimingStats(**out.timing).line(), err=True)
         for note in out.notes:
-            if not note.startswith("motor test"):
+            if not note.startswith(("motor test", "timing: ")):
                 click.echo(f"note: {note}", err=True)
         if out.result and out.armed and not out.reason:
             from bench.cases.commands import print_result

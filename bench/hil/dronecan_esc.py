@@ -95,6 +95,8 @@ class DroneCanCodec(EscCodec):
         self._esc_of_node: dict[int, int] = {}
         self._seen: dict[int, int] = {}
         self._status_crc = self._dc.uavcan.equipment.esc.Status.base_crc  # noqa: SLF001
+        #: (values, (can_id, data without the tail byte)) of the last single-frame RawCommand
+        self._last_command: tuple | None = None
 
     # -- encoding ----------------------------------------------------------------------------
     def _frames(self, payload, priority: int, transfer_id: int | None = None) -> list[Frame]:
@@ -108,13 +110,29 @@ class DroneCanCodec(EscCodec):
         return [(f.message_id, bytes(f.bytes)) for f in tr.to_frames()]
 
     def raw_command(self, cmd: Sequence[int], *, transfer_id: int | None = None) -> list[Frame]:
-        """Frames ``(can_id, data)`` of one RawCommand; each value must be in [-8192, 8191]."""
-        values = [int(c) for c in cmd]
+        """Frames ``(can_id, data)`` of one RawCommand; each value must be in [-8192, 8191].
+
+        A single-frame command equal to the previous one reuses dronecan's encoding of it with
+        the new transfer id in the tail byte (``SOT | EOT | tid``, toggle 0): dronecan's
+        bit-level packing costs ~130 us in Python, and at loop rates above the IMU's 100 Hz most
+        consecutive commands are equal (the controller's inputs are held between samples).
+        """
+        values = tuple(int(c) for c in cmd)
         for v in values:
             if not -8192 <= v <= RAW_COMMAND_MAX:
                 raise ValueError(f"RawCommand value: expected -8192..8191, got {v}")
-        msg = self._dc.uavcan.equipment.esc.RawCommand(cmd=values)
-        return self._frames(msg, self.priority, transfer_id)
+        if transfer_id is None:
+            transfer_id = self._tid.get(RAW_COMMAND_ID, 0)
+            self._tid[RAW_COMMAND_ID] = (transfer_id + 1) & 0x1F
+        if self._last_command is not None and self._last_command[0] == values:
+            can_id, body = self._last_command[1]
+            return [(can_id, body + bytes((0xC0 | transfer_id,)))]
+        msg = self._dc.uavcan.equipment.esc.RawCommand(cmd=list(values))
+        frames = self._frames(msg, self.priority, transfer_id)
+        if len(frames) == 1:
+            can_id, data = frames[0]
+            self._last_command = (values, (can_id, data[:-1]))
+        return frames
 
     def node_status(self, uptime_s: int, *, health: int = 0, mode: int = 0) -> list[Frame]:
         """Frames of this node's NodeStatus (health 0 OK, mode 0 OPERATIONAL)."""

@@ -264,7 +264,7 @@ class Rig:
         self.plant.initialize(0.0)
         self.plant.output(0.0)
         # one clock for everything the devices log: seconds since the rig started
-        t_start = self.t0 = time.monotonic()
+        self.t0 = time.monotonic()
         clock = self._now
         next_tick = 0.0
         fds = [self.can.fd, self.ser.fd]
@@ -286,9 +286,6 @@ class Rig:
             except InterruptedError:
                 continue
             now = clock()
-            if self.liveness_fd in readable and self._parent_gone():
-                self.stop_reason = "parent_gone"
-                break
             if self.can.fd in readable:
                 data = self.can.read()
                 if data:
@@ -297,6 +294,10 @@ class Rig:
                 data = self.ser.read()
                 if data:
                     self._on_serial(data, now)
+            # after the ports: what the bench sent last (its channel close) is handled first
+            if self.liveness_fd in readable and self._parent_gone():
+                self.stop_reason = "parent_gone"
+                break
             self._emit_serial(now)
             self.can.flush()
             self.ser.flush()

@@ -4,24 +4,38 @@
 start of every tick it waits for the tick's absolute deadline ``t0 + k*period`` (never "sleep one
 period", which accumulates the loop's own run time as drift), sleeping until ``spin_s`` before the
 deadline and then spinning on :func:`time.monotonic_ns` for the last stretch, because a sleep
-wakes up tens of microseconds late.
+wakes up tens of microseconds late::
 
-Accounting follows NI VeriStand / Simulink Real-Time:
+    pacer = RealtimePacer(1e-3)                   # 1 kHz
+    Master(system).run(60.0, pacer=pacer)
+    print(pacer.stats().line())                   # misses, lateness p50/p99/max, worst period
+
+Accounting (the timing rule):
 
 * *lateness* of period k = actual start - deadline (>= 0);
 * *execution time* of period k = end of its work (the start of the next wait) - its start;
-* an *overrun* is a period that starts late because the previous period's work ran past this
-  deadline (lateness caused by the loop, not by a wake-up jitter of a few microseconds: the
-  previous period ended after the deadline).  The first ``grace`` periods (start-up: imports,
-  caches, first frames) are not counted.  The loop does not skip periods: after an overrun the
-  following deadlines stay on the original grid, so the loop catches up.
+* a **miss** is a period that starts later than its deadline by more than the tolerance
+  (:data:`MISS_TOLERANCE` = half a period by default), whatever the cause (the previous period's
+  work ran past the deadline, or the host woke the loop late), as NI VeriStand and Simulink
+  Real-Time count late starts.  The first ``grace`` periods (start-up: first frames, caches)
+  are counted apart (``grace_misses``), not hidden.  The loop does not skip periods: after a
+  miss the following deadlines stay on the original grid, so the loop catches up, and the
+  periods it catches up with count as misses too while they start more than the tolerance late.
+  Execution times (p50/p99/max) tell whether the loop's own work was the cause.
+* the summary names the worst period (its index, time and lateness).
 
-Jitter statistics (p50/p99/max of lateness) go to the MCAP log and the session summary.
+Decisions
+---------
+Half a period as the tolerance: a period starting later than that delivers its command nearer
+to the next period's deadline than to its own, i.e. a sample-and-hold slot was lost; lateness
+below it is jitter, reported as p50/p99/max.  Per-period lateness is kept in preallocated arrays
+(no allocation in the loop) and recorded after the run.
 
 The garbage collector is disabled while the loop runs (a gen-2 collection takes milliseconds)
-and collected once before it starts.  Real-time scheduling (SCHED_FIFO) and CPU affinity are
-requested when permitted; when not (no CAP_SYS_NICE, a container), :attr:`notes` says so and the
-loop runs at normal priority.
+and collected once before it starts, unless the caller holds it off already (:class:`GcHold`).
+Real-time scheduling (SCHED_FIFO) and CPU affinity are requested when permitted; when not (no
+CAP_SYS_NICE, a container), :attr:`RealtimePacer.notes` says so and the loop runs at normal
+priority.
 """
 
 from __future__ import annotations
@@ -33,18 +47,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+#: a period starting later than this fraction of a period after its deadline is a miss
+MISS_TOLERANCE = 0.5
+
 
 @dataclass
 class TimingStats:
-    """Per-session timing summary (all times in microseconds)."""
+    """Per-session timing summary (times in microseconds unless named otherwise)."""
 
     rate_hz: float
     periods: int
-    overruns: int
+    misses: int
+    miss_tolerance_us: float
     grace: int
+    grace_misses: int
     lateness_p50_us: float
     lateness_p99_us: float
     lateness_max_us: float
+    worst_period: int
+    worst_period_t_s: float
     exec_p50_us: float
     exec_p99_us: float
     exec_max_us: float
@@ -53,11 +74,18 @@ class TimingStats:
     def as_dict(self) -> dict:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
+    @property
+    def miss_pct(self) -> float:
+        counted = self.periods - min(self.grace, self.periods)
+        return 100.0 * self.misses / counted if counted else 0.0
+
     def line(self) -> str:
-        return (f"{self.rate_hz:g} Hz, {self.periods} periods: jitter p50 {self.lateness_p50_us:.0f} us, "
-                f"p99 {self.lateness_p99_us:.0f} us, max {self.lateness_max_us:.0f} us; "
-                f"execution p99 {self.exec_p99_us:.0f} us; overruns {self.overruns} "
-                f"(first {self.grace} periods not counted)")
+        return (f"{self.rate_hz:g} Hz, {self.periods} periods: misses {self.misses} ({self.miss_pct:.2f} %, "
+                f"start > {self.miss_tolerance_us:.0f} us late), "
+                f"lateness p50 {self.lateness_p50_us:.0f} us, p99 {self.lateness_p99_us:.0f} us, "
+                f"max {self.lateness_max_us:.0f} us (period {self.worst_period}, "
+                f"t = {self.worst_period_t_s:.3f} s); execution p99 {self.exec_p99_us:.0f} us; "
+                f"first {self.grace} periods apart ({self.grace_misses} missed)")
 
 
 def try_realtime(priority: int = 50, cpu: int | None = None) -> list[str]:
@@ -132,7 +160,7 @@ class GcHold:
 
 
 class RealtimePacer:
-    """Wait for absolute deadlines; record lateness and execution time per period.
+    """Wait for absolute deadlines; record lateness, misses and execution time per period.
 
     Parameters
     ----------
@@ -141,28 +169,35 @@ class RealtimePacer:
     spin_s : float
         Spin (busy-wait) this long before each deadline [s]; default 200 us (ours).
     grace : int
-        Periods at the start not counted as overruns.
+        Periods at the start counted apart from the misses (start-up).
+    miss_tolerance : float
+        A start later than this fraction of the period after its deadline is a miss.
     max_periods : int
         Preallocated length of the timing arrays (no allocation in the loop).
     every : int
         Pace only every ``every``-th master tick (HIL loop rate below the master rate).
+    clock, sleep : callable
+        ``clock() -> ns`` and ``sleep(seconds)`` (default the monotonic clock and time.sleep;
+        tests give a fake pair).
     """
 
     def __init__(self, period_s: float, *, spin_s: float = 200e-6, grace: int = 10,
-                 max_periods: int = 1_000_000, every: int = 1, realtime: bool = True,
-                 cpu: int | None = None, clock=time.monotonic_ns):
+                 miss_tolerance: float = MISS_TOLERANCE, max_periods: int = 1_000_000, every: int = 1,
+                 realtime: bool = True, cpu: int | None = None, clock=time.monotonic_ns, sleep=time.sleep):
         if not period_s > 0:
             raise ValueError(f"real-time period: expected > 0 s, got {period_s!r}")
         self.period_ns = int(round(period_s * 1e9))
         self.spin_ns = int(spin_s * 1e9)
         self.grace = int(grace)
+        self.tolerance_ns = int(miss_tolerance * self.period_ns)
         self.every = int(every)
         self.realtime = realtime
         self.cpu = cpu
         self.clock = clock
+        self.sleep = sleep
         self.lateness = np.zeros(max_periods, dtype=np.int64)
         self.exec_ns = np.zeros(max_periods, dtype=np.int64)
-        self.overrun = np.zeros(max_periods, dtype=bool)
+        self.missed = np.zeros(max_periods, dtype=bool)
         self.n = 0
         self.t0_ns: int | None = None
         self._k0 = 0
@@ -171,11 +206,13 @@ class RealtimePacer:
         self._gc_was_enabled = False
         self._prepared = False
         self._saved_sched = None
-        #: hooks called with the idle time left before a deadline (drain logs, poll links)
-        self.idle_hooks: list = []
+        #: True while the loop waits for its next deadline (and when it does not run): other
+        #: threads of the process do their GIL-holding work then (the recording writer).  A
+        #: plain attribute, not an Event: setting it must cost the loop no lock
+        self.idle = True
 
     def prepare(self) -> None:
-        """One full collection, then the GC off (idempotent).
+        """One full collection, then the GC off (idempotent; nothing when the caller holds it off).
 
         Call it before the loop's blocks are initialised: a collection can hold the GIL for tens
         of milliseconds, which the I/O thread (and the IMU staleness watchdog) would feel.
@@ -184,7 +221,7 @@ class RealtimePacer:
             return
         self._prepared = True
         self._gc_was_enabled = gc.isenabled()
-        if self._gc_was_enabled:  # else the caller holds it off already (a HIL session: GcHold)
+        if self._gc_was_enabled:
             gc.collect()
             gc.disable()
 
@@ -203,6 +240,7 @@ class RealtimePacer:
 
     def stop(self) -> None:
         """Re-enable the garbage collector and restore the thread's scheduling (idempotent)."""
+        self.idle = True
         restore_scheduling(self._saved_sched)
         self._saved_sched = None
         self._prepared = False
@@ -224,23 +262,19 @@ class RealtimePacer:
             self.exec_ns[i - 1] = now - self._last_start
         deadline = self.t0_ns + j * self.period_ns
         if now < deadline:
-            for hook in self.idle_hooks:
-                hook(deadline - now)
-            now = clock()
             if deadline - now > self.spin_ns:
-                time.sleep((deadline - now - self.spin_ns) * 1e-9)
+                self.idle = True
+                self.sleep((deadline - now - self.spin_ns) * 1e-9)
+            self.idle = False  # the period is near: the others' next work waits for the next wait
             while clock() < deadline:
                 pass
             now = clock()
-            late = now - deadline
-            overrun = False
         else:
-            late = now - deadline
-            # the previous period's work ended after this deadline: an overrun, not a wake-up jitter
-            overrun = late > 0 and i >= self.grace
+            self.idle = False
+        late = now - deadline
         if i < self.lateness.size:
             self.lateness[i] = late
-            self.overrun[i] = overrun
+            self.missed[i] = late > self.tolerance_ns
         self.n = i + 1
         self._last_start = now
 
@@ -255,14 +289,18 @@ class RealtimePacer:
         late = self.lateness[:n] / 1e3
         # the last period's execution time is not closed by a following tick
         ex = self.exec_ns[:max(n - 1, 0)] / 1e3
+        g = min(self.grace, n)
+        worst = int(np.argmax(self.lateness[:n])) if n else 0
 
         def pct(a, q):
             return float(np.percentile(a, q)) if a.size else 0.0
 
         return TimingStats(
             rate_hz=rate_hz if rate_hz is not None else 1e9 / self.period_ns, periods=n,
-            overruns=int(self.overrun[:n].sum()), grace=self.grace,
+            misses=int(self.missed[g:n].sum()), miss_tolerance_us=self.tolerance_ns / 1e3, grace=self.grace,
+            grace_misses=int(self.missed[:g].sum()),
             lateness_p50_us=pct(late, 50), lateness_p99_us=pct(late, 99),
             lateness_max_us=float(late.max()) if n else 0.0,
+            worst_period=worst, worst_period_t_s=worst * self.period_ns * 1e-9,
             exec_p50_us=pct(ex, 50), exec_p99_us=pct(ex, 99),
             exec_max_us=float(ex.max()) if ex.size else 0.0, notes=list(self.notes))

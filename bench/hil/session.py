@@ -33,15 +33,34 @@ import subprocess
 import sys
 import threading
 import time
-from collections import deque
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from bench.cases.build import build_case
+from bench.cases.runner import record_path, run_case
+from bench.cases.schema import load_case, resolve
+from bench.cosim.master import Master
+from bench.cosim.system import period_ticks_for
 from bench.errors import BenchError, ConfigError, HardwareError, NonFiniteError, SimulationError
+from bench.hil.bno055 import MODE_IMU, MODE_NDOF, Bno055, ImuMapping
+from bench.hil.bridge import Envelope, HILBridge, HilIO
+from bench.hil.can_link import CanLink
 from bench.hil.config import HilConfig, load_hil
-from bench.hil.realtime import GcHold
+from bench.hil.dbc_esc import DbcEscCodec
+from bench.hil.dronecan_esc import DroneCanCodec
+from bench.hil.realtime import GcHold, RealtimePacer, current_scheduling, restore_scheduling, try_realtime
+from bench.hil.serial_link import SerialLink
+from bench.recording.background import BackgroundRecorder, BackgroundWriter
+from bench.recording.recorder import Recorder
 from bench.workspace import log_file
 
+
+#: the interpreter's thread switch interval during a session [s] (Python's default: 5 ms): a
+#: thread waiting for the GIL (the loop, woken at its deadline) gets it within this long
+SWITCH_INTERVAL_S = 0.001
+#: capacity of the recording queue [items]: ~5 s of a 1 kHz session; beyond it items are dropped
+#: and counted (SessionResult.recording), never waited for
+RECORD_QUEUE_ITEMS = 20_000
 
 
 @dataclass
@@ -57,6 +76,7 @@ class SessionResult:
     timing: dict = field(default_factory=dict)
     devices: dict = field(default_factory=dict)
     result: dict | None = None
+    recording: dict = field(default_factory=dict)
     record: str | None = None
     rig_log: str | None = None
     notes: list[str] = field(default_factory=list)
@@ -120,23 +140,22 @@ class RigProcess:
 
 
 # -- raw-frame recording --------------------------------------------------------------------------
-class RawBuffer:
-    """Thread-safe buffer of raw frames/bytes (deque appends), drained into the recorder by the loop.
+class RawFrames:
+    """The links' hooks: raw CAN frames (``/hil/can``) and serial bytes (``/hil/serial``) queued
+    to the recording writer, encoded there (the I/O and loop threads only append to a queue).
 
     Serial bytes are recorded one message per direction and transaction: the bytes read between
-    two requests are joined (a paced 26-byte response arrives in many small reads, and one MCAP
-    message per read would cost the loop thread more than the frames are worth).
+    two requests are joined (a paced 26-byte response arrives in many small reads).
     """
 
-    def __init__(self, mono0_ns: int):
-        self.q: deque = deque()
-        self.mono0_ns = mono0_ns
+    def __init__(self, writer: BackgroundWriter, rec, mono0_ns: int):
+        self.writer, self.rec, self.mono0_ns = writer, rec, mono0_ns
         self._rx = bytearray()
         self._rx_t = 0
 
     def can_hook(self, direction, t_ns, can_id, data):
-        self.q.append(("/hil/can", t_ns - self.mono0_ns,
-                       {"dir": direction, "id": can_id, "data": base64.b64encode(data).decode()}))
+        self.writer.submit(self._write, "/hil/can", t_ns, {"dir": direction, "id": can_id}, data,
+                           label="/hil/can")
 
     def serial_hook(self, direction, t_ns, data):
         # called from the I/O thread only (the BNO055 driver's requests and reads)
@@ -145,41 +164,17 @@ class RawBuffer:
                 self._rx_t = t_ns
             self._rx += data
             return
-        self._flush_rx()
-        self.q.append(("/hil/serial", t_ns - self.mono0_ns,
-                       {"dir": "tx", "data": base64.b64encode(data).decode()}))
+        self.flush_rx()
+        self.writer.submit(self._write, "/hil/serial", t_ns, {"dir": "tx"}, data, label="/hil/serial")
 
-    def _flush_rx(self):
+    def flush_rx(self) -> None:
         if self._rx:
             data, self._rx = bytes(self._rx), bytearray()
-            self.q.append(("/hil/serial", self._rx_t - self.mono0_ns,
-                           {"dir": "rx", "data": base64.b64encode(data).decode()}))
+            self.writer.submit(self._write, "/hil/serial", self._rx_t, {"dir": "rx"}, data, label="/hil/serial")
 
-    def drain(self, rec, final: bool = False) -> None:
-        if final:
-            self._flush_rx()
-        q = self.q
-        while q:
-            topic, t_ns, msg = q.popleft()
-            if rec is not None:
-                rec.write(topic, max(0, t_ns), msg)
-
-
-class _Drain:
-    """Observer: move raw frames into the MCAP every tick (the recorder is not thread-safe)."""
-
-    def __init__(self, raw: RawBuffer, rec):
-        self.raw, self.rec = raw, rec
-
-    def start(self, master):
-        pass
-
-    def tick(self, k, t, Y):
-        if self.raw.q:
-            self.raw.drain(self.rec)
-
-    def finish(self, result):
-        self.raw.drain(self.rec, final=True)
+    def _write(self, topic, t_ns, msg, data):  # on the writer thread
+        msg["data"] = base64.b64encode(data).decode()
+        self.rec.write(topic, max(0, t_ns - self.mono0_ns), msg)
 
 
 # -- the session ---------------------------------------------------------------------------------
@@ -188,7 +183,6 @@ class Session:
 
     def __init__(self, case_file, *, arm: bool, record: bool = True, duration_s: float | None = None,
                  log=None, log_suffix: str = "_hil"):
-        from bench.cases.schema import load_case
 
         self.case_file = Path(case_file)
         if not self.case_file.exists():
@@ -201,9 +195,11 @@ class Session:
         self.log = log or (lambda msg: print(f"bench hil: {msg}", file=sys.stderr, flush=True))
         self.stop_flag = threading.Event()
         self.rig: RigProcess | None = None
-        self.can = self.serial = self.io = self.rec = None
+        self.can = self.serial = self.io = None
+        self.rec = None          # Recorder of the session log
+        self.writer = None       # BackgroundWriter: every recorder call once the log is open
+        self.raw = None          # RawFrames (the links' hooks)
         self.mono0_ns = time.monotonic_ns()
-        self.raw = RawBuffer(self.mono0_ns)
         self.out = SessionResult(case=self.case.name, armed=arm, exit_code=0)
         self.preflight_passed = False
         self.log_suffix = log_suffix
@@ -212,6 +208,8 @@ class Session:
         self.bridge = None       # HILBridge of the flight
         self.result = None       # CaseResult of fly() (None: not flown, or specs not evaluated)
         self.run_result = None   # RunResult of fly_system()
+        self.plant_ports = None  # (inputs, outputs, output_groups) of the case's plant (check_case)
+        self._saved_sched = None  # the main thread's scheduling before the devices opened
         self._old_handlers: dict = {}
 
     # -- events ------------------------------------------------------------------------------
@@ -219,9 +217,12 @@ class Session:
         return (time.monotonic_ns() - self.mono0_ns) * 1e-9
 
     def event(self, kind: str, **fields) -> None:
-        if self.rec is not None:
-            self.raw.drain(self.rec)
-            self.rec.event(self.t_rel(), kind, **fields)
+        """Record a session event now (from any thread; never waits)."""
+        if self.writer is not None:
+            self.writer.submit(self._event, self.t_rel(), kind, fields, label="/bench/events")
+
+    def _event(self, t_s: float, kind: str, fields: dict) -> None:  # on the writer thread
+        self.rec.event(t_s, kind, **fields)
 
     # -- setup -------------------------------------------------------------------------------
     def _signals(self) -> None:
@@ -236,13 +237,15 @@ class Session:
         self._old_handlers = {}
 
     def open(self) -> None:
-        from bench.hil.bno055 import MODE_IMU, MODE_NDOF, Bno055, ImuMapping
-        from bench.hil.bridge import HilIO
-        from bench.hil.can_link import CanLink
-        from bench.hil.serial_link import SerialLink
 
         cfg = self.cfg
         self.gc_hold.hold()  # before any command is sent (see GcHold)
+        # from now on every thread of the session holds a real-time priority (the loop raises
+        # this one to 50 while it runs): a thread that holds the GIL must not be preempted by
+        # other processes while the zero stream or the I/O thread wait for it
+        self._saved_sched = current_scheduling()
+        if cfg.realtime_priority:
+            try_realtime(priority=20)
         can_cfg = cfg.can.model_dump()
         imu_port = cfg.imu.port
         if cfg.emulator is not None:
@@ -260,8 +263,8 @@ class Session:
             self.log(f"emulated rig pid {self.rig.info['pid']}: CAN slcan {can_cfg['channel']}, IMU {imu_port}")
         if self.record:
             self._open_recorder()
-        hook_can = self.raw.can_hook if (cfg.record_raw and self.rec is not None) else None
-        hook_ser = self.raw.serial_hook if (cfg.record_raw and self.rec is not None) else None
+        hook_can = self.raw.can_hook if (cfg.record_raw and self.raw is not None) else None
+        hook_ser = self.raw.serial_hook if (cfg.record_raw and self.raw is not None) else None
         options = dict(can_cfg.pop("options") or {})
         if can_cfg.get("bitrate") is not None and can_cfg["interface"] not in ("virtual", "udp_multicast"):
             options["bitrate"] = can_cfg["bitrate"]
@@ -270,12 +273,9 @@ class Session:
         self.can.send_timeout_s = cfg.can.send_timeout_s if send_timeout is None else send_timeout
         self.serial = SerialLink.open(imu_port, baudrate=cfg.imu.baud, timeout=0.005, hook=hook_ser)
         if cfg.esc.protocol == "dronecan":
-            from bench.hil.dronecan_esc import DroneCanCodec
 
             codec = DroneCanCodec(node_id=cfg.esc.node_id, priority=cfg.esc.priority, decode_every=10)
         else:
-            from bench.cases.schema import resolve
-            from bench.hil.dbc_esc import DbcEscCodec
 
             codec = DbcEscCodec(resolve(cfg.esc.dbc, self.case_file) if cfg.esc.dbc else None)
         m = cfg.imu.mapping
@@ -299,8 +299,6 @@ class Session:
         self.io.start()
 
     def _open_recorder(self) -> None:
-        from bench.cases.runner import record_path
-        from bench.recording.recorder import Recorder
 
         path = record_path(self.case, self.case_file)
         if path is None:
@@ -309,16 +307,18 @@ class Session:
             path = path.with_name(path.stem + self.log_suffix + ".mcap")
         meta = {"case": self.case.name, "case_file": str(self.case_file), "mode": "hil",
                 "armed": str(self.arm), "hil": self.cfg.model_dump_json()}
-        # small chunks (100 loop periods, at most 0.2 s; ours): each flush runs on the loop thread
-        # and holds the GIL, so it must stay well inside one period and the IMU staleness window;
-        # a killed session loses at most one chunk
+        # small chunks (100 loop periods, at most 0.2 s, 64 KiB; ours): a flush runs on the writer
+        # thread but holds the GIL in stretches the loop feels, so each stays short; a killed
+        # session loses at most one chunk
         chunk_s = min(0.2, max(0.01, 100.0 / self.cfg.rate_hz))
-        # chunk_bytes bounds a flush by size too: the raw frames of the pre-flight (~1 s of CAN and
-        # serial traffic) must not all land in the first chunk of the flight (a 30 ms flush)
         self.rec = Recorder(path, metadata=meta, attachments={self.case_file.name: self.case_file},
                             wall_clock=True, chunk_s=chunk_s, chunk_bytes=64 * 1024)
         self.mono0_ns = time.monotonic_ns()  # recorder wall0 ~ now: event log times are wall-clock
-        self.raw.mono0_ns = self.mono0_ns
+        # the writer holds the GIL while it encodes: at a real-time priority below the loop's (50)
+        # and the I/O thread's (45), other processes cannot preempt it while the loop waits for it
+        prio = (lambda: try_realtime(priority=30)) if self.cfg.realtime_priority else None
+        self.writer = BackgroundWriter(RECORD_QUEUE_ITEMS, thread_init=prio)
+        self.raw = RawFrames(self.writer, self.rec, self.mono0_ns)
         self.out.record = str(path)
 
     # -- pre-flight --------------------------------------------------------------------------
@@ -349,8 +349,6 @@ class Session:
             sample, n = io.latest()
             if n >= pf.imu_samples and io.esc_heard() >= set(escs):
                 break
-            if self.rec is not None:
-                self.raw.drain(self.rec)  # spread the recorder's flushes over the pre-flight
             time.sleep(period)
         sample, n = io.latest()
         g = 9.81
@@ -397,25 +395,56 @@ class Session:
             self.io.send_zero()
             time.sleep(period)
 
-    def close(self) -> None:
+    def stop_devices(self) -> None:
+        """Stop the I/O threads, close the links, stop the rig (idempotent; after the zeros)."""
         for step in (lambda: self.io and self.io.stop(), lambda: self.can and self.can.close(),
                      lambda: self.serial and self.serial.close(), lambda: self.rig and self.rig.stop()):
             try:
                 step()
             except Exception:  # noqa: BLE001 - close everything that can be closed
                 pass
+        if self.raw is not None:
+            self.raw.flush_rx()
+
+    def recording_summary(self) -> dict:
+        """What the log holds and what it lost: items dropped per topic with their time range [s].
+
+        Raises the recording's own error (disk full, I/O error) if it failed."""
+        w = self.writer
+        if w is None:
+            return {}
+        w.flush()
+        rel = (lambda ns: round((ns - self.mono0_ns) * 1e-9, 6))
+        dropped = {k: {"count": d["count"], "first_s": rel(d["first_ns"]), "last_s": rel(d["last_ns"])}
+                   for k, d in w.drops.items()}
+        if dropped:
+            self.out.notes.append(f"recording: {w.dropped} messages dropped (queue full, {w.capacity} items): "
+                                  + ", ".join(f"{k} {d['count']} in {d['first_s']:.3f}-{d['last_s']:.3f} s"
+                                              for k, d in dropped.items()))
+        return {"dropped": w.dropped, "dropped_by_topic": dropped, "queue_high_water": w.high_water,
+                "queue_capacity": w.capacity}
+
+    def close(self) -> None:
+        """Stop the devices, let the writer finish, close the log (never raises: a recording
+        error was reported by :meth:`recording_summary`)."""
+        self.stop_devices()
+        if self.writer is not None:
+            try:
+                self.writer.close()
+            except Exception:  # noqa: BLE001 - reported by recording_summary
+                pass
         if self.rec is not None:
             try:
-                self.raw.drain(self.rec, final=True)
-            finally:
                 self.rec.close()
+            except Exception:  # noqa: BLE001 - a recorder that failed keeps its .partial.mcap
+                pass
         self._restore_signals()
+        restore_scheduling(self._saved_sched)
+        self._saved_sched = None
         self.gc_hold.release()
 
     # -- the flight ---------------------------------------------------------------------------
     def _bridge(self, inputs=None, outputs=None, output_groups=None):
-        from bench.hil.bridge import Envelope, HILBridge
-        from bench.hil.realtime import RealtimePacer
 
         cfg = self.cfg
         step_s = 1.0 / cfg.rate_hz
@@ -431,34 +460,54 @@ class Session:
         if output_groups:
             self.bridge.output_groups = output_groups
         self.pacer.prepare()
-        observers = [_Drain(self.raw, self.rec)]
-        if self.rec is not None:
-            observers.insert(0, self.rec)
+        if self.writer is not None:
+            pacer = self.pacer
+            self.writer.gate = lambda: pacer.idle  # the writer works while the loop waits
+        observers = [BackgroundRecorder(self.rec, self.writer)] if self.rec is not None else []
         self.event("armed" if self.bridge.armed else "dry_run", armed=self.bridge.armed,
                    rate_hz=cfg.rate_hz, duration_s=self.duration_s)
         return self.bridge, observers
 
-    def fly(self) -> None:
-        """The case's system with the plant replaced by the bridge, through the case runner."""
-        from bench.cases.build import plant_block
-        from bench.cases.runner import run_case
-        from bench.cosim.system import period_ticks_for
+    def hil_case(self):
+        """The case as flown on a rig: no simulated delay or sensor noise (both are physical
+        there), stepped at the loop period, for the session's duration."""
 
         cfg, case = self.cfg, self.case
         step_s = 1.0 / cfg.rate_hz
         sensors = case.sensors.model_copy(update={"noise": {}})
         if period_ticks_for(sensors.rate_hz, step_s) is None:
             sensors = sensors.model_copy(update={"rate_hz": cfg.rate_hz})
-        hil_case = case.model_copy(update={"delay_s": 0.0, "step_s": step_s, "sensors": sensors,
-                                           "duration_s": self.duration_s})
-        plant, _ = plant_block(case.plant, case_file=self.case_file, axis=case.axis)
+        return case.model_copy(update={"delay_s": 0.0, "step_s": step_s, "sensors": sensors,
+                                       "duration_s": self.duration_s})
+
+    def check_case(self) -> None:
+        """Build the case's system once, with its own plant, before any device opens.
+
+        Every error in the case (controller, estimator, plant) is found before the hardware is
+        touched, and every module the flight needs is loaded now: importing them (control,
+        scipy, matplotlib: ~800 modules) holds the GIL for tens of milliseconds at a time, which
+        would stall the zero stream while the bench is armed.  The plant's ports are kept for
+        the bridge.
+        """
+
+        built = build_case(self.hil_case(), self.case_file)
+        plant = built.system.blocks["plant"]
+        self.plant_ports = (plant.inputs, plant.outputs, plant.output_groups)
+        for block in built.system.blocks.values():
+            try:
+                block.terminate()
+            except Exception:  # noqa: BLE001 - only built to be checked
+                pass
+
+    def fly(self) -> None:
+        """The case's system with the plant replaced by the bridge, through the case runner."""
+
+        case = self.case
+        if self.plant_ports is None:
+            self.check_case()
+        bridge, observers = self._bridge(*self.plant_ports)
         try:
-            plant.terminate()
-        except Exception:  # noqa: BLE001 - only its ports were needed
-            pass
-        bridge, observers = self._bridge(plant.inputs, plant.outputs, plant.output_groups)
-        try:
-            result = run_case(self.case_file, case=hil_case, record=False, write_json=False,
+            result = run_case(self.case_file, case=self.hil_case(), record=False, write_json=False,
                               plant_override=bridge, observers=observers, pacer=self.pacer)
         except (BenchError, NonFiniteError, KeyboardInterrupt):
             raise
@@ -481,7 +530,6 @@ class Session:
 
     def fly_system(self, factory) -> None:
         """Fly ``factory(bridge) -> System`` (benchmarks, tests, systems without a case runner)."""
-        from bench.cosim.master import Master
 
         bridge, observers = self._bridge()
         system = factory(bridge)
@@ -501,15 +549,20 @@ class Session:
         st = p.stats(self.cfg.rate_hz)
         self.out.timing = st.as_dict()
         self.out.notes += st.notes
-        if self.rec is not None:
-            n = min(p.n, p.lateness.size)
-            t0 = (p.t0_ns or self.mono0_ns) - self.mono0_ns
-            for j in range(n):
-                self.rec.write("/hil/timing/period", t0 + j * p.period_ns + int(p.lateness[j]),
-                               {"period": j, "lateness_us": float(p.lateness[j]) / 1e3,
-                                "exec_us": float(p.exec_ns[j]) / 1e3 if j < n - 1 else None,
-                                "overrun": bool(p.overrun[j])})
-            self.rec.write("/hil/timing", (time.monotonic_ns() - self.mono0_ns), st.as_dict())
+        if st.misses:
+            self.out.notes.append("timing: " + st.line())
+        if self.writer is not None:
+            self.writer.call(self._write_timing, p, st)
+
+    def _write_timing(self, p, st) -> None:  # on the writer thread
+        n = min(p.n, p.lateness.size)
+        t0 = (p.t0_ns or self.mono0_ns) - self.mono0_ns
+        for j in range(n):
+            self.rec.write("/hil/timing/period", t0 + j * p.period_ns + int(p.lateness[j]),
+                           {"period": j, "lateness_us": float(p.lateness[j]) / 1e3,
+                            "exec_us": float(p.exec_ns[j]) / 1e3 if j < n - 1 else None,
+                            "missed": bool(p.missed[j])})
+        self.rec.write("/hil/timing", (time.monotonic_ns() - self.mono0_ns), st.as_dict())
 
 
 def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s: float | None = None,
@@ -520,9 +573,10 @@ def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s
     s._signals()
     reason = detail = None
     switch = sys.getswitchinterval()
-    # the I/O thread gets the GIL within 1 ms instead of 5 ms when the loop thread is busy
-    sys.setswitchinterval(0.001)
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     try:
+        if system_factory is None:
+            s.check_case()  # before the devices: errors and imports now, not while armed
         try:
             stopped = s.open_checked()
             if stopped:
@@ -550,10 +604,12 @@ def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s
             raise SimulationError(f"HIL session {s.case.name}: {type(exc).__name__}: {exc}; "
                                   f"zero commands sent for {s.cfg.failsafe_s:g} s") from exc
         s.hold_zero(s.cfg.failsafe_s)
+        s.stop_devices()  # nothing more is sent or recorded from the devices: the counts are final
         s.out.reason, s.out.detail = reason, detail or ""
         s.timing()
         if s.io is not None:
             s.out.devices = s.io.stats()
+        s.out.recording = s.recording_summary()
         if reason is not None:
             s.event("failsafe", reason=reason, detail=detail or "", zero_for_s=s.cfg.failsafe_s)
             s.log(f"FAILSAFE {reason}: {detail}; zero commands sent for {s.cfg.failsafe_s:g} s")
@@ -562,9 +618,9 @@ def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s
             s.event("session_end", armed=s.bridge.armed)
             res = s.result
             s.out.exit_code = res.exit_code if (res is not None and s.bridge.armed) else 0
-        if s.rec is not None:
-            s.rec.metrics({"hil": {k: v for k, v in s.out.as_dict().items() if k != "result"},
-                           **(s.out.result or {})})
+        if s.writer is not None:
+            s.writer.call(s.rec.metrics, {"hil": {k: v for k, v in s.out.as_dict().items() if k != "result"},
+                                          **(s.out.result or {})})
     finally:
         s.close()
         sys.setswitchinterval(switch)
@@ -592,8 +648,10 @@ def run_motor_test(case_file, *, motor: int, arm: bool, log=None) -> SessionResu
                 reason, detail = _spin(s, motor)
         finally:
             s.hold_zero(s.cfg.failsafe_s)
+        s.stop_devices()
         s.out.reason, s.out.detail = reason, detail or ""
         s.out.devices = s.io.stats() if s.io else {}
+        s.out.recording = s.recording_summary()
         s.event("failsafe" if reason else "session_end", reason=reason, motor=motor)
         s.out.exit_code = 1 if reason else 0
         s.out.notes.append(f"motor test M{motor}")

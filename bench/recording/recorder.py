@@ -283,12 +283,14 @@ class Recorder(Observer):
         self._n = 0
 
     # -- the stepping path ---------------------------------------------------------------------
-    def tick(self, k: int, t: float, Y: np.ndarray) -> None:
+    def tick(self, k: int, t: float, Y: np.ndarray, wall_ns: int | None = None) -> None:
+        # wall_ns: the wall clock when the tick was seen, from a recorder run off the loop
+        # thread (bench.recording.background); default now
         i = self._n
         self._rows[i] = Y
         self._ticks[i] = k
         if self._walls is not None:
-            self._walls[i] = time.time_ns()
+            self._walls[i] = time.time_ns() if wall_ns is None else wall_ns
         self._n = i = i + 1
         if i == self._cap:
             self._flush()

@@ -102,7 +102,7 @@ def test_unarmed_sends_only_zeros():
 def test_ramp_and_cap_limit_the_commands():
     io = FakeIO(ramp_per_s=10.0)
     io.send_zero()
-    b = _bridge(io, armed=True, max_command=0.6)
+    b = _bridge(io, armed=True, max_command=0.6, imu_stale_s=10.0)  # a loaded host may sleep long
     b.u[:] = [1.0, 0.0, 0.0, 0.0]
     for k in range(40):
         time.sleep(0.005)
@@ -118,10 +118,10 @@ def test_ramp_and_cap_limit_the_commands():
 def test_ramp_bounds_each_send_by_the_time_since_the_last_send():
     ramp = CommandRamp(20.0)
     ms = 1_000_000
-    assert ramp.limit([1.0] * 4, 0).tolist() == [0.0] * 4  # the first command is zero
+    assert ramp.limit([1.0] * 4, 0) == [0.0] * 4  # the first command is zero
     ramp.sent(0.0, 0)
     m = ramp.limit([1.0] * 4, 10 * ms)  # one 10 ms period: 0.2
-    assert m.tolist() == pytest.approx([0.2] * 4)
+    assert m == pytest.approx([0.2] * 4)
     ramp.sent(m, 10 * ms)
     # a late period: the loop catches up with four sends within 0.3 ms.  A per-call ramp
     # (rate x max(h, elapsed)) would allow 0.2 each, 0.2 -> 1.0; the elapsed time allows 0.006
@@ -130,10 +130,10 @@ def test_ramp_bounds_each_send_by_the_time_since_the_last_send():
         t += 75_000
         m = ramp.limit([1.0] * 4, t)
         ramp.sent(m, t)
-    assert m.tolist() == pytest.approx([0.2 + 20.0 * 0.0003] * 4)
+    assert m == pytest.approx([0.2 + 20.0 * 0.0003] * 4)
     # downwards alike, and a gap allows what its length allows
     m = ramp.limit([0.0] * 4, t + 5 * ms)
-    assert m.tolist() == pytest.approx([0.206 - 0.1] * 4)
+    assert m == pytest.approx([0.206 - 0.1] * 4)
 
 
 def test_the_envelope_stops_with_attitude_limit_before_sending():

@@ -98,7 +98,7 @@ def test_armed_session_flies_the_step_and_records(tmp_path):
     assert "/hil/serial" in log.channels and "/plant/attitude" in log.channels
     _, timing = log.messages("/hil/timing")
     assert timing[-1]["periods"] == out.timing["periods"] >= 290
-    assert "lateness_p99_us" in timing[-1] and "overruns" in timing[-1]
+    assert {"lateness_p99_us", "misses", "worst_period", "lateness_max_us"} <= set(timing[-1])
     _, periods = log.messages("/hil/timing/period")
     assert len(periods) == out.timing["periods"]
     assert [e["kind"] for e in events][-1] == "session_end"

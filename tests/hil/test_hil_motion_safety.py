@@ -69,17 +69,24 @@ class _Stall(Block):
             time.sleep(self.stall_s)
 
 
-def test_a_late_period_never_lets_the_ramp_jump(tmp_path):
-    ramp = 2.0  # M*/s: hover (~0.5) is reached in ~0.25 s, the stall falls inside the ramp-up
+def test_a_late_period_never_lets_the_ramp_jump_and_is_counted_as_a_miss(tmp_path):
+    ramp = 1.0  # M*/s: hover (~0.5) is reached in ~0.5 s, the stall at 0.3 s falls inside the ramp-up
 
     def factory(bridge):
         s = pd_roll_system(bridge, rate_hz=100.0)
-        s.add(_Stall("stall", 0.1, 0.045))
+        s.add(_Stall("stall", 0.3, 0.045))
         return s
 
     out, s, rig = _run(tmp_path, {"limits": {"ramp_per_s": ramp}}, factory=factory, duration_s=1.5)
     assert out.reason is None, out.detail
-    assert s.pacer.lateness.max() >= 30e6  # the planted stall made a period (at least) 30 ms late
+    # the planted stall: the next period starts >= 35 ms late, a miss (and the periods the loop
+    # catches up with while more than half a period late); the summary names the worst period
+    t = out.timing
+    assert t["misses"] >= 1 and t["lateness_max_us"] >= 35_000 and t["worst_period"] >= 30
+    _, periods = Log(out.record).messages("/hil/timing/period")
+    worst = periods[t["worst_period"]]
+    assert worst["missed"] and worst["lateness_us"] == pytest.approx(t["lateness_max_us"])
+    assert any("misses" in n for n in out.notes)
     t, cmd = _sent_commands(out.record)
     rises = np.diff(cmd, axis=0).max(axis=1)
     dt = np.diff(t)
@@ -93,19 +100,21 @@ def test_a_late_period_never_lets_the_ramp_jump(tmp_path):
 
 
 def test_no_esc_command_timeout_from_arming_to_the_end_of_the_session(tmp_path):
-    # the case's own controller through the case runner: building it takes seconds, during which
-    # the zero stream keeps every ESC fed
-    out, s, rig = _run(tmp_path, duration_s=3.0, name="hil_armed_idle")
+    # the case's own controller through the case runner, after a pre-flight of 100 IMU samples
+    # (1 s): from the link opening to the loop's first step the zero stream keeps the ESCs fed
+    out, s, rig = _run(tmp_path, {"preflight": {"imu_samples": 100}}, duration_s=3.0, name="hil_armed_idle")
     assert out.preflight["passed"] and out.reason is None, out.detail
     kinds = [e["event"] for e in rig]
-    first_cmd, end = kinds.index("cmd"), len(kinds) - 1 - kinds[::-1].index("slcan_close")
+    first_cmd = kinds.index("cmd")
+    # the session ends when the bench closes the channel (or the rig sees the bench go)
+    end = next(i for i in range(first_cmd, len(kinds)) if kinds[i] in ("slcan_close", "rig_stop"))
     timeouts = [e for e in rig[first_cmd:end] if e["event"] == "esc_timeout"]
     assert not timeouts, timeouts
     cmds = [e for e in rig if e["event"] == "cmd"]
     assert not any(cmds[0]["cmd"])  # zeros first
     first_nonzero = next(i for i, e in enumerate(cmds) if any(e["cmd"]))
     assert first_nonzero > 0 and not any(cmds[first_nonzero - 1]["cmd"])
-    assert out.devices["zero_stream_sends"] > 100  # ~2 s of pre-flight and build at 100 Hz
+    assert out.devices["zero_stream_sends"] > 10  # the stream, not the loop, fed the ESCs meanwhile
     # on the wire, from the pre-flight to the end: never a gap near the ESC's 100 ms timeout
     t, _ = _sent_commands(out.record)
     assert np.diff(t).max() < 0.05

@@ -230,3 +230,13 @@ def test_mapping_for_a_chip_turned_90_deg_swaps_the_tilts():
     # body's pitch, its roll (about chip y) the body's roll
     assert got.raw["gyr"][0] == pytest.approx(-0.4, abs=2e-3) and got.raw["gyr"][1] == pytest.approx(0.3, abs=2e-3)
     assert got.raw["pitch"] == pytest.approx(-0.1, abs=2e-3) and got.raw["roll"] == pytest.approx(0.2, abs=2e-3)
+
+
+def test_a_repeated_raw_command_is_encoded_as_dronecan_encodes_it():
+    # the codec reuses the previous single-frame encoding when the values repeat; against a
+    # fresh encoding by dronecan itself, for every transfer id and for multi-frame commands
+    fast, ref = DroneCanCodec(node_id=10), DroneCanCodec(node_id=10)
+    for cmd in ([1000, 2000, 4000, 8191], [0, 0, 0, 0], list(range(0, 8000, 1000))):
+        for tid in range(40):
+            ref._last_command = None
+            assert fast.raw_command(cmd) == ref.raw_command(cmd), (cmd, tid)
