@@ -107,16 +107,27 @@ def main(argv: list[str] | None = None) -> int:
         click.echo("bench: aborted", err=True)
         return 130
     except click.ClickException as exc:
-        click.echo(f"bench: error: {exc.format_message()}", err=True)
+        click.echo(f"bench: error: {_bounded_lines(exc.format_message())}", err=True)
         return 2
     except BenchError as exc:
-        click.echo(f"bench: error: {exc}", err=True)
+        click.echo(f"bench: error: {_bounded_lines(str(exc))}", err=True)
         return exc.exit_code
     except KeyboardInterrupt:
         click.echo("bench: interrupted", err=True)
         return 130
     except BrokenPipeError:
         return 0
+
+
+#: longest error line printed, ``bench: error: `` included [characters]: a message quoting a
+#: huge value is cut, never flooded
+MAX_ERROR_LINE = 500
+
+
+def _bounded_lines(text: str) -> str:
+    n = MAX_ERROR_LINE - len("bench: error: ")
+    return "\n".join(line if len(line) <= n else line[:n - 3] + "..."
+                     for line in text.splitlines() or [""])
 
 
 def exit_with(code: int) -> None:

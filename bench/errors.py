@@ -24,7 +24,8 @@ class ValidationErrors(ConfigError):
     """Several problems found at once (the whole system is validated before t = 0).
 
     One problem is one line (the problem itself); several are a head line ``what: N problems``
-    and one indented line per problem, each naming its own location.
+    and one indented line per problem, each naming its own location (at most
+    :attr:`MAX_LISTED`: then the head says ``N problems, the first 20:``).
 
     Parameters
     ----------
@@ -32,14 +33,19 @@ class ValidationErrors(ConfigError):
         One line per problem, each already naming its location.
     """
 
+    #: most problems listed (a list of 5000 wrong items is one head line and the first 20)
+    MAX_LISTED = 20
+
     def __init__(self, problems: list[str], *, what: str = "system"):
         self.problems = list(problems)
         n = len(self.problems)
         if n == 1:  # one problem, one line (it names its own location)
             super().__init__(self.problems[0])
             return
-        head = f"{what}: {n} problems"
-        super().__init__(head + "\n" + "\n".join(f"  - {p}" for p in self.problems))
+        head = f"{what}: {n} problems" + (f", the first {self.MAX_LISTED}:"
+                                           if n > self.MAX_LISTED else "")
+        super().__init__(head + "\n" + "\n".join(f"  - {p}"
+                                                  for p in self.problems[:self.MAX_LISTED]))
 
 
 class AlgebraicLoopError(ConfigError):

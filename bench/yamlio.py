@@ -348,6 +348,21 @@ def bounded(low: float | None, high: float | None, unit: str = "", *, low_open: 
                      AfterValidator(_range_check(low, high, unit, low_open, high_open))]
 
 
+def bounded_magnitude(low: float, high: float, unit: str = ""):
+    """A pydantic float type that is 0 or has ``low <= |x| <= high`` (model coefficients: a
+    coefficient of 1e-300 or 1e300 overflows a model's normalisation, 0 is structural)."""
+    def check(v):
+        if v != 0 and not low <= abs(v) <= high:
+            raise ValueError(f"expected 0 or a magnitude from {low:g} to {high:g}"
+                             + (f" {unit}" if unit else ""))
+        return v
+
+    return Annotated[float, Field(allow_inf_nan=False,
+                                  json_schema_extra={"maximum": high, "minimum": -high,
+                                                     **({"unit": unit} if unit else {})}),
+                     AfterValidator(check)]
+
+
 def bounded_int(low: int | None, high: int | None, unit: str = ""):
     """A pydantic integer type within ``[low, high]`` (see :func:`bounded`)."""
     return Annotated[int, Field(json_schema_extra=_schema_range(low, high, unit, False, False)),
@@ -412,6 +427,24 @@ def _is_union_tag(part) -> bool:
             or (part[:1].isupper() and any(c.islower() for c in part)))
 
 
+def _key_path(data: Any, loc: tuple, names_a_key: bool) -> tuple:
+    """``loc`` without pydantic's union-branch tags: a part that indexes into ``data`` is a key,
+    so is the last part of an unknown/missing-key error; any other part is dropped when it looks
+    like a tag (``float``, ``literal['paper']``, ``SpecRow``)."""
+    out, node = [], data
+    for i, part in enumerate(loc):
+        if isinstance(node, dict) and part in node:
+            out.append(part)
+            node = node[part]
+        elif isinstance(node, list) and isinstance(part, int) and 0 <= part < len(node):
+            out.append(part)
+            node = node[part]
+        elif (names_a_key and i == len(loc) - 1) or not _is_union_tag(part):
+            out.append(part)
+            node = None
+    return tuple(out)
+
+
 def format_errors(exc, *, source: str, data: Any, model=None) -> list[str]:
     """One line per problem: ``file:line: field: expected ..., got ...``.
 
@@ -420,7 +453,7 @@ def format_errors(exc, *, source: str, data: Any, model=None) -> list[str]:
     """
     groups: dict[tuple, list[dict]] = {}
     for err in exc.errors():
-        key = tuple(p for p in err["loc"] if not _is_union_tag(p))
+        key = _key_path(data, tuple(err["loc"]), err["type"] in ("extra_forbidden", "missing"))
         groups.setdefault((key, err["type"] in ("extra_forbidden", "missing")), []).append(err)
     out = []
     for (key, _), errs in groups.items():

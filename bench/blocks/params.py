@@ -9,23 +9,24 @@ from __future__ import annotations
 import math
 
 from bench.errors import ConfigError
+from bench.yamlio import describe
 
 
 def number(name: str, value, *, positive: bool = False, nonneg: bool = False,
            allow_inf: bool = False) -> float:
     """``value`` as a float, or :class:`ConfigError` ``"name: expected ..., got ..."``."""
     if isinstance(value, bool):
-        raise ConfigError(f"{name}: expected a number, got {value!r}")
+        raise ConfigError(f"{name}: expected a number, got {describe(value)}")
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ConfigError(f"{name}: expected a number, got {value!r}") from None
+        raise ConfigError(f"{name}: expected a number, got {describe(value)}") from None
     if math.isnan(v) or (math.isinf(v) and not allow_inf):
-        raise ConfigError(f"{name}: expected a finite number, got {value!r}")
+        raise ConfigError(f"{name}: expected a finite number, got {describe(value)}")
     if positive and not v > 0:
-        raise ConfigError(f"{name}: expected a number > 0, got {value!r}")
+        raise ConfigError(f"{name}: expected a number > 0, got {describe(value)}")
     if nonneg and not v >= 0:
-        raise ConfigError(f"{name}: expected a number >= 0, got {value!r}")
+        raise ConfigError(f"{name}: expected a number >= 0, got {describe(value)}")
     return v
 
 
@@ -39,5 +40,5 @@ def whole(name: str, value, *, low: int | None = None, high: int | None = None) 
     if not ok:
         rng = (f" {low}..{high}" if low is not None and high is not None
                else f" >= {low}" if low is not None else "")
-        raise ConfigError(f"{name}: expected a whole number{rng}, got {value!r}")
+        raise ConfigError(f"{name}: expected a whole number{rng}, got {describe(value)}")
     return int(value)

@@ -41,6 +41,7 @@ from scipy.linalg import expm, solve_continuous_are, solve_discrete_are
 
 from bench.control.gains_cache import cached
 from bench.errors import ConfigError
+from bench.yamlio import describe
 
 #: design model names and their state order
 DESIGN_MODELS = {
@@ -156,12 +157,26 @@ def lqr_gain(A, B, Q, R, *, where: str = ""):
         raise ConfigError(f"{where}Q: expected {n} weights for this design model "
                           f"(states + integrator), got {Qm.shape[0]}")
     if np.linalg.eigvalsh((Qm + Qm.T) / 2).min() < -1e-12:
-        raise ConfigError(f"{where}Q: expected positive semidefinite weights, got {Q}")
+        raise ConfigError(f"{where}Q: expected positive semidefinite weights, got {describe(Q)}")
     if Rm.shape != (B.shape[1], B.shape[1]) or np.linalg.eigvalsh((Rm + Rm.T) / 2).min() <= 0:
-        raise ConfigError(f"{where}R: expected a positive definite input weight, got {R}")
+        raise ConfigError(f"{where}R: expected a positive definite input weight, got {describe(R)}")
     _check_rank(controllability(A, B), n, "design model is not controllable (check the plant "
                 "gain and the integrator): LQR has no stabilising solution", where)
-    return cached("lqr", (A, B, Qm, Rm), lambda: _care_gain(A, B, Qm, Rm))
+    return cached("lqr", (A, B, Qm, Rm), lambda: _riccati("LQR", where, _care_gain, A, B, Qm, Rm))
+
+
+def _riccati(what: str, where: str, solve, *args):
+    """``solve(*args)``; a Riccati equation without a usable solution (weights so small or large
+    that a matrix is numerically singular, no stabilising solution) is one ConfigError."""
+    try:
+        out = solve(*args)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        raise ConfigError(f"{where}{what} design has no usable solution with these weights: "
+                          f"{' '.join(str(exc).split())[:160]}") from None
+    if not all(np.all(np.isfinite(np.asarray(x))) for x in (out if isinstance(out, tuple) else (out,))):
+        raise ConfigError(f"{where}{what} design has no usable solution with these weights "
+                          f"(non-finite gains)")
+    return out
 
 
 def _care_gain(A, B, Q, R):
@@ -191,12 +206,15 @@ def kalman_gain(A, G, C, Qw, Rv, *, where: str = ""):
     Qm = np.atleast_2d(np.asarray(Qw, float))
     Rm = np.diag(np.asarray(Rv, float)) if np.ndim(Rv) == 1 else np.atleast_2d(np.asarray(Rv, float))
     if np.linalg.eigvalsh((Rm + Rm.T) / 2).min() <= 0:
-        raise ConfigError(f"{where}estimator R: expected positive measurement variances, got {Rv}")
+        raise ConfigError(f"{where}estimator R: expected positive measurement variances, got "
+                          f"{describe(Rv)}")
     if np.linalg.eigvalsh((Qm + Qm.T) / 2).min() < 0:
-        raise ConfigError(f"{where}estimator Q: expected a non-negative process variance, got {Qw}")
+        raise ConfigError(f"{where}estimator Q: expected a non-negative process variance, got "
+                          f"{describe(Qw)}")
     _check_rank(observability(A, C), A.shape[0], "estimator model is not observable from the "
                 "measured outputs", where)
-    LT, poles = cached("lqe", (A, G, C, Qm, Rm), lambda: _care_gain(A.T, C.T, G @ Qm @ G.T, Rm))
+    LT, poles = cached("lqe", (A, G, C, Qm, Rm),
+                       lambda: _riccati("Kalman", where, _care_gain, A.T, C.T, G @ Qm @ G.T, Rm))
     return LT.T, poles
 
 
@@ -233,8 +251,8 @@ def _discrete_kalman(A, B, G, C, Qw, Rd, h: float):
     M_ = np.zeros((n + 1, n + 1))
     M_[:n, :n], M_[:n, n:] = A, B
     Bd = expm(M_ * h)[:n, n:]
-    P = solve_discrete_are(Ad.T, C.T, Qd, Rd)  # a-priori covariance
-    M = P @ C.T @ np.linalg.inv(C @ P @ C.T + Rd)
+    P = _riccati("discrete Kalman", "", solve_discrete_are, Ad.T, C.T, Qd, Rd)  # a-priori cov.
+    M = P @ C.T @ _riccati("discrete Kalman", "", np.linalg.inv, C @ P @ C.T + Rd)
     return Ad, Bd, M
 
 

@@ -34,7 +34,10 @@ from bench.errors import ConfigError
 from bench.plants import lti
 from bench.plants.card_block import CardBlock
 from bench.plants.effects import CATALOGUE
-from bench.yamlio import load_yaml, validate
+from bench.yamlio import bounded, bounded_magnitude, load_yaml, validate
+
+#: a model coefficient: 0 or a magnitude in [1e-12, 1e12] (issue 14: range-checked at load)
+Coef = bounded_magnitude(1e-12, 1e12)
 
 EffectName = Literal["input_delay", "actuator_lag", "saturation", "rate_limit", "deadzone",
                      "input_bias", "gain_error", "viscous_damping", "sensor_lag",
@@ -47,7 +50,8 @@ class EffectSpec(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     name: EffectName
-    parameters: dict[str, float] = Field(description="exactly the effect's parameter key")
+    parameters: dict[str, bounded(-1e9, 1e9)] = Field(description="exactly the effect's "
+                                                      "parameter key")
     delta_bic: float | None = Field(None, description="support found by the diagnosis (info)")
 
     @model_validator(mode="after")
@@ -57,6 +61,8 @@ class EffectSpec(BaseModel):
             raise ValueError(f"effect {self.name!r} takes parameters {{{key}}}, "
                              f"got {{{', '.join(self.parameters)}}}")
         v = self.parameters[key]
+        if self.name == "input_delay" and v > 10.0:
+            raise ValueError(f"effect 'input_delay': delay_s must be <= 10 s, got {v:g}")
         if self.name in ("input_delay", "deadzone", "backlash", "quantization",
                          "viscous_damping", "coulomb_friction") and v < 0:
             raise ValueError(f"effect {self.name!r}: {key} must be >= 0, got {v}")
@@ -81,19 +87,22 @@ class ModelCard(BaseModel):
     description: str = ""
     input: str = Field(description="input signal: record column (or TOPIC:FIELD) and port name")
     output: str | list[str] = Field(description="output signal(s), one per row of C")
-    num: list[float] | None = Field(None, description="transfer_function: numerator, descending s")
-    den: list[float] | None = Field(None, description="transfer_function: denominator, descending s")
-    A: list[list[float]] | None = None
-    B: list[list[float]] | list[float] | None = None
-    C: list[list[float]] | list[float] | None = None
-    D: list[list[float]] | list[float] | float | None = None
+    num: list[Coef] | None = Field(None, max_length=21,
+                                  description="transfer_function: numerator, descending s")
+    den: list[Coef] | None = Field(None, max_length=21,
+                                  description="transfer_function: denominator, descending s")
+    A: list[list[Coef]] | None = Field(None, max_length=20)
+    B: list[list[Coef]] | list[Coef] | None = None
+    C: list[list[Coef]] | list[Coef] | None = None
+    D: list[list[Coef]] | list[Coef] | Coef | None = None
     output_order: int | None = Field(None, ge=0, le=2, description=(
         "integrations between angular acceleration and the output (2: angle, 1: rate); "
         "default: the number of poles at s = 0, at most 2"))
     fmu: str | None = Field(None, description="fmu: path of the .fmu (relative to the card)")
     plant: str | None = Field(None, description="python: registered plant kind, e.g. quadrotor")
     parameters: dict[str, Any] = Field(default_factory=dict, description="fmu/python parameters")
-    step_s: float | None = Field(None, gt=0, description="fmu/python: simulation step [s]")
+    step_s: bounded(1e-6, 1.0, "s") | None = Field(None, description="fmu/python: simulation "
+                                                                     "step [s]")
     effects: list[EffectSpec] = Field(default_factory=list)
     source: str | None = Field(None, description="provenance (written by bench diagnose)")
 

@@ -15,6 +15,12 @@ the command is shifted by linear interpolation.
 
 Works for step and chirp records. Closed-loop flight records need a closed-loop model and are not
 handled here.
+
+A delay is reported only when it is identified: the joint model must explain at least
+:data:`MIN_FIT_PERCENT` of the response (ours; a clean record gives ~100 %, a noisy stand record
+80-99 %), and the delay must lie inside the searched range, not at its upper end.  Otherwise the
+record (a spike, a corrupt cell, the wrong columns, a delay beyond ``--max-delay``) is refused
+with one line instead of a number that looks like a result.
 """
 
 from __future__ import annotations
@@ -27,6 +33,9 @@ from bench.errors import DataError
 from bench.sysid.fit import (as_series, fit_percent, free_response_basis, lag_response,
                              require_varying, same_length, uniform_step)
 from bench.sysid.motor import cutoff_grid
+
+#: least output-error fit [%] of the joint model for the delay to count as identified (ours)
+MIN_FIT_PERCENT = 50.0
 
 
 @dataclass(frozen=True)
@@ -77,7 +86,8 @@ def estimate_delay(t, u, y, *, integrators: int = 0, max_delay_s: float = 0.5,
     ------
     DataError
         Too few points, a constant command or response, NaN, non-uniform sampling, a record
-        shorter than ``max_delay_s``.
+        shorter than ``max_delay_s``; or a delay that is not identified (fit below
+        :data:`MIN_FIT_PERCENT`, or at the upper end of the search).
     """
     from scipy.optimize import minimize
 
@@ -136,4 +146,13 @@ def estimate_delay(t, u, y, *, integrators: int = 0, max_delay_s: float = 0.5,
     tau = float(np.clip(sol.x[0], 0, max_delay_s))
     w = float(np.exp(np.clip(sol.x[1], lo_w, hi_w)))
     _, coef, yhat = solve(tau, w)
-    return DelayFit(tau, w, float(coef[0]), fit_percent(y, yhat), yhat)
+    fit = DelayFit(tau, w, float(coef[0]), fit_percent(y, yhat), yhat)
+    where = f"{source}: " if source else ""
+    if not fit.fit_percent >= MIN_FIT_PERCENT:
+        raise DataError(f"{where}delay not identified: the delay-plus-lag model explains "
+                        f"{fit.fit_percent:.1f} % of the response (at least {MIN_FIT_PERCENT:g} % "
+                        f"needed); check the columns, the integrators and for corrupt samples")
+    if tau >= max_delay_s - 0.5 * tau_step:
+        raise DataError(f"{where}delay not identified: the best fit is at the search limit "
+                        f"{max_delay_s:g} s; raise --max-delay if the delay can be that long")
+    return fit

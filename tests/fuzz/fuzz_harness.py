@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -144,8 +145,19 @@ class BenchPool:
             self.proc = None
 
 
-def problems_of(out: Outcome) -> list[str]:
-    """Why ``out`` breaks the error promise (empty: it keeps it)."""
+_MULTI_HEAD = re.compile(r"^bench: error: .+: (\d+) problems(, the first (\d+):)?$")
+#: longest line an error may print (bench cuts longer ones: bench.cli.MAX_ERROR_LINE)
+MAX_LINE = 500
+
+
+def problems_of(out: Outcome, *, several_ok: bool = False) -> list[str]:
+    """Why ``out`` breaks the error promise (empty: it keeps it).
+
+    The promise: exit 2, no traceback, exactly one stderr line ``bench: error: ...`` of bounded
+    length.  With ``several_ok`` a file with several problems may also answer with bench's
+    several-problems form: a head line ``bench: error: FILE: N problems`` and N lines
+    ``  - FILE:LINE: ...``, one problem each.
+    """
     bad = []
     err_lines = [line for line in out.stderr.splitlines() if line.strip()]
     if out.timed_out or out.code is None:
@@ -154,11 +166,20 @@ def problems_of(out: Outcome) -> list[str]:
         bad.append(f"traceback: {out}")
     if out.code != 2:
         bad.append(f"exit code {out.code}, expected 2: {out}")
-    if len(err_lines) != 1:
+    head = _MULTI_HEAD.match(err_lines[0]) if err_lines else None
+    if several_ok and head and len(err_lines) > 1:
+        body = err_lines[1:]
+        listed = int(head.group(3) or head.group(1))
+        if len(body) != listed or not all(b.startswith("  - ") for b in body):
+            bad.append(f"several-problems report malformed: {out}")
+        too_long = [b for b in err_lines if len(b) > MAX_LINE]
+        if too_long:
+            bad.append(f"error line of {len(too_long[0])} characters (an unbounded value?): {out}")
+    elif len(err_lines) != 1:
         bad.append(f"{len(err_lines)} stderr lines, expected exactly one: {out}")
     elif not err_lines[0].startswith("bench: error: "):
         bad.append(f"stderr is not a bench error line: {out}")
-    elif len(err_lines[0]) > 400:
+    elif len(err_lines[0]) > MAX_LINE:
         bad.append(f"error line of {len(err_lines[0])} characters (an unbounded value?): {out}")
     return bad
 
@@ -173,6 +194,14 @@ def assert_clean_error(out: Outcome, *, names=None) -> str:
         name = str(names)
         assert name in line or Path(name).name in line, f"error does not name {name}: {line}"
     return line
+
+
+def outcome_problems(out: Outcome, *, ok_codes=(0,), several_ok: bool = True) -> list[str]:
+    """Why ``out`` is neither a success (an exit code in ``ok_codes``, no traceback) nor a
+    clean refusal (:func:`problems_of`); empty when it is one of them."""
+    if out.code in ok_codes and not out.timed_out:
+        return [f"traceback: {out}"] if "Traceback" in out.stderr else []
+    return problems_of(out, several_ok=several_ok)
 
 
 def assert_clean_outcome(out: Outcome, *, names=None, ok_codes=(0,)) -> None:
