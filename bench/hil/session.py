@@ -1,24 +1,37 @@
 """A HIL session: ``bench hil CASE.yaml [--arm]`` and ``bench hil motor-test``.
 
+Usage: ``run_session("testcases/hil_roll_emulated.yaml", arm=True)`` -> :class:`SessionResult`.
+
 Sequence (docs/design.md safety rules)::
 
-    start the emulated rig (hil.emulated) ─▶ open CAN + serial ─▶ configure the BNO055 (NDOF)
-      ─▶ I/O thread ─▶ pre-flight (zero commands; IMU frames arriving and plausible, every ESC's
-      Status heard) ─▶ [--arm] ─▶ the case's system with the plant replaced by the HILBridge,
-      paced in real time ─▶ failsafe / end: zero commands for failsafe_s ─▶ close log and links
+    build the case once (its errors and imports before any hardware) ─▶ start the emulated rig
+      (hil.emulated) ─▶ open CAN + serial ─▶ zero commands, streamed at the loop rate from now on
+      ─▶ configure the BNO055 (NDOF) ─▶ I/O thread ─▶ pre-flight (IMU frames arriving and
+      plausible, every ESC's Status heard) ─▶ [--arm] ─▶ the case's system with the plant
+      replaced by the HILBridge, paced in real time ─▶ failsafe / end: zero commands for
+      failsafe_s ─▶ stop the devices ─▶ timing, recording losses, verdict ─▶ close the log
 
 Nothing non-zero is sent before ``--arm`` and a passed pre-flight, and the log holds the
 ``preflight`` event before the first non-zero command.  Every exit path the process controls
 (normal end, a watchdog reason, an exception, Ctrl-C, SIGTERM) sends zero commands for
 ``failsafe_s`` (0.5 s) and closes the MCAP log.  A SIGKILL cannot be caught: there the ESC's own
-command timeout (100 ms on the emulated ESC) stops the motors.
+command timeout (100 ms on the emulated ESC) stops the motors, and the emulated rig stops itself
+(its liveness pipe closes).
 
 The simulated parts of a case that are physical on a rig are removed: the command delay block is
 set to 0 and the sensor noise to none (the hardware has its own), and the master steps at the
 loop period (1 / hil.rate_hz).  The session records to MCAP like a simulation (wall-clock log
 times), plus raw CAN frames (``/hil/can``), raw serial bytes (``/hil/serial``), per-period timing
 (``/hil/timing/period``), the timing summary (``/hil/timing``) and the events ``preflight``,
-``armed``, ``first_nonzero_command``, ``failsafe`` / ``session_end``.
+``armed``, ``first_nonzero_command``, ``failsafe`` / ``session_end``; every recorder call runs on
+a writer thread (:mod:`bench.recording.background`) that never makes the loop wait.
+
+Decisions
+---------
+While the devices are open the collector is held off (:class:`~bench.hil.realtime.GcHold`) and
+every thread holds a real-time priority (main 20, writer 30, zero stream 44, I/O 45, loop 50):
+a collection, or a thread preempted by another process while it holds the GIL, stalls the
+threads that keep the ESCs fed for longer than their 100 ms command timeout.
 """
 
 from __future__ import annotations
@@ -56,8 +69,10 @@ from bench.workspace import log_file
 
 
 #: the interpreter's thread switch interval during a session [s] (Python's default: 5 ms): a
-#: thread waiting for the GIL (the loop, woken at its deadline) gets it within this long
-SWITCH_INTERVAL_S = 0.001
+#: thread waiting for the GIL (the loop, woken at its deadline) gets it within this long from a
+#: thread in the middle of a long step (the writer encoding a chunk); 0.1 ms is a fifth of the
+#: miss tolerance at 1 kHz (ours)
+SWITCH_INTERVAL_S = 0.0001
 #: capacity of the recording queue [items]: ~5 s of a 1 kHz session; beyond it items are dropped
 #: and counted (SessionResult.recording), never waited for
 RECORD_QUEUE_ITEMS = 20_000
@@ -183,7 +198,6 @@ class Session:
 
     def __init__(self, case_file, *, arm: bool, record: bool = True, duration_s: float | None = None,
                  log=None, log_suffix: str = "_hil"):
-
         self.case_file = Path(case_file)
         if not self.case_file.exists():
             raise ConfigError(f"{case_file}: case file not found")
@@ -237,15 +251,9 @@ class Session:
         self._old_handlers = {}
 
     def open(self) -> None:
-
+        """Start the rig (emulated), the log, the links and the zero stream; configure the IMU."""
         cfg = self.cfg
         self.gc_hold.hold()  # before any command is sent (see GcHold)
-        # from now on every thread of the session holds a real-time priority (the loop raises
-        # this one to 50 while it runs): a thread that holds the GIL must not be preempted by
-        # other processes while the zero stream or the I/O thread wait for it
-        self._saved_sched = current_scheduling()
-        if cfg.realtime_priority:
-            try_realtime(priority=20)
         can_cfg = cfg.can.model_dump()
         imu_port = cfg.imu.port
         if cfg.emulator is not None:
@@ -261,6 +269,13 @@ class Session:
             can_cfg.update(interface="slcan", channel=self.rig.info["can"]["channel"])
             imu_port = self.rig.info["serial"]
             self.log(f"emulated rig pid {self.rig.info['pid']}: CAN slcan {can_cfg['channel']}, IMU {imu_port}")
+        # from now on (after the rig process started: it must not inherit it) every thread of
+        # the session holds a real-time priority (the loop raises this one to 50 while it runs):
+        # a thread holding the GIL must not be preempted by other processes while the zero
+        # stream or the I/O thread wait for it
+        self._saved_sched = current_scheduling()
+        if cfg.realtime_priority:
+            try_realtime(priority=20)
         if self.record:
             self._open_recorder()
         hook_can = self.raw.can_hook if (cfg.record_raw and self.raw is not None) else None
@@ -273,10 +288,8 @@ class Session:
         self.can.send_timeout_s = cfg.can.send_timeout_s if send_timeout is None else send_timeout
         self.serial = SerialLink.open(imu_port, baudrate=cfg.imu.baud, timeout=0.005, hook=hook_ser)
         if cfg.esc.protocol == "dronecan":
-
             codec = DroneCanCodec(node_id=cfg.esc.node_id, priority=cfg.esc.priority, decode_every=10)
         else:
-
             codec = DbcEscCodec(resolve(cfg.esc.dbc, self.case_file) if cfg.esc.dbc else None)
         m = cfg.imu.mapping
         mapping = ImuMapping.from_config(m.model_dump())
@@ -299,7 +312,6 @@ class Session:
         self.io.start()
 
     def _open_recorder(self) -> None:
-
         path = record_path(self.case, self.case_file)
         if path is None:
             return
@@ -414,7 +426,10 @@ class Session:
         if w is None:
             return {}
         w.flush()
-        rel = (lambda ns: round((ns - self.mono0_ns) * 1e-9, 6))
+
+        def rel(ns):  # [s] since the session's clock origin
+            return round((ns - self.mono0_ns) * 1e-9, 6)
+
         dropped = {k: {"count": d["count"], "first_s": rel(d["first_ns"]), "last_s": rel(d["last_ns"])}
                    for k, d in w.drops.items()}
         if dropped:
@@ -445,7 +460,6 @@ class Session:
 
     # -- the flight ---------------------------------------------------------------------------
     def _bridge(self, inputs=None, outputs=None, output_groups=None):
-
         cfg = self.cfg
         step_s = 1.0 / cfg.rate_hz
         stale_s = cfg.imu.stale_periods * max(step_s, 1.0 / cfg.imu.fusion_rate_hz)
