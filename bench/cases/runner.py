@@ -177,6 +177,8 @@ def run_case(case_file: str | Path, *, record: bool = True, progress: bool = Fal
             obs.append(rec)
     if progress:
         obs.append(Progress(case.name, case.duration_s))
+    if rec is not None:
+        _record_plan(rec, case, built)
     t_wall = time.perf_counter()
     try:
         res = master.run(case.duration_s, observers=obs, pacer=pacer)
@@ -186,7 +188,6 @@ def run_case(case_file: str | Path, *, record: bool = True, progress: bool = Fal
             result.variants = _run_variants(case, case_file, res, built, row,
                                             observers=[deadline] if deadline else [])
         if rec is not None:
-            _record_events(rec, case, result)
             rec.metrics(result.as_dict())
             result.record = str(rec_path)
     finally:
@@ -223,10 +224,14 @@ def _recorder(path: Path, case: Case, case_file, built, master):
     return Recorder(path, metadata=metadata, attachments=attachments)
 
 
-def _record_events(rec, case: Case, result: CaseResult) -> None:
-    """Step events, faults and disturbances on /bench/events (at their simulated times)."""
-    for ev in result.events:
-        rec.event(ev["t0"], "step", signal=ev["signal"], r0=ev["r0"], r1=ev["r1"])
+def _record_plan(rec, case: Case, built) -> None:
+    """The case start, its step events, faults and disturbances on /bench/events, posted before
+    the run: the recorder writes each with the chunk that reaches its time, so a log cut short
+    (a killed run) still holds the events that happened and reviews."""
+    rec.event(0.0, "case_start", case=case.name, duration_s=case.duration_s)
+    for ev in built.events:
+        signal = built.measured["ref" if ev.signal == "ref" else ev.signal][0]
+        rec.event(ev.t0, "step", signal=signal, r0=ev.r0, r1=ev.r1)
     for f in case.faults:
         rec.event(f.time_s, "fault", motor=f.motor, efficiency=f.efficiency)
     for d in case.disturbances:

@@ -145,40 +145,91 @@ def import_cmd(source, output, mapping, as_json):
         _err(r.line())
 
 
+def _signal_list(signal, signals) -> list[str]:
+    """``--signal A --signal B`` and ``--signals A,B`` together, in order."""
+    out = list(signal)
+    for group in signals:
+        out += [s.strip() for s in group.split(",") if s.strip()]
+    return out
+
+
 @log.command("plot")
 @click.argument("file", type=click.Path(dir_okay=False))
-@click.option("--signal", "signals", multiple=True, metavar="TOPIC:FIELD",
-              help="Signal to plot (repeatable; also block.port). Default: step responses and efforts.")
+@click.option("--signal", "signal", multiple=True, metavar="TOPIC:FIELD",
+              help="Signal to plot (repeatable; also block.port, nested TOPIC:field.sub[0]).")
+@click.option("--signals", "signals", multiple=True, metavar="A,B,...", help="Signals, comma-separated.")
+@click.option("--view", type=click.Choice(["review", "tracking", "spectra"]), default="review",
+              show_default=True,
+              help="review: step responses, effort, events; tracking: setpoint vs response per axis; "
+                   "spectra: amplitude spectra and spectrograms of rates and actuator commands.")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="PNG (or SVG/PDF) file.")
-def plot_cmd(file, signals, output):
-    """Step responses with spec band, settling and overshoot marks; effort with saturation; events."""
-    from bench.review.plots import plot_log
+def plot_cmd(file, signal, signals, view, output):
+    """Plot a log: the review figure (default), setpoint tracking, or spectra."""
     from bench.recording.reader import Log
+    from bench.review import views
+    from bench.review.plots import plot_log
 
-    path = plot_log(Log(file), list(signals) or None, output)
+    log = Log(file)
+    chosen = _signal_list(signal, signals) or None
+    if view == "review":
+        path = plot_log(log, chosen, output)
+    elif view == "tracking":
+        path = views.plot_tracking(log, output, chosen)
+    else:
+        path = views.plot_spectra(log, output, chosen)
     _err(f"wrote {path}")
 
 
 @log.command("compare")
 @click.argument("a", type=click.Path(dir_okay=False))
 @click.argument("b", type=click.Path(dir_okay=False))
-@click.option("--signal", "signals", multiple=True, metavar="TOPIC:FIELD",
-              help="Signal to compare (repeatable). Default: every numeric field of the topics both logs share.")
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False))
-@click.option("--json", "as_json", is_flag=True, help="Print the per-signal NRMSE as JSON on stdout.")
-def compare_cmd(a, b, signals, output, as_json):
-    """Overlay A and B, plot the residual, print the NRMSE of each signal."""
+@click.option("--signal", "signal", multiple=True, metavar="TOPIC:FIELD",
+              help="Signal to compare (repeatable). Default: every numeric field both logs share.")
+@click.option("--signals", "signals", multiple=True, metavar="A,B,...", help="Signals, comma-separated.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False),
+              help="Figure to write (overlay and residual, largest differences first).")
+@click.option("--max-panels", default=6, show_default=True, type=click.IntRange(1, 40))
+@click.option("--json", "as_json", is_flag=True, help="Print every compared signal as JSON on stdout.")
+def compare_cmd(a, b, signal, signals, output, max_panels, as_json):
+    """Compare the signals A and B share, largest difference (NRMSE) first."""
     from bench.recording.reader import Log
-    from bench.review.plots import compare_logs
+    from bench.review.compare import compare_logs
 
-    rows = compare_logs(Log(a), Log(b), list(signals) or None, output)
+    if not output and not as_json:
+        raise click.UsageError("give -o FIGURE, --json, or both")
+    doc = compare_logs(Log(a), Log(b), _signal_list(signal, signals) or None, output,
+                       max_panels=max_panels)
     if as_json:
-        click.echo(_json({"output": str(output), "signals": rows}))
+        click.echo(_json(doc))
     else:
-        _err(f"{'signal':<32} {'NRMSE':>10} {'max |A-B|':>12}")
-        for r in rows:
-            _err(f"{r['signal']:<32} {_fmt(r['nrmse']):>10} {_fmt(r['max_abs_diff']):>12}")
-        _err(f"wrote {output}")
+        _err(f"{'signal':<40} {'NRMSE':>10} {'max |A-B|':>12}")
+        for r in doc["signals"][:40]:
+            _err(f"{r['signal']:<40} {_fmt(r['nrmse']):>10} {_fmt(r['max_abs_diff']):>12}")
+        if len(doc["signals"]) > 40:
+            _err(f"... {len(doc['signals']) - 40} more (--json lists all)")
+        _err(f"wrote {output}: {len(doc['shown'])} panels; left out {len(doc['left_out'])} signals "
+             f"with smaller differences")
+
+
+@log.command("layout")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), help="Layout JSON to write.")
+def layout_cmd(file, output):
+    """Write a Foxglove layout for FILE's case kind (attitude, altitude, position, HIL, flight).
+
+    In Foxglove: Layouts -> Import from file. Every message path in it exists in FILE.
+    """
+    import json
+    from pathlib import Path
+
+    from bench.recording.reader import Log
+    from bench.review.layout import layout_for
+
+    doc = layout_for(Log(file))
+    out = Path(output)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    _err(f"wrote {out}: {doc['bench']['kind']} layout, {len(doc['configById'])} panels")
 
 
 if __name__ == "__main__":  # pragma: no cover

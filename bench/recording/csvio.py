@@ -10,7 +10,8 @@ Export writes one CSV per topic plus a manifest, so a folder can be turned back 
 * ``DIR/log.json``: header, metadata records, channels (topic, file, schema, channel metadata,
   column types) and attachments (copied to ``DIR/attachments/``).
 
-Export -> import -> export gives byte-identical folders (tested): every cell is written so that
+Only JSON channels are exported: Foxglove's protobuf views of a log (``/tf``, ``/bench/log``)
+restate its JSON topics.  Export -> import -> export gives byte-identical folders (tested): every cell is written so that
 parsing it back and writing it again gives the same text.
 """
 
@@ -109,6 +110,9 @@ def export_csv(path: str | Path, out_dir: str | Path) -> list[Path]:
     channels = []
     for cid in sorted(log._by_id):
         ch = log._by_id[cid]
+        if ch.message_encoding != "json":
+            # Foxglove's protobuf views (/tf, /bench/log) restate JSON topics: not CSV material
+            continue
         lts, msgs = log.messages(ch.topic)
         cols: dict[str, None] = {}
         for m in msgs:

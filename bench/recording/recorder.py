@@ -31,6 +31,7 @@ import orjson
 
 from bench.cosim.master import Observer
 from bench.errors import ConfigError, DataError
+from bench.recording import foxglove as fx
 from bench.recording import mcapfile as fmt
 from bench.recording.mcapfile import MSG_HEAD_SIZE, ChunkWriter, message_head, message_heads
 
@@ -93,6 +94,23 @@ def _tokens(values: np.ndarray) -> tuple[list[bytes], np.ndarray]:
     bounds[0], bounds[-1] = -1, len(raw)
     bounds[1:-1] = commas
     return raw.split(b","), np.diff(bounds) - 1
+
+
+def _resolved_units(master) -> dict[tuple[str, str], str]:
+    """``(block, port) -> unit`` with each ``*`` ("as its input", e.g. a noise or delay block)
+    replaced by the unit of what drives the block's first input, followed upstream."""
+    blocks = {b.name: b for b in master.order}
+    drives = {(c.dst_block, c.dst_port): (c.src_block, c.src_port) for c in master.system.connections}
+
+    def unit(block: str, port: str, depth: int = 0) -> str:
+        b = blocks[block]
+        u = next((p.unit for p in b.outputs if p.name == port), "")
+        if u != "*" or depth > len(blocks) or not b.inputs:
+            return u
+        src = drives.get((block, b.inputs[0].name))
+        return unit(*src, depth + 1) if src else u
+
+    return {(b.name, p.name): unit(b.name, p.name) for b in master.order for p in b.outputs}
 
 
 @lru_cache(maxsize=1)  # one git process per process, not per recording
@@ -194,6 +212,9 @@ class Recorder(Observer):
         self.wall0_ns = time.time_ns()
         self._events_cid = self._fixed_channel(fmt.EVENTS_TOPIC, "bench.event", fmt.EVENT_SCHEMA)
         self._metrics_cid = self._fixed_channel(fmt.METRICS_TOPIC, "bench.metrics", fmt.METRICS_SCHEMA)
+        self._log_cid = self._foxglove_channel(fx.LOG_TOPIC, fx.log_schema())
+        self._tf = None  # (channel id, columns of phi, theta, psi, x, y, z) once start() finds a pose
+        self._running = False
 
     # -- setup ---------------------------------------------------------------------------------
     def _begin(self, metadata, attachments) -> None:
@@ -232,18 +253,40 @@ class Recorder(Observer):
         self._seq[cid] = 0
         return cid
 
+    def _foxglove_channel(self, topic: str, schema: tuple[str, str, bytes]) -> int:
+        name, encoding, data = schema
+        sid = self._w.add_schema(name, encoding, data)
+        cid = self._w.add_channel(topic, encoding, sid, {})
+        self._seq[cid] = 0
+        return cid
+
+    def _find_pose(self, master) -> None:
+        """The first block with ``phi``, ``theta``, ``psi`` outputs drives ``/tf`` (its x, y, z too)."""
+        for b in master.order:
+            names = [p.name for p in b.outputs]
+            if {"phi", "theta", "psi"} <= set(names):
+                cols = [master.offset[b.name] + b.output_index(n) if n in names else -1
+                        for n in ("phi", "theta", "psi", "x", "y", "z")]
+                cid = self._foxglove_channel(fx.TF_TOPIC, fx.frame_transform_schema())
+                self._w.channels[cid].metadata.update(
+                    {"block": b.name, "frames": f"{fx.WORLD} -> {fx.PARENT} -> {fx.BODY}"})
+                self._tf = (cid, cols)
+                return
+
     def start(self, master) -> None:
         """Register one channel per block port group of ``master.order`` and size the chunk buffer."""
         if self._master is not None:
             raise ConfigError(f"{self.path}: a Recorder records one run; make a new one for the next")
+        self._running = True
         self._master = master
         self._h = h = float(master.h)
         step_ns = round(h * 1e9)
         self._step_ns = step_ns if abs(step_ns - h * 1e9) < 1e-6 else None
         known = []
         est_tick_bytes = 0.0
+        resolved = _resolved_units(master)
         for b in master.order:
-            units = {p.name: p.unit for p in b.outputs}
+            units = {p.name: resolved.get((b.name, p.name), p.unit) for p in b.outputs}
             for topic, ports in fmt.signal_topics(b):
                 known.append(topic)
                 every = b.period_ticks * self.decimation.get(topic, 1)
@@ -274,6 +317,8 @@ class Recorder(Observer):
                               f"{nearest(unknown[0], known)}; topics: {', '.join(known)}")
         meta = {"step_s": repr(h), "blocks": fmt.dumps([b.describe() for b in master.order]).decode()}
         self._w.add_metadata("system", meta)
+        if not self.wall_clock:
+            self._find_pose(master)
         by_time = max(1, round(self.chunk_s / h))
         by_bytes = max(1, int(self.chunk_bytes / max(est_tick_bytes, 1.0)))
         self._cap = min(by_time, by_bytes)
@@ -301,8 +346,32 @@ class Recorder(Observer):
             return ticks * self._step_ns
         return np.rint(ticks * (self._h * 1e9)).astype(np.int64)
 
-    def _flush(self) -> None:
-        """Encode the buffered ticks and pending messages as one chunk and write it."""
+    def _add_transforms(self, parts: "_ChunkParts", ticks, tns, rows) -> None:
+        """The pose at <= 50 Hz on ``/tf`` (Foxglove's FrameTransform), world -> ned first."""
+        cid, cols = self._tf
+        step = round(1e9 / fx.TF_RATE_HZ)
+        sel = np.flatnonzero(tns % step < (self._step_ns or 1))
+        if not len(sel):
+            return
+        vals = [rows[sel, c] if c >= 0 else None for c in cols]
+        payloads = fx.frame_transforms(tns[sel], *vals)
+        times = tns[sel].tolist()
+        if self._seq[cid] == 0:
+            payloads.insert(0, fx.world_transform(times[0]))
+            times.insert(0, times[0])
+        recs, sizes = [], []
+        for t, pl in zip(times, payloads):
+            rec = message_head(cid, self._seq[cid], t, len(pl)) + pl
+            self._seq[cid] += 1
+            recs.append(rec)
+            sizes.append(len(rec))
+        parts.add(recs, sizes, cid, times, 1 << 28)
+
+    def _flush(self, *, final: bool = False) -> None:
+        """Encode the buffered ticks and pending messages as one chunk and write it.
+
+        ``final``: also the events scheduled after the last tick (the end of the run).
+        """
         n, self._n = self._n, 0
         parts = _ChunkParts()
         if n:
@@ -345,6 +414,8 @@ class Recorder(Observer):
                 tpl = ch.record_template
                 parts.add([tpl % r for r in zip(heads, *columns)], size + MSG_HEAD_SIZE,
                           ch.cid, lt, ch.order)
+            if self._tf is not None:
+                self._add_transforms(parts, ticks, tns_all, rows)
         if self._pending and parts.times and min(p[0] for p in self._pending) < int(parts.times[0][0]) \
                 and self._walls is None:
             # events posted after the fact (the case runner's step events) go in a chunk of
@@ -352,7 +423,14 @@ class Recorder(Observer):
             self._write(parts)
             parts = _ChunkParts()
         if self._pending:
-            pending, self._pending, self._pending_bytes = self._pending, [], 0
+            pending, later = self._pending, []
+            if not final and self._running and self._walls is None:
+                # an event scheduled ahead (a case's step at t0) is written with the chunk that
+                # reaches its time, so a log cut short holds only the events that happened
+                pending = [p for p in self._pending if p[0] <= self._last_t_ns]
+                later = [p for p in self._pending if p[0] > self._last_t_ns]
+            self._pending = later
+            self._pending_bytes = sum(len(p[3]) + MSG_HEAD_SIZE for p in later)
             for lt, order, cid, payload in pending:
                 seq = self._seq[cid]
                 self._seq[cid] = seq + 1
@@ -413,6 +491,9 @@ class Recorder(Observer):
         msg.update(t_ns=t_ns, kind=str(kind))
         msg.update(fields)
         self._queue(t_ns, 1 << 30, self._events_cid, fmt.dumps(msg))
+        # the same event in Foxglove's Log panel
+        self._queue(t_ns, (1 << 30) + 2, self._log_cid,
+                    fx.log_message(self._log_time(t_ns), fx.event_text(msg), level=fx.event_level(str(kind))))
 
     def metrics(self, data: dict, *, t_s: float | None = None) -> None:
         """Record the run's results (spec verdicts, metrics) on ``/bench/metrics`` and flush.
@@ -421,7 +502,7 @@ class Recorder(Observer):
         """
         t_ns = self._t_ns(t_s) if t_s is not None else self._last_t_ns
         self._queue(t_ns, (1 << 30) + 1, self._metrics_cid, fmt.dumps({"t_ns": t_ns, **data}))
-        self._flush()  # the verdict is worth having on disk at once
+        self._flush(final=True)  # the verdict is worth having on disk at once
 
     def write(self, topic: str, t_ns: int, data: dict, *, tick: int | None = None) -> None:
         """Record a raw message (HIL CAN frame, serial bytes ...) on ``topic`` at ``t_ns`` [ns].
@@ -445,10 +526,13 @@ class Recorder(Observer):
         """End of the run: write the buffered chunk and the run's timing (``run`` metadata)."""
         if self._w.closed:
             return
-        if result is None:
-            self._flush()
-            self.event(self._last_t_ns / 1e9, "run_aborted", reason="the run raised an error")
         self._flush()
+        self._running = False
+        # events scheduled past the point the run reached (it stopped early) never happened
+        self._pending = [p for p in self._pending if p[0] <= self._last_t_ns]
+        if result is None:
+            self.event(self._last_t_ns / 1e9, "run_aborted", reason="the run raised an error")
+        self._flush(final=True)
         if result is not None:
             self._w.add_metadata("run", _metadata_strings({
                 "stop_time_s": result.stop_time, "ticks": result.ticks, "wall_s": result.wall_s,
@@ -460,7 +544,7 @@ class Recorder(Observer):
         if self._w.closed:
             return
         try:
-            self._flush()
+            self._flush(final=True)
         finally:
             self._w.finish()
 

@@ -1,4 +1,4 @@
-"""Plots of a bench log: step responses with their spec marks, control effort, events; A/B compare.
+"""Plots of a bench log: step responses with their spec marks, control effort, events.
 
 What a step-response panel shows (docs/design.md, "Step-response metrics"): the response and the ideal
 step r0 -> r1, the settling band yfinal ± band·|Δ| (2 % by default) shaded from t0 to the window
@@ -21,7 +21,7 @@ import numpy as np
 
 from bench.cases.specs import limit_text
 from bench.errors import DataError
-from bench.recording.mcapfile import EVENTS_TOPIC, METRICS_TOPIC
+from bench.recording.mcapfile import EVENTS_TOPIC, METRICS_TOPIC, VEHICLE_TOPIC
 
 _BENCH_TOPICS = (EVENTS_TOPIC, METRICS_TOPIC)
 _SKIP_FIELDS = ("tick", "t_ns")
@@ -77,15 +77,10 @@ def _spec(metrics: dict | None, metric: str) -> dict | None:
 def command_limit(log, metrics: dict | None, addresses=()) -> tuple[float, float] | None:
     """The command (saturation) limit and the offset it applies around (hover for altitude).
 
-    From the metrics message, else the recorded block's own output ``limit``/``offset`` (channel
-    metadata), else the saturation events; ``None`` when none says.
+    From the recorded block's own output ``limit``/``offset`` (channel metadata), else the metrics
+    message, else the saturation events; ``None`` when none says.
     """
-    for src in (metrics or {}, (metrics or {}).get("metrics") or {}):
-        for key in ("command_limit", "u_limit"):
-            if isinstance(src.get(key), (int, float)):
-                ref = src.get("u_ref")
-                return float(src[key]), float(ref) if isinstance(ref, (int, float)) else 0.0
-    for a in addresses:
+    for a in addresses:  # the block's own limit first: a cascade's outputs have different ones
         topic = a.rpartition(":")[0]
         md = log.channels[topic].metadata if topic in log.channels else {}
         if "limit" in md:
@@ -93,6 +88,11 @@ def command_limit(log, metrics: dict | None, addresses=()) -> tuple[float, float
                 return float(md["limit"]), float(md.get("offset", 0.0))
             except ValueError:
                 pass
+    for src in (metrics or {}, (metrics or {}).get("metrics") or {}):
+        for key in ("command_limit", "u_limit"):
+            if isinstance(src.get(key), (int, float)):
+                ref = src.get("u_ref")
+                return float(src[key]), float(ref) if isinstance(ref, (int, float)) else 0.0
     for e in log.events():
         if e.get("kind", "").startswith("saturation") and isinstance(e.get("limit"), (int, float)):
             return float(e["limit"]), 0.0
@@ -216,14 +216,14 @@ def draw_step(ax, log, view, metrics_msg) -> None:
     ax.legend(fontsize=7, loc="lower right")
 
 
-def draw_effort(ax, log, addresses, metrics_msg) -> None:
+def draw_effort(ax, log, addresses, metrics_msg, *, with_spec: bool = True) -> None:
     """Control effort panel: outputs, effort spec, command limit shaded, saturation spans."""
     for a in addresses:
         t, u = log.series(a)
         ax.step(t, u, where="post", lw=1.0, label=a)
     found = command_limit(log, metrics_msg, addresses)
     off = found[1] if found else 0.0
-    spec = _spec(metrics_msg, "control_effort")
+    spec = _spec(metrics_msg, "control_effort") if with_spec else None
     if spec and spec.get("max") is not None:
         # the effort is measured from the same offset (altitude: |f_tCMD - hover|, docs/design.md)
         for s in (1, -1):
@@ -239,7 +239,8 @@ def draw_effort(ax, log, addresses, metrics_msg) -> None:
         ax.set_ylim(min(lo, off - 1.1 * lim), max(hi, off + 1.1 * lim))
     for a, b in _saturation_spans(log.events()):
         ax.axvspan(a, b if b is not None else ax.get_xlim()[1], color="tab:red", alpha=0.2)
-    ax.set_ylabel("command [1]")
+    units = {_unit(log, a) for a in addresses}
+    ax.set_ylabel(f"command [{units.pop()}]" if len(units) == 1 else "command")
     ax.legend(fontsize=7, loc="upper right")
 
 
@@ -278,10 +279,13 @@ def review_figure(log, signals: list[str] | None = None):
         panels += [("step", v) for v in views]
         eff = effort_addresses(log)
         if views and eff:
-            panels.append(("effort", eff))
+            groups = _effort_groups(log, eff)
+            measured = _measured_group(log, groups, metrics_msg)
+            panels += [("effort", (g, g is measured)) for g in groups]
         if not views:
-            for t in signal_topics(log)[:8]:
-                panels.append(("topic", t))
+            panels += [("fields", g) for g in _field_groups(log)]
+    left_out = [what for kind, what in panels[MAX_PANELS:]]
+    panels = panels[:MAX_PANELS]
     if not panels:
         raise DataError(f"{log.path}: nothing to plot (no signal topics); name signals with --signal")
     fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.6 * len(panels) + 0.6), sharex=True,
@@ -289,96 +293,95 @@ def review_figure(log, signals: list[str] | None = None):
     title = (metrics_msg or {}).get("case") or log.metadata.get("bench", {}).get("case") or log.path.name
     verdict = (metrics_msg or {}).get("verdict")
     fig.suptitle(f"{title}" + (f" — {verdict.upper()}" if verdict else ""), fontsize=11)
+    _truncation_note(fig, log)
     t_all = []
     for ax, (kind, what) in zip(axes[:, 0], panels):
         if kind == "step":
             draw_step(ax, log, what, metrics_msg)
         elif kind == "effort":
-            draw_effort(ax, log, what, metrics_msg)
+            draw_effort(ax, log, what[0], metrics_msg, with_spec=what[1])
         elif kind == "signal":
             t, y = log.series(what)
             ax.plot(t, y, lw=1.0, label=what)
             u = _unit(log, what)
             ax.set_ylabel(f"{what.rpartition(':')[2]} [{u}]" if u else what)
             ax.legend(fontsize=7)
-        else:
-            for f in numeric_fields(log, what):
-                t, y = log.series(f"{what}:{f}")
-                ax.plot(t, y, lw=1.0, label=f"{f} [{log.units_of(what).get(f, '')}]")
-            ax.set_ylabel(what)
-            ax.legend(fontsize=7, loc="upper right")
+        else:  # fields of one topic that share a unit: one unit per axis
+            topic, fields, unit = what
+            for f in fields:
+                t, y = log.series(f"{topic}:{f}")
+                ax.plot(t, y, lw=1.0, label=f)
+            ax.set_ylabel(f"{topic} [{unit}]" if unit else topic)
+            ax.legend(fontsize=7, loc="upper right", ncol=min(4, len(fields)))
         ax.grid(True, alpha=0.3)
         t_all.append(ax.get_xlim())
     rng = (min(a for a, _ in t_all), max(b for _, b in t_all))
     for ax in axes[:, 0]:
         _events_markers(ax, [e for e in events if e.get("kind") != "step"] if views else events, rng)
     axes[-1, 0].set_xlabel("time [s]")
-    fig.tight_layout()
+    if left_out:
+        names = [w[0] if isinstance(w, tuple) else (w["address"] if isinstance(w, dict) else str(w))
+                 for w in left_out]
+        fig.text(0.01, 0.002, f"left out {len(left_out)} more panels (name signals with --signal): "
+                 f"{', '.join(map(str, names[:8]))}{' ...' if len(names) > 8 else ''}", fontsize=7,
+                 va="bottom")
+    fig.tight_layout(rect=(0, 0.02 if left_out else 0, 1, 1))
     return fig
 
 
-# -- compare -------------------------------------------------------------------------------------
-def nrmse(a: np.ndarray, b: np.ndarray) -> float:
-    """RMS(a - b) / (max(a) - min(a)): the residual relative to A's range (NaN for a constant A)."""
-    if a.size == 0:
-        return math.nan
-    rng = float(np.max(a) - np.min(a))
-    rms = float(np.sqrt(np.mean((a - b) ** 2)))
-    if rng > 0:
-        return rms / rng
-    return 0.0 if rms == 0 else math.nan
+MAX_PANELS = 8
 
 
-def compare_logs(a, b, signals: list[str] | None, output: str | Path, *, dpi: int = 110,
-                 max_panels: int = 6) -> list[dict]:
-    """Overlay ``a`` and ``b`` (two :class:`~bench.recording.reader.Log`), plot the residual B − A
-    (B interpolated on A's samples over the common time span), return per-signal NRMSE rows."""
-    if signals:
-        addrs = [resolve(a, s) for s in signals]
-    else:
-        common = [t for t in signal_topics(a) if t in b.channels]
-        addrs = [f"{t}:{f}" for t in common for f in numeric_fields(a, t) if f in b.fields_of(t)]
-        if not addrs:
-            raise DataError(f"{a.path} and {b.path} share no signal topic; name signals with --signal")
-    rows, curves = [], []
-    for addr in addrs:
-        ta, ya = a.series(addr)
-        tb, yb = b.series(resolve(b, addr))
-        lo, hi = max(ta[0], tb[0]), min(ta[-1], tb[-1])
-        sel = (ta >= lo) & (ta <= hi)
-        if not sel.any():
-            rows.append({"signal": addr, "nrmse": None, "max_abs_diff": None, "samples": 0})
-            continue
-        yb_on_a = np.interp(ta[sel], tb, yb)
-        res = yb_on_a - ya[sel]
-        e = nrmse(ya[sel], yb_on_a)
-        rows.append({"signal": addr, "nrmse": None if math.isnan(e) else e,
-                     "max_abs_diff": float(np.max(np.abs(res))), "samples": int(sel.sum())})
-        curves.append((addr, ta, ya, tb, yb, ta[sel], res, e))
-    plt = _mpl()
-    shown = curves[:max_panels]
-    if not shown:
-        raise DataError(f"{a.path} and {b.path} have no overlapping time span for {', '.join(addrs)}")
-    fig, axes = plt.subplots(2 * len(shown), 1, figsize=(9, 2.2 * 2 * len(shown) + 0.6), sharex=True,
-                             squeeze=False, gridspec_kw={"height_ratios": [2, 1] * len(shown)})
-    fig.suptitle(f"A = {a.path.name}   B = {b.path.name}", fontsize=10)
-    for i, (addr, ta, ya, tb, yb, tr, res, e) in enumerate(shown):
-        ax, axr = axes[2 * i, 0], axes[2 * i + 1, 0]
-        ax.plot(ta, ya, lw=1.1, label="A")
-        ax.plot(tb, yb, lw=1.1, ls="--", label="B")
-        u = _unit(a, addr)
-        ax.set_ylabel(f"{addr.rpartition(':')[2]} [{u}]" if u else addr)
-        ax.set_title(f"{addr}  NRMSE {e:.3g}" if not math.isnan(e) else addr, fontsize=9)
-        ax.legend(fontsize=7)
-        axr.plot(tr, res, color="tab:red", lw=0.9)
-        axr.axhline(0, color="k", lw=0.5)
-        axr.set_ylabel("B − A")
-        for x in (ax, axr):
-            x.grid(True, alpha=0.3)
-    axes[-1, 0].set_xlabel("time [s]")
-    fig.tight_layout()
-    out = Path(output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi)
-    plt.close(fig)
-    return rows
+def _effort_groups(log, addresses: list[str]) -> list[list[str]]:
+    """Controller outputs grouped by unit and by their block's limit/offset (a cascade's angle
+    references, hover-centred thrust and torques each get their own axis)."""
+    groups: dict[tuple, list[str]] = {}
+    for a in addresses:
+        md = log.channels[a.rpartition(":")[0]].metadata
+        groups.setdefault((_unit(log, a), md.get("limit"), md.get("offset")), []).append(a)
+    return list(groups.values())
+
+
+def _measured_group(log, groups: list[list[str]], metrics_msg):
+    """The group holding the command the case's effort spec measured: the output whose peak
+    |u - offset| over the step window is the recorded ``control_effort`` (else the first group)."""
+    m = (metrics_msg or {}).get("metrics") or {}
+    value, t0, t1 = m.get("control_effort"), m.get("t0"), m.get("t_end")
+    if isinstance(value, (int, float)) and isinstance(t0, (int, float)) and isinstance(t1, (int, float)):
+        for g in groups:
+            off = float(log.channels[g[0].rpartition(":")[0]].metadata.get("offset", 0.0))
+            for a in g:
+                t, u = log.series(a)
+                win = (t >= t0) & (t <= t1)
+                if win.any() and math.isclose(float(np.max(np.abs(u[win] - off))), value, rel_tol=1e-6):
+                    return g
+    return groups[0] if groups else None
+
+
+def _field_groups(log) -> list[tuple[str, list[str], str]]:
+    """``(topic, fields, unit)`` panels of a log without step events: each topic's numeric
+    fields split by unit (an imported flight's /vehicle first)."""
+    topics = signal_topics(log)
+    if not topics:  # an imported log: its vehicle record, then the source topics
+        topics = sorted((t for t in log.channels if not t.startswith("/bench/")
+                         and log.channels[t].message_encoding == "json"),
+                        key=lambda t: (t != VEHICLE_TOPIC, t))
+    out = []
+    for t in topics:
+        by_unit: dict[str, list[str]] = {}
+        units = log.units_of(t)
+        for f in (numeric_fields(log, t) or log.signals_of(t)):
+            by_unit.setdefault(units.get(f, ""), []).append(f)
+        out += [(t, fs, u) for u, fs in by_unit.items()]
+    return out
+
+
+def _truncation_note(fig, log) -> None:
+    """Say on the figure that the log is truncated or damaged, and up to when it was read."""
+    if log.complete:
+        return
+    info = log.info()
+    tr = info.truncation or {}
+    fig.text(0.01, 0.995, f"{tr.get('state', 'truncated').upper()} log: reviewed up to t = "
+             f"{info.end_s if info.end_s is not None else 0:.3f} s ({tr.get('summary') or tr.get('reason', '')})"[:160],
+             color="tab:red", fontsize=8, va="top")

@@ -87,9 +87,10 @@ def build_report(log, *, figure_png: bytes | None = None) -> str:
         parts.append(f'<p class="warn">Run error: {_e(m["error"])}</p>')
     if info.truncation:
         tr = info.truncation
-        parts.append(f'<p class="warn">Truncated log ({_e(tr["reason"])}): {tr["recovered_chunks"]} '
-                     f'complete chunks, {tr["recovered_messages"]} messages up to '
-                     f't = {_num(tr["recovered_until_s"])} s were read.</p>')
+        parts.append(f'<p class="warn">{_e(tr["state"]).capitalize()} log ({_e(tr["reason"])}): '
+                     f'{tr["recovered_chunks"]} complete chunks, {tr["recovered_messages"]} messages up to '
+                     f't = {_num(tr["recovered_until_s"])} s were read; this review covers only '
+                     f'them. {_e(tr["summary"])}</p>')
     parts.append("<h2>Specs</h2>")
     specs = m.get("specs") or []
     if specs:
@@ -182,6 +183,11 @@ def write_report(path: str | Path, output: str | Path) -> Path:
     from bench.review.plots import plot_log
 
     log = Log(path)
+    info = log.info()
+    if info.messages == 0:
+        why = f" ({info.truncation['reason']})" if info.truncation else ""
+        raise DataError(f"{log.path}: no messages to report{why}; a log of {info.size_bytes} bytes "
+                        f"holds only its header")
     png = None
     with tempfile.TemporaryDirectory() as tmp:
         try:

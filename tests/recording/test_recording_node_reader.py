@@ -61,8 +61,10 @@ def test_node_reader_sees_channels_schemas_counts_and_values(node_reader, loop_l
     log = Log(loop_log)
     topics = {c["topic"]: c for c in js["channels"]}
     assert set(topics) == set(log.channels) == {"/bench/events", "/bench/metrics", "/ref/roll",
-                                                 "/controller/roll", "/plant/attitude", "/plant/rates"}
-    assert all(c["messageEncoding"] == "json" for c in js["channels"])
+                                                 "/controller/roll", "/plant/attitude", "/plant/rates",
+                                                 "/bench/log"}
+    assert all(c["messageEncoding"] == ("protobuf" if c["topic"] == "/bench/log" else "json")
+               for c in js["channels"])
     assert topics["/controller/roll"]["metadata"]["period_ticks"] == "10"
     schemas = {s["id"]: s for s in js["schemas"]}
     att = schemas[topics["/plant/attitude"]["schemaId"]]
@@ -70,7 +72,7 @@ def test_node_reader_sees_channels_schemas_counts_and_values(node_reader, loop_l
     assert list(att["data"]["properties"]) == ["tick", "t_ns", "phi", "theta"]
     # counts from the indexed reader, the stream reader and the statistics record agree
     assert js["counts"] == {"/ref/roll": 3001, "/controller/roll": 301, "/plant/attitude": 3001,
-                            "/plant/rates": 3001, "/bench/events": 3, "/bench/metrics": 1}
+                            "/plant/rates": 3001, "/bench/events": 3, "/bench/metrics": 1, "/bench/log": 3}
     assert {topics_by_id: n for topics_by_id, n in js["stream"]["counts"].items()} == \
         {str(c["id"]): js["counts"][c["topic"]] for c in js["channels"]}
     assert js["statistics"]["messageCount"] == sum(js["counts"].values())

@@ -28,8 +28,9 @@ def test_topics_counts_and_values_match_the_run(tmp_path):
         decoded = {}
         for schema, channel, msg in reader.iter_messages(topics=["/plant/attitude"]):
             decoded.setdefault(channel.topic, []).append((msg.log_time, orjson.loads(msg.data)))
+    # every event also on /bench/log as Foxglove's Log message
     assert counts == {"/ref/roll": 2001, "/controller/roll": 201, "/plant/attitude": 2001,
-                      "/plant/rates": 2001, "/bench/events": 3, "/bench/metrics": 1}
+                      "/plant/rates": 2001, "/bench/events": 3, "/bench/metrics": 1, "/bench/log": 3}
     assert schemas["/plant/attitude"].encoding == "jsonschema"
     props = orjson.loads(schemas["/plant/attitude"].data)["properties"]
     assert list(props) == ["tick", "t_ns", "phi", "theta"]
@@ -121,10 +122,10 @@ def test_chunks_are_bounded_in_time_and_bytes(tmp_path):
     _, rec = record_loop(tmp_path / "c.mcap", duration=3.0, chunk_s=0.25)
     with open(tmp_path / "c.mcap", "rb") as fh:
         idx = make_reader(fh).get_summary().chunk_indexes
-    # channels 1 and 2 are /bench/events and /bench/metrics (posted after the run, in a chunk of
-    # their own); every chunk of signals spans less than chunk_s
+    # channels 1 to 3 are /bench/events, /bench/metrics and /bench/log (posted after the run, in
+    # a chunk of their own); every chunk of signals spans less than chunk_s
     spans = [(c.message_end_time - c.message_start_time) / 1e9 for c in idx
-             if max(c.message_index_offsets) > 2]
+             if max(c.message_index_offsets) > 3]
     assert len(spans) == 13 and max(spans) < 0.25  # 12 full chunks and the tick at t = 3 s
     _, rec = record_loop(tmp_path / "b.mcap", duration=3.0, chunk_bytes=16 * 1024)
     with open(tmp_path / "b.mcap", "rb") as fh:

@@ -220,8 +220,9 @@ def test_plot_of_a_log_without_step_events_shows_each_signal_topic(tmp_path):
     with Recorder(tmp_path / "plain.mcap") as rec:
         Master(roll_loop()).run(0.5, observers=[rec])
     fig = review_figure(Log(tmp_path / "plain.mcap"))
-    assert [ax.get_ylabel() for ax in fig.axes] == ["/controller/roll", "/plant/attitude", "/plant/rates",
-                                                    "/ref/roll"]
+    # one unit per axis, named on it
+    assert [ax.get_ylabel() for ax in fig.axes] == ["/controller/roll [1]", "/plant/attitude [rad]",
+                                                    "/plant/rates [rad/s]", "/ref/roll [rad]"]
     assert [len(ax.lines) for ax in fig.axes] == [1, 2, 2, 1]
     assert all(len(ax.lines[0].get_xdata()) > 40 for ax in fig.axes)
 
