@@ -34,11 +34,11 @@ CHILD = textwrap.dedent("""
     from bench.cases.schema import load_case
     from bench.errors import BenchError
 
-    case = load_case({case!r}).model_copy(update={{"record": {log!r}}})
+    case = load_case({case!r}).model_copy(update={{"record": {name!r}}})
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # as bench.cli.main does
     resource.setrlimit(resource.RLIMIT_FSIZE, ({limit}, {limit}))
     try:
-        run_case({case!r}, case=case, write_json=False)
+        run_case({case!r}, case=case, write_json=False, log_dir={folder!r})
     except BenchError as exc:
         print(json.dumps({{"type": type(exc).__name__, "line": str(exc), "errno": exc.errno,
                           "partial": str(exc.partial_path), "finalised": exc.finalised,
@@ -49,7 +49,7 @@ CHILD = textwrap.dedent("""
 
 def test_file_size_limit_mid_run(tmp_path, capsys):
     log = tmp_path / "roll_lqg.mcap"
-    script = CHILD.format(case=str(CASE), log=str(log), limit=600_000)
+    script = CHILD.format(case=str(CASE), name=log.name, folder=str(log.parent), limit=600_000)
     child = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert child.returncode == 2, child.stderr
     assert "Traceback" not in child.stderr

@@ -35,7 +35,8 @@ def _case_log(case: str, path: Path) -> Path:
     from bench.cases.schema import load_case
 
     f = ROOT / "testcases" / f"{case}.yaml"
-    run_case(f, case=load_case(f).model_copy(update={"record": str(path)}), write_json=False)
+    run_case(f, case=load_case(f).model_copy(update={"record": path.name}), write_json=False,
+             log_dir=path.parent)
     return path
 
 
@@ -189,15 +190,15 @@ KILLED = textwrap.dedent("""
         def finish(self, result): pass
 
     f = {case!r}
-    case = load_case(f).model_copy(update={{"record": {log!r}}})
-    run_case(f, case=case, write_json=False, observers=[Kill()])
+    case = load_case(f).model_copy(update={{"record": {name!r}}})
+    run_case(f, case=case, write_json=False, observers=[Kill()], log_dir={folder!r})
 """)
 
 
 def test_a_killed_run_still_reviews_and_says_it_is_truncated(tmp_path, capsys):
     log_path = tmp_path / "killed.mcap"
     child = subprocess.run([sys.executable, "-c", KILLED.format(case=str(ROOT / "testcases" / "roll_lqg.yaml"),
-                                                                log=str(log_path))],
+                                                                name=log_path.name, folder=str(tmp_path))],
                            capture_output=True, text=True, timeout=300)
     assert child.returncode == -signal.SIGKILL
     log = Log(log_path)
