@@ -9,6 +9,35 @@ Each subclass also inherits the matching builtin so callers can keep catching ``
 
 from __future__ import annotations
 
+import difflib
+
+
+def closest(word: str, choices) -> str | None:
+    """The choice a user most likely meant by ``word``, or ``None`` rather than a far-fetched guess.
+
+    The same name in another case first, then the one ``word`` abbreviates (``ixx`` ->
+    ``ixx_kg_m2``), then the closest spelling (difflib ratio >= 0.6), then the longest choice
+    ``word`` starts with (``delay_s_roll`` -> ``delay_s``).
+    """
+    choices = [str(c) for c in choices]
+    same = [c for c in choices if c.lower() == word.lower()]
+    if same:
+        return same[0]
+    abbreviated = [c for c in choices if c.startswith(word)]
+    if len(word) >= 2 and abbreviated:
+        return min(abbreviated, key=len)
+    match = difflib.get_close_matches(word, choices, n=1, cutoff=0.6)
+    if match:
+        return match[0]
+    extended = [c for c in choices if len(c) >= 2 and word.startswith(c)]
+    return max(extended, key=len) if extended else None
+
+
+def nearest(word: str, choices) -> str:
+    """``" (did you mean 'x'?)"`` for :func:`closest`, or ``""``: the tail of an error message."""
+    match = closest(word, choices)
+    return f" (did you mean {match!r}?)" if match else ""
+
 
 class BenchError(Exception):
     """Base of every error the bench raises on purpose."""

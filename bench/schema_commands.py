@@ -8,15 +8,7 @@ from pathlib import Path
 
 import click
 
-#: kind -> (module, pydantic model)
-KINDS = {
-    "case": ("bench.cases.schema", "Case"),
-    "controller": ("bench.control.config", "ControllerFile"),
-    "model": ("bench.plants.cards", "ModelCard"),
-    "system": ("bench.cosim.yaml_system", "SystemFile"),
-    "specs": ("bench.cases.specs", "SpecTable"),
-    "vehicle": ("bench.vehicle", "VehicleParams"),
-}
+from bench.yamlio import FILE_KINDS as KINDS
 
 
 def schema_of(kind: str) -> dict:

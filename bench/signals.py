@@ -22,13 +22,12 @@ overflows the fits downstream (a hang in LAPACK, or a silent delay of 0).  A rec
 from __future__ import annotations
 
 import csv
-import difflib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from bench.errors import DataError
+from bench.errors import DataError, nearest
 
 #: largest |value| of a signal cell, and of a time cell [s] (see Decisions)
 MAX_ABS = 1e9
@@ -58,7 +57,7 @@ class Signals:
         try:
             return self.columns[name]
         except KeyError:
-            raise DataError(f"{self.source}: no signal {name!r}{_nearest(name, self.columns)}; "
+            raise DataError(f"{self.source}: no signal {name!r}{nearest(name, self.columns)}; "
                             f"available: {', '.join(self.columns)}") from None
 
     def values(self, name: str) -> np.ndarray:
@@ -66,11 +65,6 @@ class Signals:
 
     def time_of(self, name: str) -> np.ndarray:
         return self[name][0]
-
-
-def _nearest(word: str, choices) -> str:
-    m = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.5)
-    return f" (did you mean {m[0]!r}?)" if m else ""
 
 
 def _short(text: str) -> str:

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import os
 import re
+import subprocess
+from functools import lru_cache
 from pathlib import Path
 
 from bench.errors import ConfigError
@@ -69,6 +71,17 @@ def log_file(case_file: str | os.PathLike, suffix: str, *, name: str | None = No
     stem = name if name is not None else Path(case_file).stem
     check_name(stem, field=field, source=str(case_file))
     return log_dir(folder) / f"{stem}{suffix}"
+
+
+@lru_cache(maxsize=64)  # one git process per folder, not per case of a regression
+def git_revision(folder: str | os.PathLike) -> str | None:
+    """The short git revision of the repository holding ``folder`` (a workspace), if any."""
+    try:
+        out = subprocess.run(["git", "-C", str(folder), "rev-parse", "--short", "HEAD"],
+                             capture_output=True, text=True, timeout=5)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else None
 
 
 def check_name(name: str, *, field: str, source: str) -> str:

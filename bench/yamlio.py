@@ -22,7 +22,7 @@ huge or shared value.
 
 from __future__ import annotations
 
-import difflib
+import importlib
 import math
 import re
 import reprlib
@@ -32,7 +32,7 @@ from typing import Annotated, Any
 import yaml
 from pydantic import AfterValidator, Field
 
-from bench.errors import ConfigError, ValidationErrors
+from bench.errors import ConfigError, ValidationErrors, closest
 
 #: largest YAML text accepted [bytes]
 MAX_BYTES = 16 * 1024 * 1024
@@ -401,16 +401,6 @@ def _first_model(ann):
     return None
 
 
-def _nearest_key(key: str, valid: list[str]) -> str | None:
-    """The valid key the user most likely meant: one it abbreviates (``ixx`` -> ``ixx_kg_m2``),
-    else a close spelling; ``None`` rather than a far-fetched guess."""
-    prefixed = [v for v in valid if v.startswith(key) or key.startswith(v)]
-    if len(key) >= 2 and prefixed:
-        return min(prefixed, key=len)
-    match = difflib.get_close_matches(key, valid, n=1, cutoff=0.6)
-    return match[0] if match else None
-
-
 _SCALAR_TAGS = {"float", "int", "str", "bool", "none", "dict", "list", "tuple", "set"}
 #: error types that only say "this union branch is of another type"
 _BRANCH_MISMATCH = ("literal_error", "model_type", "dict_type", "list_type", "tuple_type",
@@ -468,7 +458,7 @@ def format_errors(exc, *, source: str, data: Any, model=None) -> list[str]:
         typ = err["type"]
         if typ == "extra_forbidden":
             valid = _fields_at(model, key) if model is not None else []
-            match = _nearest_key(str(key[-1]), valid)
+            match = closest(str(key[-1]), valid)
             hint = f" (did you mean {match!r}?)" if match else ""
             out.append(f"{where}: unknown key {path!r}{hint}")
         elif typ == "missing":
@@ -505,7 +495,7 @@ def validate(model, data: Any, *, source: str, lines_from: Any = None):
     except ValidationError as exc:
         problems = format_errors(exc, source=source, data=lines, model=model)
         unknown = sum(e["type"] == "extra_forbidden" and len(e["loc"]) == 1 for e in exc.errors())
-        kind = _other_kind(data, model) if unknown >= 3 else None
+        kind = other_kind(data, model) if unknown >= 3 else None
         if kind:
             problems.insert(0, f"{source}: every key is a key of a {kind} file: is this the wrong "
                                f"file? (`bench schema {kind}` describes that kind)")
@@ -536,14 +526,21 @@ def _non_finite(obj, loc: tuple):
             yield from _non_finite(v, loc + (i,))
 
 
-def _other_kind(data: dict, model) -> str | None:
+#: the bench file kinds: kind -> (module, pydantic model), named as strings (imported on use)
+FILE_KINDS = {
+    "case": ("bench.cases.schema", "Case"),
+    "controller": ("bench.control.config", "ControllerFile"),
+    "model": ("bench.plants.cards", "ModelCard"),
+    "system": ("bench.cosim.yaml_system", "SystemFile"),
+    "specs": ("bench.cases.specs", "SpecTable"),
+    "vehicle": ("bench.vehicle", "VehicleParams"),
+}
+
+
+def other_kind(data: dict, model) -> str | None:
     """The bench file kind whose top-level keys cover all of ``data``'s, other than ``model``."""
-    import importlib
-
-    from bench.schema_commands import KINDS
-
     keys = {k for k in data if isinstance(k, str)}
-    for kind, (module, attr) in KINDS.items():
+    for kind, (module, attr) in FILE_KINDS.items():
         try:
             other = getattr(importlib.import_module(module), attr)
         except (ImportError, AttributeError):

@@ -38,21 +38,13 @@ import numpy as np
 
 from bench.blocks.fmu_build import ensure_fmu, stepper_library
 from bench.cosim.block import Block, Port, StopSimulation
-from bench.cosim.system import nearest as closest
-from bench.errors import ConfigError, FMUError, NonFiniteError
+from bench.errors import ConfigError, FMUError, NonFiniteError, nearest
 from bench.fmi import apply_start, convert, instantiate, open_fmu, unit_of
 from bench.fmi.fast import PortCalls
 
 #: variable types carried as float64 signals (ports)
 NUMERIC_TYPES = {"Real", "Float32", "Float64", "Integer", "Enumeration", "Boolean", "Int8", "UInt8",
                  "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64"}
-
-
-def nearest(name: str, pool) -> str:
-    """``" (did you mean 'x'?)"``: a case-insensitive match first, else the closest spelling."""
-    pool = list(pool)
-    same = [p for p in pool if p.lower() == name.lower()]
-    return f" (did you mean {same[0]!r}?)" if same else closest(name, pool)
 
 
 def _close(a: float, b: float) -> bool:

@@ -260,11 +260,6 @@ def shipped_fmu(name: str) -> Path:
     return out if out.is_file() else build_fmu(src_dir, fmi_version=version, out=out)
 
 
-def build_all(src_dir: str | os.PathLike, *, fmi_versions=(2, 3), werror: bool = False) -> list[Path]:
-    """Build ``src_dir`` for each version in ``fmi_versions``; returns the archives."""
-    return [build_fmu(src_dir, fmi_version=v, werror=werror) for v in fmi_versions]
-
-
 _library_cache: dict[tuple[str, str], Path | None] = {}
 
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bench.blocks.registry import make_block
+from bench.cosim.registry import make_block
 from bench.cases.schema import Case, PlantSpec, resolve
 from bench.cases.stimulus import Schedule, StepEvent, reference_changes
 from bench.cosim.system import System

@@ -64,7 +64,7 @@ def run(case_file, as_json, no_record, output, check_only, log_dir):
     """Run CASE_FILE against its specs (exit 0 pass, 1 spec failure, 2 error)."""
     from bench.cases.runner import run_case
     from bench.cli import exit_with
-    from bench.errors import ConfigError, OutputError
+    from bench.errors import ConfigError
 
     if not Path(case_file).exists():
         raise ConfigError(f"{case_file}: case file not found")
@@ -121,7 +121,7 @@ def regress(target, junit, html_out, baseline, update_baseline, workers, schedul
     from bench.cases.scheduler import from_options
     from bench.cases.specs import load_spec_table
     from bench.cli import exit_with
-    from bench.errors import ConfigError
+    from bench.errors import ConfigError, OutputError
 
     scheduler = from_options(scheduler, tls_ca, tls_cert, tls_key)
     selected = rg.keyword_filter(keyword) if keyword is not None else None

@@ -35,28 +35,16 @@ def case_kind(path: Path) -> str:
     A file that cannot be read or parsed, or matches no kind, counts as a case (so its error is
     reported, not skipped).
     """
-    import importlib
-
     from bench.cases.schema import Case
-    from bench.schema_commands import KINDS
-    from bench.yamlio import load_yaml
+    from bench.yamlio import load_yaml, other_kind
 
     try:
         data = load_yaml(path)
     except ConfigError:
         return "case"
-    if not isinstance(data, dict):
+    if not isinstance(data, dict) or {k for k in data if isinstance(k, str)} <= set(Case.model_fields):
         return "case"
-    keys = {k for k in data if isinstance(k, str)}
-    if not keys or keys <= set(Case.model_fields):
-        return "case"
-    for kind, (module, attr) in KINDS.items():
-        if kind == "case":
-            continue
-        model = getattr(importlib.import_module(module), attr)
-        if keys <= set(model.model_fields):
-            return kind
-    return "case"
+    return other_kind(data, Case) or "case"
 
 
 def find_cases(target: str | Path, *, skipped: list | None = None) -> list[Path]:

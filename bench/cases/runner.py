@@ -6,8 +6,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
-from functools import lru_cache
 import sys
 import time
 from pathlib import Path
@@ -22,8 +20,8 @@ from bench.cases.result import CaseResult
 from bench.cases.schema import Case, load_case, resolve
 from bench.cases.specs import SpecRow, check, load_spec_table
 from bench.cosim.master import Master, Observer
-from bench.errors import ConfigError, SimulationError
-from bench.workspace import log_file, spec_table_file
+from bench.errors import ConfigError, SimulationError, nearest
+from bench.workspace import git_revision, log_file, spec_table_file
 
 
 def spec_row(case: Case, case_file) -> tuple[str, SpecRow]:
@@ -34,8 +32,6 @@ def spec_row(case: Case, case_file) -> tuple[str, SpecRow]:
     table_file = spec_table_file(case_file)
     table = load_spec_table(table_file)
     if case.specs not in table.rows:
-        from bench.cosim.system import nearest
-
         raise ConfigError(f"{case_file}: specs: no row {case.specs!r} in the spec table {table_file}"
                           f"{nearest(case.specs, table.rows)}; rows: {', '.join(table.rows)}")
     return case.specs, table.rows[case.specs]
@@ -64,17 +60,6 @@ class Progress(Observer):
 
     def finish(self, result):
         self.bar.stop()
-
-
-@lru_cache(maxsize=64)  # one git process per folder, not per case of a regression
-def _git_revision(folder: Path) -> str | None:
-    """The git revision of the repository holding ``folder`` (the case's), if any."""
-    try:
-        out = subprocess.run(["git", "-C", str(folder), "rev-parse", "--short", "HEAD"],
-                             capture_output=True, text=True, timeout=5)
-        return out.stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        return None
 
 
 def _log_name(case: Case) -> str | None:
@@ -212,7 +197,7 @@ def _recorder(path: Path, case: Case, case_file, built, master):
             attachments[f"controller/{ctrl.name}"] = ctrl
     metadata = {
         "case": case.name, "case_file": str(case_file), "bench_version": bench.__version__,
-        "git_revision": _git_revision(Path(case_file).resolve().parent) or "unknown", "seed": str(case.sensors.seed),
+        "git_revision": git_revision(Path(case_file).resolve().parent) or "unknown", "seed": str(case.sensors.seed),
         "parameters": built.vehicle.model_dump_json(), "step_s": repr(case.step_s),
         "metric_definition_version": DEFINITION_VERSION,
     }

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.cases.schema import Case, Dispersion, load_case
-from bench.errors import ConfigError
+from bench.errors import ConfigError, nearest
 
 DEFAULT_DISPERSIONS = {
     "ixx_kg_m2": Dispersion(uniform_rel=0.2),
@@ -163,8 +163,6 @@ def sweep(case_file: str | Path, *, samples: int, seed: int = 0, workers: int = 
     nominal = nominal_values(case, case_file)
     unknown = sorted(set(disp) - set(nominal))
     if unknown:
-        from bench.cosim.system import nearest
-
         raise ConfigError(f"{case_file}: cannot disperse {unknown[0]!r}{nearest(unknown[0], nominal)}; "
                           f"known: {', '.join(sorted(nominal))}")
     seeds = [seed * 1_000_003 + i for i in range(samples)]

@@ -8,11 +8,10 @@ ticks, algebraic loops) before anything runs.
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass, field
 
 from bench.cosim.block import Block
-from bench.errors import AlgebraicLoopError, ValidationErrors
+from bench.errors import AlgebraicLoopError, ValidationErrors, nearest
 
 
 @dataclass(frozen=True)
@@ -40,12 +39,6 @@ def split_address(address: str) -> tuple[str, str]:
     if not sep or not block or not port:
         raise ValueError(f"expected 'block.port', got {address!r}")
     return block, port
-
-
-def nearest(word: str, choices) -> str:
-    """``" (did you mean 'x'?)"`` for the closest choice, or ``""``."""
-    match = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.5)
-    return f" (did you mean {match[0]!r}?)" if match else ""
 
 
 @dataclass

@@ -13,7 +13,7 @@ Format (see the annotated ``testcases/systems/example.yaml``)::
       - ref.y -> lag.u                                 # "src.port -> dst.port"
       - [lag.y, ctrl.u]                                # or a [src, dst] pair
 
-``kind`` is a name from :data:`bench.blocks.registry.KINDS`; ``params`` are the block class's
+``kind`` is a name from :data:`bench.cosim.registry.KINDS`; ``params`` are the block class's
 keyword arguments.  A relative path in a parameter named ``path`` or ending in ``_path`` or
 ``_file`` is taken relative to the YAML file's folder when the file exists there (else as
 written, relative to the working directory).
@@ -34,7 +34,9 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError
 
-from bench.cosim.system import System, nearest, period_ticks_for
+from bench.cosim.registry import block_class
+from bench.cosim.system import System, period_ticks_for
+from bench.errors import nearest
 from bench.errors import BenchError, ConfigError, ValidationErrors
 from bench.yamlio import LocDict, LocList, format_errors, load_yaml
 
@@ -46,7 +48,7 @@ class _Strict(BaseModel):
 class BlockSpec(_Strict):
     """One block: its kind, constructor parameters and optional rate."""
 
-    kind: str = Field(description="block kind (bench.blocks.registry.KINDS)")
+    kind: str = Field(description="block kind (bench.cosim.registry.KINDS)")
     params: dict[str, Any] = Field(default_factory=dict, description="constructor keyword arguments")
     rate_hz: PositiveFloat | None = Field(
         None, description="update rate [Hz]; 1/(rate_hz*step_s) must be a whole number of ticks")
@@ -260,8 +262,6 @@ def _check_half(system: System, src: str, dst: str, failed: set[str], covered: s
 def _build_block(name: str, spec: BlockSpec, raw, *, where: str, source: str,
                  base_dir) -> tuple[object | None, list[str]]:
     """Check the parameters of one block against its class and build it; (block, problems)."""
-    from bench.blocks.registry import block_class
-
     try:
         cls = block_class(spec.kind)
     except ConfigError as exc:

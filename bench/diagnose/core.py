@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.cosim.system import nearest
+from bench.errors import nearest
 from bench.diagnose import locate
 from bench.diagnose.fit import coordinates
 from bench.diagnose.replay import Record, Replay, noise_sigma, prepare_record

@@ -353,7 +353,7 @@ def open_port(spec: str, baud: int) -> FdPort:
 def make_plant(kind: str = "quadrotor", params: dict | None = None):
     """The rig's plant from the block registry (default: the paper's quadrotor on the roll rig,
     driven by motor commands)."""
-    from bench.blocks.registry import make_block
+    from bench.cosim.registry import make_block
 
     p = dict(params or {})
     if kind == "quadrotor":

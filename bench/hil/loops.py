@@ -20,7 +20,7 @@ def pd_roll_system(bridge, *, rate_hz: float, step_deg: float = 10.0, step_time_
                    kp: float = 0.25, kd: float = 0.06, hover: float | None = None):
     """A :class:`~bench.cosim.system.System` at ``1 / rate_hz`` with ``bridge`` as ``plant``.
     """
-    from bench.blocks.registry import make_block
+    from bench.cosim.registry import make_block
     from bench.cosim.system import System
     from bench.vehicle import load_vehicle
 

@@ -14,7 +14,7 @@ A card is YAML (``bench schema model`` writes its JSON Schema from :class:`Model
 
 ``state_space`` takes ``A, B, C, D`` (single input; ``output`` may list one name per row of C).
 ``fmu`` names an FMU file (relative to the card) and ``python`` a registered plant kind
-(``bench.blocks.registry``), each with ``parameters`` and the ``input``/``output`` variables.
+(``bench.cosim.registry``), each with ``parameters`` and the ``input``/``output`` variables.
 
 :func:`card_block` turns a card into a bench :class:`~bench.cosim.block.Block`, so test cases
 can use a card as their plant.
@@ -29,7 +29,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, field_validator, model_validator
 
-from bench.blocks.registry import make_block
+from bench.cosim.registry import make_block
 from bench.errors import ConfigError
 from bench.plants import lti
 from bench.plants.card_block import CardBlock

@@ -18,6 +18,7 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
+from bench.errors import ConfigError, nearest
 from bench.plants.quadrotor import DISTURBANCE_INPUTS, OUTPUTS
 from bench.resources import shipped
 
@@ -259,7 +260,6 @@ def fmu_start(vehicle=None, *, rig: str = "free", input_mode: str = "commands", 
     dict
         Variable name -> value, for :class:`bench.blocks.fmu.FMUBlock` ``start=``.
     """
-    from bench.errors import ConfigError
     from bench.plants.quadrotor import INPUT_MODES, RIGS, resolve_vehicle
 
     v = resolve_vehicle(vehicle)
@@ -285,8 +285,6 @@ def fmu_start(vehicle=None, *, rig: str = "free", input_mode: str = "commands", 
     names = {var.name for var in variables(v) if var.causality == "parameter"}
     for key, value in initial.items():
         if key not in names:
-            from bench.cosim.system import nearest
-
             raise ConfigError(f"unknown quadrotor FMU parameter {key!r}{nearest(key, names)}")
         start[key] = float(value)
     return start

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import orjson
 
-from bench.cosim.system import nearest
+from bench.errors import nearest
 from bench.errors import DataError
 from bench.recording import paths
 from bench.recording.mcapfile import EVENTS_TOPIC, METRICS_TOPIC, MSG_HEAD_SIZE, VEHICLE_TOPIC

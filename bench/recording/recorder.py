@@ -21,19 +21,18 @@ wall clock when the tick's outputs were seen; ``t_ns`` in the message stays the 
 from __future__ import annotations
 
 import operator
-import subprocess
 import time
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 import orjson
 
 from bench.cosim.master import Observer
-from bench.errors import ConfigError, DataError
+from bench.errors import ConfigError, DataError, nearest
 from bench.recording import foxglove as fx
 from bench.recording import mcapfile as fmt
 from bench.recording.mcapfile import MSG_HEAD_SIZE, ChunkWriter, message_head, message_heads
+from bench.workspace import git_revision
 
 PROFILE = ""  # JSON messages with jsonschema schemas need no MCAP profile
 _NUM = orjson.OPT_SERIALIZE_NUMPY
@@ -111,16 +110,6 @@ def _resolved_units(master) -> dict[tuple[str, str], str]:
         return unit(*src, depth + 1) if src else u
 
     return {(b.name, p.name): unit(b.name, p.name) for b in master.order for p in b.outputs}
-
-
-@lru_cache(maxsize=1)  # one git process per process, not per recording
-def _git_revision() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
-                             capture_output=True, text=True, timeout=5)
-        return out.stdout.strip() if out.returncode == 0 else ""
-    except (OSError, subprocess.SubprocessError):
-        return ""
 
 
 def _metadata_strings(data: dict) -> dict[str, str]:
@@ -221,7 +210,7 @@ class Recorder(Observer):
         from importlib.metadata import version
 
         self._w.start(profile=PROFILE, library=f"bench/{version('bench')} mcap-python/{version('mcap')}")
-        meta = {"bench_version": version("bench"), "git_revision": _git_revision()}
+        meta = {"bench_version": version("bench"), "git_revision": git_revision(Path.cwd()) or ""}
         meta.update(metadata or {})
         self._w.add_metadata("bench", _metadata_strings(meta))
         for name, content in (attachments or {}).items():
@@ -311,8 +300,6 @@ class Recorder(Observer):
                 est_tick_bytes += (len(ch.template) + 22 * (len(ports) + 2) + MSG_HEAD_SIZE) / every
         unknown = sorted(set(self.decimation) - set(known))
         if unknown:
-            from bench.cosim.system import nearest
-
             raise ConfigError(f"recorder decimation: unknown topic {unknown[0]!r}"
                               f"{nearest(unknown[0], known)}; topics: {', '.join(known)}")
         meta = {"step_s": repr(h), "blocks": fmt.dumps([b.describe() for b in master.order]).decode()}

@@ -15,8 +15,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from bench.errors import ConfigError, DataError
+
+if TYPE_CHECKING:  # numpy is imported where the arrays are made (fast --help)
+    import numpy as np
 
 #: Table 2 defaults per kind: (mean, amplitude)
 TABLE2 = {"chirp": (0.5, 0.1), "square-chirp": (0.49, 0.0725)}

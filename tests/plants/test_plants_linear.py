@@ -6,7 +6,7 @@ import control
 import numpy as np
 import pytest
 
-from bench.blocks.registry import make_block
+from bench.cosim.registry import make_block
 from bench.cosim.block import Block, Port
 from bench.cosim.master import simulate
 from bench.cosim.system import System

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from plants_support import FMUPlant, PyPlant
 
-from bench.blocks.registry import make_block
+from bench.cosim.registry import make_block
 from bench.cosim.block import Block, Port
 from bench.cosim.master import simulate
 from bench.cosim.system import System

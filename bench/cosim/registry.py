@@ -3,6 +3,12 @@
 A new block kind is one module in ``bench/blocks/`` (or its area's folder), one line here and one
 test file.  Blocks are built as ``cls(name, **params)``; the constructor's keyword arguments *are*
 the YAML parameters, so an unknown parameter is reported with the nearest valid one.
+
+Decisions
+---------
+The registry lives in the simulation core and names every kind's module as a string: the YAML
+system loader (:mod:`bench.cosim.yaml_system`) turns a kind into a class without importing the
+layers above it, and a kind's module is imported only when a file uses it.
 """
 
 from __future__ import annotations
@@ -10,7 +16,7 @@ from __future__ import annotations
 import importlib
 import inspect
 
-from bench.errors import ConfigError
+from bench.errors import ConfigError, nearest
 
 #: kind -> (module, class name)
 KINDS: dict[str, tuple[str, str]] = {
@@ -56,8 +62,6 @@ def block_class(kind: str):
     ConfigError
         For an unknown kind (with the nearest known one) or a kind whose module is missing.
     """
-    from bench.cosim.system import nearest
-
     if kind not in KINDS:
         raise ConfigError(f"unknown block kind {kind!r}{nearest(kind, KINDS)}; "
                           f"known kinds: {', '.join(sorted(KINDS))}")
@@ -75,8 +79,6 @@ def make_block(kind: str, name: str, params: dict | None = None, *, where: str =
     Unknown or missing parameters raise :class:`ConfigError` naming ``where`` (file:line), the
     parameter and the nearest valid name.
     """
-    from bench.cosim.system import nearest
-
     cls = block_class(kind)
     params = dict(params or {})
     loc = f"{where}: " if where else ""
