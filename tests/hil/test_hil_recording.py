@@ -81,7 +81,7 @@ def test_the_gate_holds_the_writer_while_the_loop_works():
 def test_a_background_recorder_records_every_tick_with_its_wall_time(tmp_path):
     from bench.cosim.master import Master
     from bench.cosim.system import System
-    from bench.blocks.registry import make_block
+    from bench.cosim.registry import make_block
 
     s = System(step_s=0.01)
     s.add(make_block("step", "ref", {"time_s": 0.05, "final": 1.0}))
