@@ -89,3 +89,21 @@ def test_a_twin_is_a_different_flight_of_the_same_spec():
     a, b = (simulate(x) for x in short)
     assert not np.array_equal(a.columns["ref_phi"], b.columns["ref_phi"]) or \
         not np.array_equal(a.columns["p"], b.columns["p"])
+
+
+def test_command_line_writes_twins_and_their_answers(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[2]
+    out = tmp_path / "t"
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.vehicletruth", "--dev", "3", "--only", "tie",
+                           "--out", str(out)], cwd=root, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    exp = json.loads((out / "expect.json").read_text())
+    assert sorted(exp) == [f"dev3_{s.name}" for s, _ in CONCEALED if s.category == "tie"]
+    for name, e in exp.items():
+        assert e["kind"] == "tie" and (out / f"{name}.csv").exists() and (out / f"{name}.json").exists()
+    bad = subprocess.run([sys.executable, "-m", "benchmarks.vehicletruth", "--dev", "1", "--only", "nope",
+                          "--out", str(out)], cwd=root, capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "no category 'nope'" in bad.stderr and "Traceback" not in bad.stderr
