@@ -30,11 +30,22 @@ viscous damping on stands).  Physics deliberately *not* in the catalogue (``spec
 a bent motor mount, ground effect, flexing propellers, an IMU board mode, wind gusts, rotor inertia
 (gyroscopic and spin-up torques), unequal roll/pitch inertia.
 
-**The concealed set** (``concealed.py``; see its docstring for the freeze time and how to add a
-set): clean multi-axis flights, each vehicle-level effect on a full flight, single-axis effects on
-a flight axis, two-effect combinations, records that by construction cannot separate two stories
-(expected tie), out-of-catalogue physics (expected ``unexplained`` or an acceptable nearest
-entry), and test-stand records.  ``dev_twins(k)`` gives the same specs with seeds + k * 100000.
+**The concealed set** (``concealed.py``), frozen 2026-12-18 08:31 UTC before any diagnosis ran
+on it: 101 records, ``spec.category`` one of ``clean`` (22 multi-axis flights: steps, chirps,
+mixed, gentle; 100-500 Hz; degree and radian mode; axis or motor commands; 40-90 s), ``vehicle``
+(34: every vehicle-level effect on a full flight, several magnitudes), ``axis`` (15: single-axis
+input-side effects on a flight axis), ``two_effects`` (8), ``tie`` (3: records that by
+construction cannot separate the truth from ``expect.alternatives``), ``ooc`` (7: physics not in
+the catalogue; right is ``unexplained`` or only entries in ``expect.alternatives``) and ``stand``
+(12 test-stand records, 5 clean).  ``dev_twins(k)`` gives the same specs with seeds + k * 100000
+(names ``dev<k>_vt...``): tune on those only.  ``python -m benchmarks.vehicletruth --dev K --out
+DIR`` writes twins with their ``expect.json``.
+
+**Adding a set**: never edit a frozen entry, its seed, or anything in the simulator that moves a
+frozen record (``tests/vehicletruth/test_frozen.py`` compares every record with its fingerprint
+from the freeze).  Append a new tuple in ``concealed.py`` with fresh seeds and opaque names,
+write its freeze time (UTC) there before any diagnosis runs on it, add its fingerprints, and
+score it separately.
 """
 
 from .concealed import CONCEALED, dev_twins

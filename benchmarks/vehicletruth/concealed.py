@@ -20,7 +20,8 @@ twin k uses seed + k * 100000 and the name prefix ``dev<k>_``.
 
 How to add a set: never edit a frozen entry or its seed.  Append a new tuple (``CONCEALED_2 =
 ...``) with fresh seeds, freeze it by writing its UTC time here before any diagnosis runs on it,
-and score it separately.
+add its fingerprints beside ``tests/vehicletruth/concealed_fingerprint.json``, and score it
+separately.
 """
 
 from __future__ import annotations

@@ -28,6 +28,10 @@ Decisions
   its own steady thrust, the integrators at zero): the controller has trimmed the vehicle, as a
   pilot would before a test, and a bias does not begin with a half-radian swing.  A thrust drift
   counts its time from the record's start (gain 1 there, 1 - 5 rate during the settle).
+* The delayed commands are read at each RK4 step's midpoint: a delay is resolved to 0.25 ms.
+* Not modelled (the paper's model has none): translational aerodynamic drag, a position loop (the
+  vehicle drifts horizontally; nothing logged measures position), ground contact.  Wind gusts act
+  as a coloured-noise force and torque in body axes.
 """
 
 from __future__ import annotations
@@ -42,7 +46,7 @@ from .controller import FlightController
 from .kernel import OUTPUTS as K_OUTPUTS, P_INDEX, X_INDEX, Kernel
 from .record import Record
 from .references import open_loop_command, references
-from .spec import AXES, ROT_AXES, FlightSpec, effect_items
+from .spec import AXES, CATALOGUE, ROT_AXES, FlightSpec, effect_items
 
 H = 0.0005                 # RK4 step [s]
 FUSION_WC_RP = 1.0         # rad/s, roll/pitch correction of the fusion by gravity (ours)
@@ -54,6 +58,11 @@ _FREE = {"flight": (1, 1, 1, 1, 1, 1), "stand_roll": (0, 0, 0, 1, 0, 0),
          "stand_altitude": (0, 0, 1, 0, 0, 0)}
 _STAND_LOOP = {"stand_roll": "roll", "stand_pitch": "pitch", "stand_yaw": "yaw",
                "stand_altitude": "altitude"}
+#: single-axis effects -> the kernel's per-axis parameter (value: the effect's second key)
+_AXIS_PARAM = {"actuator_lag": "ILAG", "saturation": "ISAT", "rate_limit": "IRATE", "deadzone": "IDEAD",
+               "input_bias": "IBIAS", "gain_error": "IGAIN", "backlash": "IBACK",
+               "viscous_damping": "VISC", "coulomb_friction": "COUL"}
+_PER_INERTIA = ("viscous_damping", "coulomb_friction")   # indexed by rotational axis
 _AXIS_CMD = {"collective": "f_t_cmd", "roll": "tau_x_cmd", "pitch": "tau_y_cmd", "yaw": "tau_z_cmd"}
 
 
@@ -116,7 +125,9 @@ def vehicle_params(spec: FlightSpec, rng: np.random.Generator) -> tuple[np.ndarr
     for name, p in effect_items(spec.effects):
         ax = AXES.index(p["axis"]) if "axis" in p and p["axis"] in AXES else None
         rot = ROT_AXES.index(p["axis"]) if "axis" in p and p["axis"] in ROT_AXES else None
-        if name == "motor_efficiency":
+        if name in _AXIS_PARAM:   # single-axis effects: one value on one axis
+            put(_AXIS_PARAM[name], p[CATALOGUE[name][1]], rot if name in _PER_INERTIA else ax)
+        elif name == "motor_efficiency":
             put("EFF", p["efficiency"], p["motor"] - 1)
         elif name == "cg_offset":
             put("CGX", p["x_m"])
@@ -144,24 +155,6 @@ def vehicle_params(spec: FlightSpec, rng: np.random.Generator) -> tuple[np.ndarr
             steps[p["output"]] = p["step"]
         elif name == "sensor_lag":
             put("LAG", p["cutoff_rad_s"], K_OUTPUTS.index(p["output"]))
-        elif name == "actuator_lag":
-            put("ILAG", p["cutoff_rad_s"], ax)
-        elif name == "saturation":
-            put("ISAT", p["limit"], ax)
-        elif name == "rate_limit":
-            put("IRATE", p["rate_per_s"], ax)
-        elif name == "deadzone":
-            put("IDEAD", p["width"], ax)
-        elif name == "input_bias":
-            put("IBIAS", p["bias"], ax)
-        elif name == "gain_error":
-            put("IGAIN", p["factor"], ax)
-        elif name == "viscous_damping":
-            put("VISC", p["coefficient"], rot)
-        elif name == "coulomb_friction":
-            put("COUL", p["level"], rot)
-        elif name == "backlash":
-            put("IBACK", p["width"], ax)
         elif name == "bent_motor_mount":
             put("TILT_MOTOR", float(p["motor"] - 1))
             put("TILT", p["tilt_rad"])

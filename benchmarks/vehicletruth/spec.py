@@ -23,6 +23,7 @@ Decisions
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -150,7 +151,6 @@ class Sensors:
 
     def steps(self) -> dict[str, float]:
         """The device's output resolution per column (BNO055 units, protocols notes)."""
-        import math
         ang = math.radians(1 / 16) if self.mode == "deg" else 1 / 900
         return {"phi": ang, "theta": ang, "psi": ang, "p": ang, "q": ang, "r": ang,
                 "acc_x": 0.01, "acc_y": 0.01, "acc_z": 0.01, "height": 0.001}

@@ -105,12 +105,12 @@ def test_euler_kinematics_at_a_tilted_attitude():
     st = {"PHI": phi, "THETA": th, "P": p, "Q": q, "R": r}
     res = open_loop(_spec(), u, state=st)
     dt = res["time"][1]
-    # first-order rates from one 2 ms tick, central-difference free: compare to 1e-3 relative
+    # rates from one 2 ms tick (no torque acts; the rates barely change over it)
     d = (res["state"][1] - res["state"][0]) / dt
     s, c, t = math.sin(phi), math.cos(phi), math.tan(th)
-    assert d[X_INDEX["PHI"]] == pytest.approx(p + s * t * q + c * t * r, rel=2e-2)
-    assert d[X_INDEX["THETA"]] == pytest.approx(c * q - s * r, rel=2e-2)
-    assert d[X_INDEX["PSI"]] == pytest.approx((s * q + c * r) / math.cos(th), rel=2e-2)
+    assert d[X_INDEX["PHI"]] == pytest.approx(p + s * t * q + c * t * r, rel=5e-3)
+    assert d[X_INDEX["THETA"]] == pytest.approx(c * q - s * r, rel=5e-3)
+    assert d[X_INDEX["PSI"]] == pytest.approx((s * q + c * r) / math.cos(th), rel=5e-3)
 
 
 def test_mixing_clamps_each_motor_to_unit_range():
