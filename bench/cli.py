@@ -17,6 +17,7 @@ import os
 import signal
 import sys
 import threading
+import warnings
 
 import click
 
@@ -93,6 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     """Run the CLI; turn bench errors into one line and exit code 2."""
     from bench.errors import BenchError
 
+    # numerical libraries warn on stderr about overflow/invalid values that bench checks itself
+    # (a non-finite result is an error naming the block or the fit): no second stderr line
+    warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"(numpy|scipy|control)\b")
     if hasattr(signal, "SIGXFSZ") and threading.current_thread() is threading.main_thread():
         # a file size limit (ulimit -f) then fails the write with EFBIG, which the recorder
         # reports in one line, instead of killing the process with a core dump

@@ -20,6 +20,10 @@ from bench.blocks.params import number
 from bench.cosim.block import Block, Port
 from bench.errors import ConfigError
 
+#: longest delay [s] and most periods a delay block holds (ours: an hour; a ring buffer of ten
+#: million samples is 80 MB)
+MAX_DELAY_S = 3600.0
+MAX_DELAY_TICKS = 10_000_000
 #: how close ``delay_s / period_s`` must be to a whole number (docs/design.md)
 TICK_TOLERANCE = 1e-9
 
@@ -44,7 +48,7 @@ class Delay(Block):
 
     def __init__(self, name: str, *, delay_s: float, initial: float = 0.0,
                  interpolate: bool = False, period_ticks: int = 1):
-        d = number("delay_s", delay_s, nonneg=True)
+        d = number("delay_s", delay_s, nonneg=True, high=MAX_DELAY_S)
         super().__init__(name, period_ticks=period_ticks)
         self.delay_s = d
         self.initial = number("initial", initial)
@@ -59,6 +63,9 @@ class Delay(Block):
     def bind(self, period_s: float) -> list[str]:
         problems = super().bind(period_s)
         ticks = self.delay_s / period_s
+        if ticks > MAX_DELAY_TICKS:  # the ring buffer holds one sample per period
+            return problems + [f"delay_s = {self.delay_s:g} s is {ticks:.3g} periods of "
+                               f"{period_s:g} s; at most {MAX_DELAY_TICKS:,}"]
         n = round(ticks)
         if abs(ticks - n) <= TICK_TOLERANCE:
             self.n, self.frac = int(n), 0.0

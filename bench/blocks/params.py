@@ -13,13 +13,16 @@ from bench.yamlio import describe
 
 
 def number(name: str, value, *, positive: bool = False, nonneg: bool = False,
-           allow_inf: bool = False) -> float:
-    """``value`` as a float, or :class:`ConfigError` ``"name: expected ..., got ..."``."""
+           allow_inf: bool = False, high: float | None = None) -> float:
+    """``value`` as a float, or :class:`ConfigError` ``"name: expected ..., got ..."``.
+
+    ``high``: the largest value accepted (a documented physical range, e.g. 3600 s for a delay).
+    """
     if isinstance(value, bool):
         raise ConfigError(f"{name}: expected a number, got {describe(value)}")
     try:
         v = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ConfigError(f"{name}: expected a number, got {describe(value)}") from None
     if math.isnan(v) or (math.isinf(v) and not allow_inf):
         raise ConfigError(f"{name}: expected a finite number, got {describe(value)}")
@@ -27,6 +30,8 @@ def number(name: str, value, *, positive: bool = False, nonneg: bool = False,
         raise ConfigError(f"{name}: expected a number > 0, got {describe(value)}")
     if nonneg and not v >= 0:
         raise ConfigError(f"{name}: expected a number >= 0, got {describe(value)}")
+    if high is not None and v > high:
+        raise ConfigError(f"{name}: expected a number <= {high:g}, got {describe(value)}")
     return v
 
 

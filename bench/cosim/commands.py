@@ -94,7 +94,7 @@ def sim(system_file, output, stop_time, as_json, no_progress):
       bench sim testcases/systems/example.yaml -o example.csv --stop-time 2
     """
     from bench.cosim.master import Master
-    from bench.cosim.yaml_system import load_system
+    from bench.cosim.yaml_system import check_run_length, load_system
     from bench.errors import ConfigError
 
     if as_json and not output:
@@ -103,8 +103,8 @@ def sim(system_file, output, stop_time, as_json, no_progress):
     T = stop_time if stop_time is not None else system.metadata.get("stop_time_s")
     if T is None:
         raise ConfigError(f"{system_file}: no run length: give --stop-time T or stop_time_s in the file")
-    if T <= 0:
-        raise ConfigError(f"--stop-time: expected a time > 0 s, got {T:g}")
+    T = check_run_length(T, system.step_s, what="--stop-time" if stop_time is not None
+                         else f"{system_file}: stop_time_s")
     master = Master(system)
     n_ticks = round(T / system.step_s)
     observers = []

@@ -32,17 +32,17 @@ import re
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from bench.cosim.registry import block_class
 from bench.cosim.system import System, period_ticks_for
 from bench.errors import nearest
 from bench.errors import BenchError, ConfigError, ValidationErrors
-from bench.yamlio import LocDict, LocList, format_errors, load_yaml
+from bench.yamlio import LocDict, LocList, bounded, format_errors, load_yaml
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class BlockSpec(_Strict):
@@ -50,17 +50,36 @@ class BlockSpec(_Strict):
 
     kind: str = Field(description="block kind (bench.cosim.registry.KINDS)")
     params: dict[str, Any] = Field(default_factory=dict, description="constructor keyword arguments")
-    rate_hz: PositiveFloat | None = Field(
+    rate_hz: bounded(0.0, 1e6, "Hz", low_open=True) | None = Field(
         None, description="update rate [Hz]; 1/(rate_hz*step_s) must be a whole number of ticks")
     description: str = ""
+
+
+#: longest run [s] and most master steps of a system run (ours; as a test case's, see
+#: bench.cases.schema: the history of ten million steps of a few signals fits in memory)
+MAX_RUN_S = 1e6
+MAX_STEPS = 10_000_000
+
+
+def check_run_length(stop_time_s: float, step_s: float, *, what: str = "stop time") -> float:
+    """``stop_time_s`` if it is a finite positive time of at most :data:`MAX_STEPS` steps of
+    ``step_s``, else :class:`ConfigError` naming ``what`` (``--stop-time``, ``stop_time_s``)."""
+    from bench.yamlio import in_range
+
+    t = in_range(what, stop_time_s, 0.0, MAX_RUN_S, unit="s", low_open=True)
+    if t / step_s > MAX_STEPS:
+        raise ConfigError(f"{what}: {t:g} s is {t / step_s:.3g} steps of {step_s:g} s; at most "
+                          f"{MAX_STEPS:,} per run")
+    return t
 
 
 class SystemFile(_Strict):
     """A system YAML file (``bench sim``; embedded by test cases)."""
 
     description: str = ""
-    step_s: PositiveFloat = Field(description="master communication step h [s]")
-    stop_time_s: PositiveFloat | None = Field(None, description="default run length [s]")
+    step_s: bounded(1e-6, 1.0, "s") = Field(description="master communication step h [s]")
+    stop_time_s: bounded(0.0, MAX_RUN_S, "s", low_open=True) | None = Field(
+        None, description="default run length [s]")
     blocks: dict[str, BlockSpec] = Field(description="block name -> block")
     connections: list[str | tuple[str, str]] = Field(
         default_factory=list, description="'src.port -> dst.port' strings or [src, dst] pairs")
@@ -222,7 +241,7 @@ class _ItemsOwnErrors:
 
 
 def _valid(step) -> bool:
-    return isinstance(step, (int, float)) and not isinstance(step, bool) and step > 0
+    return isinstance(step, (int, float)) and not isinstance(step, bool) and 1e-6 <= step <= 1.0
 
 
 def _parse_connection(item) -> tuple[str, str] | None:

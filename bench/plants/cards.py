@@ -227,7 +227,16 @@ def card_block(name: str, card_or_path: ModelCard | str | Path):
     """
     card = card_or_path if isinstance(card_or_path, ModelCard) else load_card(card_or_path)
     if card.kind in ("transfer_function", "state_space"):
-        return CardBlock(name, card)
+        try:
+            return CardBlock(name, card)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            if isinstance(exc, ConfigError):
+                raise
+            # a card that validates but has no usable model (ragged D, a gain without poles and
+            # an effect on its state, ...): one line, not a traceback (issue 14)
+            where = f"{card._path}: " if card._path else ""
+            raise ConfigError(f"{where}model card {card.name!r}: cannot build its {card.kind} "
+                              f"model: {' '.join(str(exc).split())[:160]}") from None
     if card.effects:
         raise ConfigError(f"model card {card.name!r}: effects on {card.kind} cards cannot be "
                           f"simulated as a block yet; use a transfer_function/state_space card")

@@ -113,7 +113,7 @@ def test_schema_type_errors_and_semantic_errors_come_together(tmp_path):
         load_system(p)
     text = "\n".join(exc.value.problems)
     f = str(p)
-    assert f"{f}:1: step_s:" in text and "greater than 0" in text
+    assert f"{f}:1: step_s:" in text and "expected a number >= 1e-06 and <= 1 s" in text
     assert f"{f}:3: blocks.a.rate_hz:" in text
     assert f"{f}:4: block 'b' (gain): missing parameter 'k'" in text
     assert f"{f}:5: block 'c' (saturation): expected lower <= upper" in text

@@ -5,6 +5,7 @@ expanded value; 1.9 GB after 25 s); ``lq.Q`` with inf, ``delay_s: 1e308`` and a 
 ``controller:`` gave tracebacks.
 """
 
+import pytest
 import yaml
 from fuzz_inputs import ROOT, base_case, write_yaml
 from fuzz_harness import assert_clean_error, run_bench
@@ -128,3 +129,30 @@ def test_bounded_types_document_their_range_in_the_schema(bench, tmp_path):
     assert out.code == 0, out
     mass = json.loads((tmp_path / "v.json").read_text())["properties"]["mass_kg"]
     assert (mass["minimum"], mass["maximum"], mass["unit"]) == (0.001, 1000.0, "kg")
+
+
+def _system(tmp_path, old: str, new: str):
+    text = (ROOT / "testcases" / "systems" / "example.yaml").read_text()
+    assert old in text
+    p = tmp_path / "system.yaml"
+    p.write_text(text.replace(old, new))
+    return p
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ("step_s: 0.001 ", "step_s: 1e-300 ", "step_s: expected a number >= 1e-06 and <= 1 s"),
+    ("delay_s: 0.06}", "delay_s: 1e308}", "delay_s: expected a number <= 3600, got 1e+308"),
+    ("stop_time_s: 5.0 ", "stop_time_s: 1e308 ", "stop_time_s: expected a number > 0 and <= 1e+06"),
+    ("stop_time_s: 5.0 ", "stop_time_s: 50000 ", "5e+07 steps of 0.001 s; at most 10,000,000"),
+])
+def test_system_numbers_that_overflowed_the_master(bench, tmp_path, old, new, message):
+    # before: OverflowError tracebacks (exit 1) from the delay buffer and the tick count
+    p = _system(tmp_path, old, new)
+    assert message in assert_clean_error(bench(["sim", p, "-o", tmp_path / "o.csv"]), names=p)
+
+
+@pytest.mark.parametrize("value", ["1e308", "-1", "nan"])
+def test_sim_stop_time_option_is_checked(bench, tmp_path, value):
+    p = _system(tmp_path, "stop_time_s: 5.0 ", "stop_time_s: 5.0 ")
+    line = assert_clean_error(bench(["sim", p, "-o", tmp_path / "o.csv", "--stop-time", value]))
+    assert "--stop-time: expected a number > 0 and <= 1e+06 s" in line
