@@ -43,7 +43,8 @@ import numpy as np
 from bench.vehicle import load_vehicle
 
 from .controller import FlightController
-from .kernel import OUTPUTS as K_OUTPUTS, P_INDEX, X_INDEX, Kernel
+from .kernel import OUTPUTS as K_OUTPUTS
+from .kernel import P_INDEX, X_INDEX, Kernel
 from .record import Record
 from .references import open_loop_command, references
 from .spec import AXES, CATALOGUE, ROT_AXES, FlightSpec, effect_items

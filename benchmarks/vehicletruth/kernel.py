@@ -33,7 +33,8 @@ _SOURCE = Path(__file__).with_name("kernel.c")
 PARAMS = (
     ("H", 1), ("TC", 1), ("MASS", 1), ("G", 1), ("IXX", 1), ("IYY", 1), ("IZZ", 1), ("ARM", 1),
     ("BT", 1), ("BD", 1), ("KT", 1), ("WM", 4), ("EFF", 4), ("DELAY", 4), ("U0", 4),
-    ("DRIFT", 1), ("DRIFT_T0", 1), ("CGX", 1), ("CGY", 1), ("DLIN", 3), ("DQUAD", 3), ("VISC", 3), ("COUL", 3),
+    ("DRIFT", 1), ("DRIFT_T0", 1), ("CGX", 1), ("CGY", 1), ("DLIN", 3), ("DQUAD", 3), ("VISC", 3),
+    ("COUL", 3),
     ("IGAIN", 4), ("IBIAS", 4), ("IDEAD", 4), ("IBACK", 4), ("ILAG", 4), ("IRATE", 4),
     ("ISAT", 4),
     ("MOUNT_ON", 1), ("MOUNT", 9), ("GBIAS", 3), ("ABIAS", 3), ("FWC_RP", 1), ("FWC_Y", 1),

@@ -5,8 +5,15 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks.vehicletruth import (CONCEALED, Expect, FlightSpec, dev_twins, read_record,
-                                     simulate, write_record)
+from benchmarks.vehicletruth import (
+    CONCEALED,
+    Expect,
+    FlightSpec,
+    dev_twins,
+    read_record,
+    simulate,
+    write_record,
+)
 from benchmarks.vehicletruth.spec import CATALOGUE, OUT_OF_CATALOGUE, effect_items
 
 VEHICLE_LEVEL = ("motor_efficiency", "cg_offset", "imu_rotation", "gyro_bias", "accel_bias",
@@ -40,7 +47,8 @@ def test_record_written_and_read_back_bit_identical(tmp_path):
 
 def test_bad_specs_are_refused_with_the_field():
     with pytest.raises(ValueError, match="motor must be 1..4"):
-        FlightSpec(name="x", category="t", seed=1, effects={"motor_efficiency": {"motor": 5, "efficiency": 0.9}})
+        FlightSpec(name="x", category="t", seed=1,
+                   effects={"motor_efficiency": {"motor": 5, "efficiency": 0.9}})
     with pytest.raises(ValueError, match="expected keys"):
         FlightSpec(name="x", category="t", seed=1, effects={"cg_offset": {"x_m": 0.01}})
     with pytest.raises(ValueError, match="not in the catalogue"):
@@ -85,7 +93,8 @@ def test_dev_twins_shift_the_seeds_only():
 
 def test_a_twin_is_a_different_flight_of_the_same_spec():
     spec = dev_twins(1)[0][0]
-    short = [FlightSpec(**{**spec.__dict__, "duration_s": 6.0, "seed": s}) for s in (spec.seed, spec.seed + 1)]
+    short = [FlightSpec(**{**spec.__dict__, "duration_s": 6.0, "seed": s})
+             for s in (spec.seed, spec.seed + 1)]
     a, b = (simulate(x) for x in short)
     assert not np.array_equal(a.columns["ref_phi"], b.columns["ref_phi"]) or \
         not np.array_equal(a.columns["p"], b.columns["p"])
