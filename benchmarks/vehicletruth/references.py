@@ -2,8 +2,10 @@
 
     refs = references(spec, t)      # {"ref_phi", "ref_theta", "ref_psi", "ref_height"} on t [s]
 
-A flight starts with 2 s of hover, then single-axis segments (one axis moving, the others held) in
-a seeded order, then combined segments where every axis moves at once, until the end.  Amplitudes:
+A record starts with 2 s of hover, then single-axis segments (one axis moving, the others held) in
+a seeded order over 45 % of the rest, then every axis at once until the end (``mixed``: chirps, then
+steps).  Step holds are 1-2.4 s (altitude 1.5-3.8 s); chirps sweep 0.1 -> 1.2 Hz (yaw 1.0 Hz,
+altitude 0.6 Hz at 0.6 of the amplitude, the slowest loop).  Amplitudes:
 roll/pitch 0.12 rad, yaw 0.4 rad, height 0.4 m, times ``maneuver.scale`` (ours: inside the
 small-angle regime of eq. 12 yet far above the sensor steps).  ``low_height_m`` adds a descent
 towards the ground and back.  ``gentle`` smooths every step through a 1.5 rad/s second-order filter
@@ -28,7 +30,7 @@ _STAND_AXIS = {"stand_roll": "roll", "stand_pitch": "pitch", "stand_yaw": "yaw",
 
 
 def _steps(rng, t, t0, t1, amp, mean_hold=2.0):
-    """Piecewise-constant random levels in [t0, t1): holds of 1.2..3 s, often back to zero."""
+    """Piecewise-constant random levels in [t0, t1): holds of 0.6..1.5 x mean_hold s, 30 % at zero."""
     out = np.zeros_like(t)
     s = t0
     while s < t1:
