@@ -1,8 +1,11 @@
 """``bench fmu``: inspect, run and build FMUs.
 
 - ``bench fmu info FILE.fmu [--json]``: FMI version, capabilities and variables;
-- ``bench fmu run FILE.fmu --step-size H --stop-time T [--start NAME=VALUE ...] -o out.csv``:
-  one FMU on the bench's own master, CSV in the layout of the Reference FMUs' ``<Model>_out.csv``;
+- ``bench fmu run FILE.fmu --step-size H --stop-time T [--start-values NAME=VALUE ...]
+  [--input-file in.csv] [--output-variables a,b] [--output-interval DT] -o out.csv [--json]``:
+  one FMU on the bench's own master, CSV in the layout of the Reference FMUs' ``<Model>_out.csv``
+  (FMPy's options and input-file convention);
+- ``bench fmu validate FILE.fmu [--json]``: model description checks (exit 1 with the problems);
 - ``bench fmu build DIR [--fmi-version 2|3|all]``: compile a model folder (``fmus/<name>/``).
 
 Heavy imports (numpy, fmpy) happen inside the commands so ``bench --help`` stays fast.
@@ -79,6 +82,27 @@ def info_cmd(file, as_json):
         print("  " + "  ".join(str(c).ljust(w) for c, w in zip(r, widths)), file=err)
 
 
+@fmu.command("validate")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print {file, valid, problems} on stdout.")
+def validate_cmd(file, as_json):
+    """Check FILE.fmu's model description; exit 0 when valid, 1 with one line per problem."""
+    from bench.cli import exit_with
+    from bench.fmi.validate import validate_fmu
+
+    problems = validate_fmu(file)
+    if as_json:
+        click.echo(json.dumps({"file": str(file), "valid": not problems, "problems": problems}))
+    elif problems:
+        click.echo(f"{file}: {len(problems)} problem{'s' if len(problems) != 1 else ''}", err=True)
+        for p in problems:
+            click.echo(f"{file}: {p}", err=True)
+    else:
+        click.echo(f"{file}: valid", err=True)
+    if problems:
+        exit_with(1)
+
+
 def _jsonable(x):
     if isinstance(x, bytes):
         return x.hex()
@@ -105,21 +129,31 @@ def parse_start(items: tuple[str, ...]) -> dict:
 @click.option("--stop-time", type=float, default=None,
               help="Stop time [s] (default: the FMU's default experiment).")
 @click.option("--start-time", type=float, default=None, help="Start time [s] (default 0 or the FMU's).")
-@click.option("--start", "starts", multiple=True, metavar="NAME=VALUE",
+@click.option("--start", "--start-values", "starts", multiple=True, metavar="NAME=VALUE",
               help="Start value or parameter (repeatable).")
+@click.option("--input-file", type=click.Path(dir_okay=False), default=None,
+              help="Input signals, CSV in FMPy's convention (time column first).")
+@click.option("--output-variables", "outputs", multiple=True, metavar="NAME[,NAME...]",
+              help="Columns after time (repeatable or comma-separated; default every output).")
+@click.option("--output-interval", type=float, default=None,
+              help="Time between rows [s], a whole number of steps (default every step).")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), default=None,
-              help="CSV file (default: stdout).")
-@click.option("--json", "as_json", is_flag=True, help="Print a JSON run summary on stdout.")
-def run_cmd(file, step_size, stop_time, start_time, starts, output, as_json):
-    """Simulate FILE.fmu alone on the bench's master and write every output to CSV.
+              help="CSV file (default: stdout; with --json and no -o no CSV is written).")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON run summary on stdout (only that).")
+def run_cmd(file, step_size, stop_time, start_time, starts, input_file, outputs, output_interval,
+            output, as_json):
+    """Simulate FILE.fmu alone on the bench's master and write its outputs to CSV.
 
     The CSV has a ``time`` column and one column per output variable of every type (Boolean as
     true/false, String as text, Binary as hex), as the Modelica Reference FMUs' <Model>_out.csv.
     """
     from bench.blocks.fmu_run import run_fmu
 
+    names = [n.strip() for item in outputs for n in item.split(",") if n.strip()] or None
     result = run_fmu(file, step_size=step_size, stop_time=stop_time, start_time=start_time,
-                     start=parse_start(starts), output=output)
+                     start=parse_start(starts), output=output, input_file=input_file,
+                     output_variables=names, output_interval=output_interval,
+                     write=not (as_json and output is None))
     if as_json:
         click.echo(json.dumps(result))
     else:

@@ -32,7 +32,8 @@ import sys
 
 import numpy as np
 
-from bench.blocks.fmu import FMUBlock
+from bench.blocks.fmu import FMUBlock, nearest
+from bench.blocks.fmu_input import InputTable, read_input_csv
 from bench.blocks.fmu_build import csv_rows_library
 from bench.cosim.master import Master, Observer
 from bench.cosim.system import System
@@ -91,16 +92,17 @@ def _c_rows():
     return _C_ROWS[0]
 
 
-def format_rows(rows: np.ndarray, types: list[str], native: list[list] | None = None) -> str:
+def format_rows(rows: np.ndarray, types: list[str], native: dict[int, list] | None = None) -> str:
     """CSV text of ``rows`` (one row per tick, one float64 column per entry of ``types``).
 
-    ``native`` holds the values of the columns of a type in ``_NATIVE`` (one list per such
-    column, in order), whose ``rows`` entries are ignored.  Every cell is what :func:`format_value`
-    gives.  Rows must be finite (the master stops a run at a NaN/Inf output).
+    ``native`` maps a column to its values read in their own FMI type (one per row); those
+    columns' ``rows`` entries are ignored.  Every cell is what :func:`format_value` gives.  Rows
+    must be finite (the master stops a run at a NaN/Inf output).
     """
     if not len(rows):
         return ""
-    if all(t in _PLAIN for t in types):
+    native = native or {}
+    if not native and all(t in _PLAIN for t in types):
         fast = _c_rows()
         if fast is not None:
             rows = np.ascontiguousarray(rows, dtype=np.float64)
@@ -119,84 +121,110 @@ def format_rows(rows: np.ndarray, types: list[str], native: list[list] | None = 
         text = text.replace(",inf,", "\n")[:-4] + "\n"
         return text.replace(".0,", ",").replace(".0\n", "\n")
     rows = rows + 0.0
-    native = iter(native or [])
     columns = []
     for j, kind in enumerate(types):
         col = rows[:, j]
-        if kind in _PLAIN:
+        if j in native:
+            cells = [format_value(v, kind) for v in native[j]]
+        elif kind in _PLAIN:
             cells = [r[:-2] if r.endswith(".0") else r for r in map(repr, col.tolist())]
         elif kind == "Boolean":
             cells = np.where(col != 0, "true", "false").tolist()
         elif kind == "Float32":
             cells = [format_value(v, kind) for v in col.astype(np.float32).tolist()]
         else:
-            cells = [format_value(v, kind) for v in next(native)]
+            raise ValueError(f"a {kind} column must be read natively")
         columns.append(cells)
     return "\n".join(map(",".join, zip(*columns))) + "\n"
 
 
 class _CSVWriter(Observer):
-    """Copies every tick's outputs into a preallocated block of rows and writes full blocks.
+    """Copies the rows to write into a preallocated block and formats full blocks at once.
 
-    Numeric outputs come from the master's buffer ``Y`` (the block's ports); String, Binary and
-    64-bit integer outputs are read from the FMU each tick in their own type.  The time column
-    is ``k * h``, filled in when a block is written.
+    Numeric columns come from the master's buffer ``Y`` (``y_index``: a column's index in
+    ``Y``); the other columns (``_NATIVE`` types, or variables that are not output ports) are
+    read from the FMU in their own type on the rows written.  Rows are the ticks ``k0 + j *
+    every`` and the run's last tick; the time column is ``k * h``, filled in when a block is
+    written.  ``stream`` None counts the rows and writes nothing (``--json`` without ``-o``).
     """
 
     def __init__(self, stream, block: FMUBlock, names: list[str], types: list[str], h: float,
-                 block_rows: int = BLOCK_ROWS):
+                 y_index: list[int | None], *, k0: int, every: int = 1, block_rows: int = BLOCK_ROWS):
         self.stream, self.block, self.types, self.h = stream, block, ["Float64", *types], h
-        ports = [p.name for p in block.outputs]
-        self.native_names = [n for n, t in zip(names, types) if t in _NATIVE]
-        numeric = [i for i, (n, t) in enumerate(zip(names, types)) if n in ports and t not in _NATIVE]
-        self.columns = np.array([1 + i for i in numeric], dtype=np.intp)
-        self.from_y = np.array([ports.index(names[i]) for i in numeric], dtype=np.intp)
-        self.ys = np.zeros((block_rows, len(ports)))  # the master's Y, one row per tick
+        self.native_names = [n for n, i in zip(names, y_index) if i is None]
+        self.native_columns = [1 + j for j, i in enumerate(y_index) if i is None]
+        numeric = [j for j, i in enumerate(y_index) if i is not None]
+        self.columns = np.array([1 + j for j in numeric], dtype=np.intp)
+        self.from_y = np.array([y_index[j] for j in numeric], dtype=np.intp)
+        self.n, self.k0, self.every = block_rows, k0, every
+        self.ys = self.ks = None  # allocated on the first row (the width of Y is known then)
         self.table = np.zeros((block_rows, 1 + len(names)))
         self.native: list[list] = [[] for _ in self.native_names]
-        self.n, self.i, self.k0 = block_rows, 0, None
-        self.written = 0
-        if self.native_names:
-            self.tick = self._tick_native
-        self.stream.write(",".join(["time", *names]) + "\n")
+        self.i = self.written = 0
+        self.last_k, self.last_written, self._Y = None, None, None
+        if stream is not None:
+            stream.write(",".join(["time", *names]) + "\n")
 
+    # -- the master's observer (rows one tick at a time) -------------------------------------------
     def tick(self, k, t, Y) -> None:
-        if self.i == 0:
-            self.k0 = k
+        self.last_k, self._Y = k, Y
+        if (k - self.k0) % self.every == 0:
+            self._add(k, Y)
+
+    def finish(self, result) -> None:
+        if self.last_k is not None and self.last_k != self.last_written:
+            self._add(self.last_k, self._Y)  # the last tick is always a row (as FMPy records)
+        self.flush()
+
+    def _add(self, k, Y) -> None:
+        if self.ys is None:
+            self.ys, self.ks = np.zeros((self.n, len(Y))), np.zeros(self.n, dtype=np.int64)
         self.ys[self.i] = Y
+        self.ks[self.i] = k
+        self.last_written = k
+        for cells, value in zip(self.native, self.block.read_native(self.native_names)):
+            cells.append(value)
         self.i += 1
         if self.i == self.n:
             self.flush()
 
-    def _tick_native(self, k, t, Y) -> None:
-        for cells, value in zip(self.native, self.block.read_native(self.native_names)):
-            cells.append(value)
-        _CSVWriter.tick(self, k, t, Y)
-
     def flush(self) -> None:
         if self.i:
-            self.write_block(self.k0, self.ys[:self.i])
+            self.write_rows(self.ks[:self.i], self.ys[:self.i])
             self.native = [[] for _ in self.native_names]
         self.i = 0
 
-    def write_block(self, k_first: int, ys: np.ndarray) -> None:
-        """Write the rows of ticks ``k_first, k_first + 1, ...``; ``ys`` holds the block's
-        outputs in port order, one row per tick (at most ``block_rows`` rows)."""
-        n = len(ys)
-        if n:
-            table = self.table[:n]
-            table[:, 0] = (k_first + np.arange(n)) * self.h  # the master's t = k * h, bit for bit
-            table[:, self.columns] = ys[:, self.from_y]
-            self.stream.write(format_rows(table, self.types, self.native))
-            self.written += n
+    # -- rows in batches (every column numeric) ----------------------------------------------------
+    def write_batch(self, k_first: int, ys: np.ndarray, *, last: bool = False) -> None:
+        """Rows of the consecutive ticks ``k_first, k_first + 1, ...`` (``ys``: one ``Y`` row
+        each) that are on the output grid, and the final one when ``last``."""
+        ks = k_first + np.arange(len(ys))
+        keep = (ks - self.k0) % self.every == 0
+        if last and len(ks):
+            keep[-1] = True
+        if not keep.all():
+            ks, ys = ks[keep], ys[keep]
+        if len(ks):
+            self.last_written = int(ks[-1])
+            self.write_rows(ks, ys)
 
-    def finish(self, result) -> None:
-        self.flush()
+    def write_rows(self, ks: np.ndarray, ys: np.ndarray) -> None:
+        """Format and write the rows of ticks ``ks`` (at most ``block_rows``)."""
+        n = len(ks)
+        self.written += n
+        if self.stream is None or not n:
+            return
+        table = self.table[:n]
+        table[:, 0] = ks * self.h  # the master's t = k * h, bit for bit
+        table[:, self.columns] = ys[:, self.from_y]
+        self.stream.write(format_rows(table, self.types, dict(zip(self.native_columns, self.native))))
 
 
 def run_fmu(path, *, step_size: float | None = None, stop_time: float | None = None,
             start_time: float | None = None, start: dict | None = None,
-            output: str | os.PathLike | None = None) -> dict:
+            output: str | os.PathLike | None = None, input_file: str | os.PathLike | None = None,
+            output_variables: list[str] | None = None, output_interval: float | None = None,
+            write: bool = True) -> dict:
     """Simulate the FMU at ``path`` alone and write the CSV to ``output`` (stdout when None).
 
     Parameters
@@ -206,14 +234,21 @@ def run_fmu(path, *, step_size: float | None = None, stop_time: float | None = N
         (start 0).
     start : dict, optional
         Start values / parameters by name (strings are converted by variable type).
+    input_file : path, optional
+        Input signals in FMPy's CSV convention (:mod:`bench.blocks.fmu_input`).
+    output_variables : list of str, optional
+        Columns after ``time`` (default every scalar output); any scalar variable of the FMU.
+    output_interval : float, optional
+        Time between rows [s], a whole number of steps (default every step); the last tick of
+        the run is always a row.
+    write : bool
+        False: run and count the rows but write no CSV (``--json`` without ``-o``).
 
     Returns
     -------
     dict
         Summary: ``rows``, ``columns``, ``stop_time``, ``stopped_by`` and ``stop_reason``.
     """
-    # numeric outputs stay ports so the master's non-finite check applies; String and Binary
-    # outputs are read in their own type
     block = FMUBlock("fmu", path, start=start)
     md = block.archive.md
     de = md.defaultExperiment
@@ -228,34 +263,67 @@ def run_fmu(path, *, step_size: float | None = None, stop_time: float | None = N
     step_size, stop_time = float(step_size), float(stop_time)
     if not (step_size > 0 and math.isfinite(step_size)):
         raise ConfigError(f"--step-size must be a finite number > 0, got {step_size:g}")
-    # FMI 3 aliases are other names of the same output: not separate columns (as the reference CSVs)
-    out_vars = [v for v in md.modelVariables if v.causality == "output" and not v.shape
-                and getattr(v, "alias", None) is None]
-    names = [v.name for v in out_vars]
-    types = [v.type for v in out_vars]
-    master = Master(System(step_s=step_size).add(block))  # validates, and its tick grid
-    k0, n_ticks = master.tick_range(start_time, stop_time)
-    if output is None:
-        stream, close = sys.stdout, False
+    every = _every(output_interval, step_size)
+    variables = block.archive.variables
+    if output_variables is None:
+        # FMI 3 aliases are other names of a listed output: not separate columns (reference CSVs)
+        columns = [v for v in md.modelVariables if v.causality == "output" and not v.shape
+                   and getattr(v, "alias", None) is None]
     else:
+        columns = []
+        for name in output_variables:
+            v = variables.get(name)
+            if v is None:
+                raise ConfigError(f"--output-variables: {path} has no variable {name!r}"
+                                  f"{nearest(name, variables)}")
+            if v.shape or v.type == "Clock":
+                raise ConfigError(f"--output-variables: {name!r} is a {v.type}"
+                                  f"{' array' if v.shape else ''}; columns are scalar values")
+            columns.append(v)
+    names, types = [v.name for v in columns], [v.type for v in columns]
+    system = System(step_s=step_size).add(block)
+    signals = read_input_csv(input_file, block.archive) if input_file is not None else None
+    if signals is not None:
+        system.add(InputTable("inputs", signals))
+        for n in signals.names:
+            system.connect(f"inputs.{n}", f"fmu.{n}")
+    master = Master(system)  # validates, and its tick grid
+    k0, n_ticks = master.tick_range(start_time, stop_time)
+    ports = {p.name for p in block.outputs}
+    y_index = [master.index(f"fmu.{n}") if n in ports and t not in _NATIVE else None
+               for n, t in zip(names, types)]
+    stream, close = (sys.stdout, False) if output is None or not write else (None, True)
+    if output is not None and write:
         try:
-            stream, close = open(output, "w", newline="", encoding="utf-8"), True
+            stream = open(output, "w", newline="", encoding="utf-8")
         except OSError as exc:
             raise ConfigError(f"-o {output}: cannot write: {exc.strerror}") from None
     try:
-        writer = _CSVWriter(stream, block, names, types, step_size)
-        if writer.native_names:  # outputs read in their own type every tick: the master's loop
+        writer = _CSVWriter(stream if write else None, block, names, types, step_size, y_index,
+                            k0=k0, every=every)
+        if writer.native_names or signals is not None:  # per-tick work in Python: the master's loop
             result = master.run(stop_time, start_time=start_time, history=False, observers=[writer])
             end = (result.stop_time, result.stopped_by, result.stop_reason)
         else:
             end = _run_alone(block, writer, start_time, k0, n_ticks, step_size)
     finally:
-        if close:
+        if close and stream is not None:
             stream.close()
     stop, stopped_by, reason = end
-    return {"file": str(path), "output": str(output) if output else None, "rows": writer.written,
-            "columns": ["time"] + names, "stop_time": stop, "stopped_by": stopped_by,
-            "stop_reason": reason}
+    return {"file": str(path), "output": str(output) if output and write else None,
+            "rows": writer.written, "columns": ["time"] + names, "stop_time": stop,
+            "stopped_by": stopped_by, "stop_reason": reason}
+
+
+def _every(interval: float | None, h: float) -> int:
+    """The output interval [s] as a whole number of steps ``h``."""
+    if interval is None:
+        return 1
+    ratio = interval / h
+    if not (interval > 0 and math.isfinite(ratio)) or abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
+        raise ConfigError(f"--output-interval: expected a whole multiple of the step {h:g} s, "
+                          f"got {interval:g} s")
+    return max(1, round(ratio))
 
 
 def _run_alone(block: FMUBlock, writer: _CSVWriter, start_time: float, k0: int, n_ticks: int,
@@ -268,28 +336,30 @@ def _run_alone(block: FMUBlock, writer: _CSVWriter, start_time: float, k0: int, 
     y = block.y
     batch = np.empty((writer.n, len(y)))
 
-    def record(k):  # the master's output pass and non-finite check at tick k, then the row
+    def tick(k, last):  # the master's output pass and non-finite check at tick k, then its row
         if block.feedthrough:
             block.output(k * h)
         error = block.nonfinite(k * h)
         if error is not None:
             raise error
-        writer.write_block(k, y[None, :])
+        writer.write_batch(k, y[None, :], last=last)
 
     block.initialize(start_time)
     try:
-        record(k0)
+        tick(k0, last=n_ticks == 0)
         k = 0
         while k < n_ticks:
             done, stop = block.advance(k0 + k, min(writer.n, n_ticks - k), h, batch)
-            writer.write_block(k0 + k + 1, batch[:done])
+            writer.write_batch(k0 + k + 1, batch[:done], last=stop is None and k + done == n_ticks)
             k += done
             if isinstance(stop, NonFiniteError):
                 raise stop
             if stop is not None:
                 if stop.final_outputs_valid:
                     k += 1
-                    record(k0 + k)
+                    tick(k0 + k, last=True)
+                elif writer.last_written != k0 + k:  # the run ends at tick k: always a row
+                    writer.write_batch(k0 + k, y[None, :], last=True)  # y: tick k's outputs
                 return (k0 + k) * h, block.name, stop.reason
         return (k0 + k) * h, None, None
     finally:

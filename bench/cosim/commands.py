@@ -1,4 +1,7 @@
-"""``bench sim SYSTEM.yaml -o out.csv [--stop-time T] [--json]``: run a system without specs.
+"""``bench sim SYSTEM.yaml|SYSTEM.ssp -o out.csv [--stop-time T] [--json]``: run a system without specs.
+
+A ``.ssp`` file (System Structure and Parameterization: FMUs, connections, parameter bindings)
+runs like a system file (:mod:`bench.blocks.fmu_ssp`); its step is the SSD's or ``--step-size``.
 
 Writes a CSV with ``time`` [s] and one column per block output (``block.port``), every tick.
 Progress goes to stderr (a bar for long runs when stderr is a terminal), then one summary line;
@@ -79,19 +82,23 @@ class _CsvRows:
 
 
 @click.command("sim")
-@click.argument("system_file", metavar="SYSTEM.yaml", type=click.Path(dir_okay=False))
+@click.argument("system_file", metavar="SYSTEM.yaml|SYSTEM.ssp", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", type=click.Path(dir_okay=False, writable=True),
               help="CSV file to write (default: stdout).")
 @click.option("--stop-time", type=float, default=None, metavar="T",
               help="Run length [s] (default: the file's stop_time_s).")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout (needs -o).")
 @click.option("--no-progress", is_flag=True, help="Never show a progress bar.")
-def sim(system_file, output, stop_time, as_json, no_progress):
-    """Simulate SYSTEM.yaml (blocks, connections, rates; no specs) and write every output to CSV.
+@click.option("--step-size", type=float, default=None, metavar="H",
+              help="Communication step [s] of an SSP file (default: the SSD's FixedStepMaster).")
+def sim(system_file, output, stop_time, as_json, no_progress, step_size):
+    """Simulate SYSTEM.yaml or SYSTEM.ssp (blocks, connections, rates; no specs) and write every
+    output to CSV.
 
     \b
     Example:
       bench sim testcases/systems/example.yaml -o example.csv --stop-time 2
+      bench sim chain.ssp -o chain.csv
     """
     from bench.cosim.master import Master
     from bench.cosim.yaml_system import check_run_length, load_system
@@ -99,7 +106,14 @@ def sim(system_file, output, stop_time, as_json, no_progress):
 
     if as_json and not output:
         raise ConfigError("--json prints the summary on stdout, so give the CSV a file with -o")
-    system = load_system(system_file)
+    if str(system_file).lower().endswith(".ssp"):
+        from bench.blocks.fmu_ssp import load_ssp  # the FMU area, below the CLI
+
+        system = load_ssp(system_file, step_s=step_size)
+    elif step_size is not None:
+        raise ConfigError("--step-size is for SSP files; a system file sets its step_s")
+    else:
+        system = load_system(system_file)
     T = stop_time if stop_time is not None else system.metadata.get("stop_time_s")
     if T is None:
         raise ConfigError(f"{system_file}: no run length: give --stop-time T or stop_time_s in the file")

@@ -197,43 +197,63 @@ class FMUArchive:
         self.close()
 
 
+def extract(path: str | os.PathLike, *, limits: Limits | None = None) -> Scratch:
+    """Extract the FMU ``path`` safely into a new scratch folder (see :func:`safe_extract`).
+
+    Raises
+    ------
+    FMUError
+        Missing file, not a zip, over the limits, an escaping entry, no ``modelDescription.xml``.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FMUError(f"{path}: FMU file not found")
+    scratch = Scratch.create()
+    try:
+        safe_extract(path, scratch.path, limits)
+        if not (scratch.path / "modelDescription.xml").is_file():
+            raise FMUError(f"{path}: not an FMU: the archive has no modelDescription.xml")
+    except BaseException:
+        scratch.remove()
+        raise
+    return scratch
+
+
 def open_fmu(path: str | os.PathLike, *, limits: Limits | None = None) -> FMUArchive:
     """Extract ``path`` safely into a scratch folder and read its model description.
 
     Raises
     ------
     FMUError
-        Missing file, not a zip, over the limits, an escaping entry, no ``modelDescription.xml``,
-        an unreadable description, or a version other than FMI 2.0 / 3.0.
+        What :func:`extract` refuses, an unreadable description, or a version other than
+        FMI 2.0 / 3.0.
     """
     path = Path(path)
-    if not path.is_file():
-        raise FMUError(f"{path}: FMU file not found")
-    scratch = Scratch.create()
-    directory = scratch.path
+    scratch = extract(path, limits=limits)
     try:
-        safe_extract(path, directory, limits)
-        xml = directory / "modelDescription.xml"
-        if not xml.is_file():
-            raise FMUError(f"{path}: not an FMU: the archive has no modelDescription.xml")
-        try:
-            root = ET.parse(xml).getroot()
-        except ET.ParseError as exc:
-            raise FMUError(f"{path}: modelDescription.xml is not well-formed XML: {exc}") from None
-        declared = root.get("fmiVersion")
-        version = {"2.0": 2, "3.0": 3}.get(declared)
-        if version is None:
-            raise FMUError(f"{path}: FMI version {declared!r} is not supported (expected 2.0 or 3.0)")
-        try:
-            md = read_model_description(str(xml), validate=False)
-        except Exception as exc:  # fmpy raises plain Exceptions for malformed descriptions
-            text = " ".join(str(exc).split())[:160]
-            raise FMUError(f"{path}: unreadable modelDescription.xml: {text}") from None
-        archive = FMUArchive(path, directory, md, version, _dependencies(root, md, version), scratch)
+        return describe_archive(path, scratch)
     except BaseException:
         scratch.remove()
         raise
-    return archive
+
+
+def describe_archive(path: Path, scratch: Scratch) -> FMUArchive:
+    """The :class:`FMUArchive` of an FMU extracted into ``scratch``."""
+    xml = scratch.path / "modelDescription.xml"
+    try:
+        root = ET.parse(xml).getroot()
+    except ET.ParseError as exc:
+        raise FMUError(f"{path}: modelDescription.xml is not well-formed XML: {exc}") from None
+    declared = root.get("fmiVersion")
+    version = {"2.0": 2, "3.0": 3}.get(declared)
+    if version is None:
+        raise FMUError(f"{path}: FMI version {str(declared)[:20]!r} is not supported (expected 2.0 or 3.0)")
+    try:
+        md = read_model_description(str(xml), validate=False)
+    except Exception as exc:  # fmpy raises plain Exceptions for malformed descriptions
+        text = " ".join(str(exc).split())[:160]
+        raise FMUError(f"{path}: unreadable modelDescription.xml: {text}") from None
+    return FMUArchive(path, scratch.path, md, version, _dependencies(root, md, version), scratch)
 
 
 def _dependencies(root: ET.Element, md, version: int) -> dict:
