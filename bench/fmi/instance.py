@@ -37,6 +37,7 @@ Decisions (ours):
 
 from __future__ import annotations
 
+import _ctypes
 import ctypes
 import os
 import sys
@@ -158,14 +159,11 @@ def _fmi3_callback():
 
 
 def _unload(handle) -> None:
+    """Unload a library loaded by ctypes (ctypes itself never does)."""
     try:
         if sys.platform.startswith("win"):  # pragma: no cover
-            import _ctypes
-
             _ctypes.FreeLibrary(handle)
         else:
-            import _ctypes
-
             _ctypes.dlclose(handle)
     except OSError:
         pass
@@ -425,6 +423,16 @@ _c_int8, _c_uint8 = ctypes.c_int8, ctypes.c_uint8
 _u32p = POINTER(ctypes.c_uint32)
 
 
+def _state_signatures(prefix: str, state: str, deserialize: str) -> dict:
+    """The FMU state functions (the same in both versions but for their spelling)."""
+    return {f"{prefix}Get{state}": (c_int, c_void_p, POINTER(c_void_p)),
+            f"{prefix}Set{state}": (c_int, c_void_p, c_void_p),
+            f"{prefix}Free{state}": (c_int, c_void_p, POINTER(c_void_p)),
+            f"{prefix}Serialized{state}Size": (c_int, c_void_p, c_void_p, POINTER(c_size_t)),
+            f"{prefix}Serialize{state}": (c_int, c_void_p, c_void_p, c_char_p, c_size_t),
+            f"{prefix}{deserialize}{state}": (c_int, c_void_p, c_char_p, c_size_t, POINTER(c_void_p))}
+
+
 class Fmi2Instance(Instance):
     """FMI 2.0 Co-Simulation (``fmi2*`` functions)."""
 
@@ -448,12 +456,7 @@ class Fmi2Instance(Instance):
         "fmi2DoStep": (c_int, c_void_p, c_double, c_double, c_int),
         "fmi2GetRealStatus": (c_int, c_void_p, c_int, POINTER(c_double)),
         "fmi2GetBooleanStatus": (c_int, c_void_p, c_int, POINTER(c_int)),
-        "fmi2GetFMUstate": (c_int, c_void_p, POINTER(c_void_p)),
-        "fmi2SetFMUstate": (c_int, c_void_p, c_void_p),
-        "fmi2FreeFMUstate": (c_int, c_void_p, POINTER(c_void_p)),
-        "fmi2SerializedFMUstateSize": (c_int, c_void_p, c_void_p, POINTER(c_size_t)),
-        "fmi2SerializeFMUstate": (c_int, c_void_p, c_void_p, c_char_p, c_size_t),
-        "fmi2DeSerializeFMUstate": (c_int, c_void_p, c_char_p, c_size_t, POINTER(c_void_p)),
+        **_state_signatures("fmi2", "FMUstate", "DeSerialize"),
         **{f"fmi2{io}{t}": (c_int, c_void_p, POINTER(c_uint), c_size_t, POINTER(ct))
            for io in ("Get", "Set") for t, ct in (("Real", c_double), ("Integer", c_int),
                                                  ("Boolean", c_int), ("String", c_char_p))},
@@ -542,12 +545,7 @@ class Fmi3Instance(Instance):
         "fmi3Reset": (c_int, c_void_p),
         "fmi3DoStep": (c_int, c_void_p, c_double, c_double, c_bool, POINTER(c_bool),
                        POINTER(c_bool), POINTER(c_bool), POINTER(c_double)),
-        "fmi3GetFMUState": (c_int, c_void_p, POINTER(c_void_p)),
-        "fmi3SetFMUState": (c_int, c_void_p, c_void_p),
-        "fmi3FreeFMUState": (c_int, c_void_p, POINTER(c_void_p)),
-        "fmi3SerializedFMUStateSize": (c_int, c_void_p, c_void_p, POINTER(c_size_t)),
-        "fmi3SerializeFMUState": (c_int, c_void_p, c_void_p, c_char_p, c_size_t),
-        "fmi3DeserializeFMUState": (c_int, c_void_p, c_char_p, c_size_t, POINTER(c_void_p)),
+        **_state_signatures("fmi3", "FMUState", "Deserialize"),
         "fmi3GetBinary": (c_int, c_void_p, _u32p, c_size_t, POINTER(c_size_t), POINTER(c_void_p),
                           c_size_t),
         "fmi3SetBinary": (c_int, c_void_p, _u32p, c_size_t, POINTER(c_size_t), POINTER(c_void_p),
