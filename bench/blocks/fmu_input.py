@@ -31,9 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.blocks.fmu import nearest
 from bench.cosim.block import Block, Port
-from bench.errors import ConfigError
+from bench.errors import ConfigError, nearest
 from bench.fmi import unit_of
 
 _CONTINUOUS = {"Real", "Float64", "Float32"}

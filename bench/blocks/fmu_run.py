@@ -32,12 +32,12 @@ import sys
 
 import numpy as np
 
-from bench.blocks.fmu import FMUBlock, nearest
-from bench.blocks.fmu_input import InputTable, read_input_csv
+from bench.blocks.fmu import FMUBlock
 from bench.blocks.fmu_build import csv_rows_library
+from bench.blocks.fmu_input import InputTable, read_input_csv
 from bench.cosim.master import Master, Observer
 from bench.cosim.system import System
-from bench.errors import ConfigError, NonFiniteError
+from bench.errors import ConfigError, NonFiniteError, nearest
 
 #: rows formatted and written at once (memory: rows x columns x 8 bytes, plus their text)
 BLOCK_ROWS = 20_000

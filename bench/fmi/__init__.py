@@ -12,8 +12,16 @@ No other module loads an FMU's library or uses fmpy's FMU classes.
 """
 
 from bench.fmi.archive import FMUArchive, Limits, describe_fmu, open_fmu, safe_extract, unit_of
-from bench.fmi.instance import (FMICallError, Fmi2Instance, Fmi3Instance, Instance, StepOutcome,
-                                apply_start, convert, instantiate)
+from bench.fmi.instance import (
+                                Fmi2Instance,
+                                Fmi3Instance,
+                                FMICallError,
+                                Instance,
+                                StepOutcome,
+                                apply_start,
+                                convert,
+                                instantiate,
+)
 
 __all__ = ["FMUArchive", "Limits", "describe_fmu", "open_fmu", "safe_extract", "unit_of",
            "FMICallError", "Fmi2Instance", "Fmi3Instance", "Instance", "StepOutcome",

@@ -48,9 +48,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import fmpy
-from fmpy import calloc, free as c_free
-from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy import calloc
+from fmpy import free as c_free
+from fmpy.fmi2 import (
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
 
 from bench.errors import ConfigError, FMUError
 
@@ -684,9 +689,11 @@ def convert(var, value, where: str = "start value"):
             else:
                 out.append(float(item))
         except (TypeError, ValueError, OverflowError):
-            raise ConfigError(f"{where} for {var.name!r} ({kind}): expected "
-                              f"{'true/false' if kind == 'Boolean' else 'an integer' if kind in _INTS else 'hex bytes' if kind == 'Binary' else 'a number' if kind != 'String' else 'text'}"
-                              f", got {str(item)[:80]!r}") from None
+            expected = ("true/false" if kind == "Boolean" else "an integer" if kind in _INTS
+                        else "hex bytes" if kind == "Binary" else "text" if kind == "String"
+                        else "a number")
+            raise ConfigError(f"{where} for {var.name!r} ({kind}): expected {expected}, got "
+                              f"{str(item)[:80]!r}") from None
     if var.shape:
         size = 1
         for d in var.shape:

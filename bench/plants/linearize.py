@@ -23,8 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.blocks.fmu_build import ensure_fmu
-from bench.errors import nearest
-from bench.errors import ConfigError, FMUError
+from bench.errors import ConfigError, FMUError, nearest
 from bench.fmi import instantiate, open_fmu
 from bench.plants.linear import AXES, PAPER_GAINS
 

@@ -10,11 +10,11 @@ from pathlib import Path
 import pytest
 
 from bench.blocks.fmu import FMUBlock
-from bench.fmi import open_fmu, safe_extract
 from bench.blocks.fmu_build import ensure_fmu
 from bench.cosim.master import Master
 from bench.cosim.system import System
 from bench.errors import FMUError
+from bench.fmi import open_fmu, safe_extract
 
 FMUS = Path(__file__).resolve().parents[2] / "fmus"
 

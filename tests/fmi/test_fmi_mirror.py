@@ -242,6 +242,6 @@ def test_missing_binary_is_named(tmp_path):
                 zout.writestr(info, zin.read(info))
     archive = open_fmu(dst)
     with pytest.raises(FMUError, match=r"nobin\.fmu: no binary for this platform: "
-                                                      r"expected binaries/.*/lag\.so; the FMU has no binaries"):
+                                       r"expected binaries/.*/lag\.so; the FMU has no binaries"):
         instantiate(archive, "x")
     archive.close()

@@ -25,7 +25,8 @@ from bench.errors import ConfigError, FMUError
 from bench.fmi import Limits, open_fmu, safe_extract
 from bench.fmi.scratch import LOCK, PREFIX, Scratch, reap
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fuzz"))  # the hostile archives live with the fuzz suite
+# the hostile archives live with the fuzz suite
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fuzz"))
 import fmu_mutants  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -16,8 +16,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from fmu_mutants import (bad_xml, bomb, edited, entries_of, many_files, slipping, without_binaries,
-                         write_zip)
+from fmu_mutants import bad_xml, bomb, edited, entries_of, many_files, slipping, without_binaries, write_zip
 from fuzz_harness import BenchPool, assert_clean_error, assert_clean_outcome, problems_of
 from fuzz_inputs import ROOT
 
@@ -38,7 +37,6 @@ def _xml(name, data, fn):
 
 def hostile(lag: Path, d: Path) -> dict[str, Path]:
     """Named hostile archives, each made from the lag FMU."""
-    md = zipfile.ZipFile(lag).read("modelDescription.xml")
     out = {
         "bomb": bomb(lag, d / "bomb.fmu"),
         "too_many_entries": many_files(lag, d / "many.fmu", 10_001),
@@ -98,7 +96,8 @@ def xml_edits(lag: Path, d: Path, n: int) -> list[Path]:
             a = rng.randrange(len(x))
             b = min(len(x), a + rng.randint(0, 40))
             x[a:b] = rng.choice(pieces) if rng.random() < 0.7 else bytes(x[rng.randrange(len(x)):][:b - a])
-        out.append(edited(lag, d / f"xml{i}.fmu", lambda name, data, x=bytes(x): _xml(name, data, lambda _: x)))
+        text = bytes(x)
+        out.append(edited(lag, d / f"xml{i}.fmu", lambda n, data, text=text: _xml(n, data, lambda _: text)))
     return out
 
 
