@@ -38,7 +38,7 @@ import numpy as np
 
 from bench.blocks.fmu_build import ensure_fmu, stepper_library
 from bench.cosim.block import Block, Port, StopSimulation
-from bench.errors import ConfigError, FMUError, NonFiniteError, nearest
+from bench.errors import BenchError, ConfigError, FMUError, NonFiniteError, nearest
 from bench.fmi import apply_start, convert, instantiate, open_fmu, unit_of
 from bench.fmi.fast import PortCalls
 
@@ -196,8 +196,9 @@ class FMUBlock(Block):
         -------
         (int, Exception or None)
             Rows written, and what ended the batch early: a :class:`StopSimulation` (the FMU
-            asked to stop; when its outputs at the step end are valid they are in :attr:`y`) or
-            a :class:`~bench.errors.NonFiniteError`; ``None`` after ``n`` ticks.
+            asked to stop; when its outputs at the step end are valid they are in :attr:`y`), or
+            the error to raise once the rows are written (a NaN output, a failed FMI call);
+            ``None`` after ``n`` ticks.
         """
         done, code = self._calls.run(k0, n, h, out)
         if code == 0:
@@ -207,7 +208,7 @@ class FMUBlock(Block):
             return done, self.nonfinite(t)
         try:
             self._failed(self._calls.problem(), t)
-        except StopSimulation as stop:
+        except (StopSimulation, BenchError) as stop:  # the rows before it are still to be written
             return done, stop
         return done, None  # pragma: no cover - a problem always raises
 

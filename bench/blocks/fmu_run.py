@@ -35,9 +35,10 @@ import numpy as np
 from bench.blocks.fmu import FMUBlock
 from bench.blocks.fmu_build import csv_rows_library
 from bench.blocks.fmu_input import InputTable, read_input_csv
+from bench.cosim.block import StopSimulation
 from bench.cosim.master import Master, Observer
 from bench.cosim.system import System
-from bench.errors import ConfigError, NonFiniteError, nearest
+from bench.errors import ConfigError, nearest
 
 #: rows formatted and written at once (memory: rows x columns x 8 bytes, plus their text)
 BLOCK_ROWS = 20_000
@@ -352,8 +353,8 @@ def _run_alone(block: FMUBlock, writer: _CSVWriter, start_time: float, k0: int, 
             done, stop = block.advance(k0 + k, min(writer.n, n_ticks - k), h, batch)
             writer.write_batch(k0 + k + 1, batch[:done], last=stop is None and k + done == n_ticks)
             k += done
-            if isinstance(stop, NonFiniteError):
-                raise stop
+            if stop is not None and not isinstance(stop, StopSimulation):
+                raise stop  # a NaN output or a failed FMI call, after the rows before it
             if stop is not None:
                 if stop.final_outputs_valid:
                     k += 1

@@ -3,6 +3,8 @@ FMI 2 and FMI 3 from one source, with and without the C accelerator."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -12,7 +14,6 @@ from bench.cosim.block import Block, ports
 from bench.cosim.master import Master
 from bench.cosim.system import System
 from bench.errors import AlgebraicLoopError, ConfigError, FMUError, NonFiniteError, ValidationErrors
-from pathlib import Path
 
 FMUS = Path(__file__).resolve().parents[2] / "fmus"
 SUFFIX = {2: ".fmu", 3: ".fmi3.fmu"}

@@ -10,6 +10,7 @@ with and without the C stepper, including a run the FMU ends early.
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -82,8 +83,11 @@ def test_c_and_python_formatters_write_the_same_text(monkeypatch):
                             np.array(special[:18]).reshape(3, 6),
                             np.round(rng.standard_normal((50, 6)) * 1000)])
     types = ["Float64"] * 6
+    if fmu_run._c_rows() is None:  # no C compiler or no Python headers: only the Python path
+        if os.environ.get("CI"):
+            pytest.fail("the C row writer did not build: CI's machine has gcc and Python.h")
+        pytest.skip("no C compiler or Python headers: the C row writer is not built")
     fast = format_rows(table, types)
-    assert fmu_run._c_rows() is not None  # the C writer was built (a compiler is here)
     monkeypatch.setattr(fmu_run, "_C_ROWS", [None])
     assert format_rows(table, types) == fast
     cells = [c for line in fast.splitlines() for c in line.split(",")]
