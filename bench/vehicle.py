@@ -21,9 +21,8 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from bench.yamlio import bounded
-
 from bench.resources import shipped
+from bench.yamlio import bounded
 
 #: the paper's vehicle file, shipped with the FMU sources
 DEFAULT_PARAMS = shipped("fmus/quadrotor/params.yaml")

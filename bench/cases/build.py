@@ -24,9 +24,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bench.cosim.registry import make_block
 from bench.cases.schema import Case, PlantSpec, resolve
 from bench.cases.stimulus import Schedule, StepEvent, reference_changes
+from bench.cosim.registry import make_block
 from bench.cosim.system import System
 from bench.errors import ConfigError
 from bench.vehicle import VehicleParams, load_vehicle
@@ -34,7 +34,8 @@ from bench.vehicle import VehicleParams, load_vehicle
 #: per axis: plant command input, measured signals (name -> plant output), spec row, rig
 AXES = {
     "roll": {"cmd": "tau_x_cmd", "angle": "phi", "rate": "p", "rig": "roll", "spec": "roll", "y": "phi"},
-    "pitch": {"cmd": "tau_y_cmd", "angle": "theta", "rate": "q", "rig": "pitch", "spec": "pitch", "y": "theta"},
+    "pitch": {"cmd": "tau_y_cmd", "angle": "theta", "rate": "q", "rig": "pitch", "spec": "pitch",
+              "y": "theta"},
     "yaw": {"cmd": "tau_z_cmd", "angle": "psi", "rate": "r", "rig": "yaw", "spec": "yaw", "y": "psi"},
     "altitude": {"cmd": "f_t_cmd", "height": "height", "rig": "altitude", "spec": "height", "y": "height"},
 }
@@ -60,7 +61,6 @@ def plant_block(spec: PlantSpec, *, case_file: str | Path, axis: str, name: str 
     params = str(resolve(spec.params, case_file)) if spec.params else None
     if spec.fmu:
         from bench.blocks.fmu_build import SHIPPED_PREFIX, ensure_fmu
-
         from bench.plants.fmu_description import fmu_start
 
         shipped = spec.fmu.startswith(SHIPPED_PREFIX)  # bench:quadrotor.fmu, built in the cache
@@ -70,7 +70,8 @@ def plant_block(spec: PlantSpec, *, case_file: str | Path, axis: str, name: str 
         block.output_groups = _quadrotor_groups(block)
         return block, vehicle
     if spec.python == "quadrotor":
-        block = make_block("quadrotor", name, {"params": params, "overrides": dict(spec.overrides), "rig": rig})
+        block = make_block("quadrotor", name, {"params": params, "overrides": dict(spec.overrides),
+                                               "rig": rig})
         return block, load_vehicle(params, spec.overrides)
     if spec.python == "linear_axis":
         if axis == "position":

@@ -153,7 +153,8 @@ def step_metrics(t, y, *, t0: float, r0: float, r1: float, t_end: float | None =
             at = np.abs(uw) >= u_limit * (1 - 1e-9)
             m.saturation_fraction = float(at.mean())
             m.saturated = bool(at.any())
-            m.saturation_longest_s = _longest_run(at) * (float(np.median(np.diff(tw))) if tw.size > 1 else 0.0)
+            dt = float(np.median(np.diff(tw))) if tw.size > 1 else 0.0
+            m.saturation_longest_s = _longest_run(at) * dt
     return m
 
 

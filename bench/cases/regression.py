@@ -284,7 +284,8 @@ def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None =
     if scheduler is not None:
         from distributed import as_completed
 
-        from bench.cases.scheduler import Scheduler, scheduler as parse_scheduler
+        from bench.cases.scheduler import Scheduler
+        from bench.cases.scheduler import scheduler as parse_scheduler
 
         sched = scheduler if isinstance(scheduler, Scheduler) else parse_scheduler(scheduler)
         client = sched.client()
@@ -300,7 +301,8 @@ def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None =
             client.close()
     elif workers > 1 and len(items) > 1:
         import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed as done_iter
+        from concurrent.futures import ProcessPoolExecutor
+        from concurrent.futures import as_completed as done_iter
 
         ctx = multiprocessing.get_context("spawn")  # fork + threads (BLAS, FMUs) is unsafe
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
@@ -362,7 +364,8 @@ class Drift:
 
     def text(self) -> str:
         v = "missing" if self.value is None else f"{self.value:.6g}"
-        return f"{self.case}: {self.metric} moved from {self.baseline:.6g} to {v} (tolerance {self.tolerance})"
+        return (f"{self.case}: {self.metric} moved from {self.baseline:.6g} to {v} "
+                f"(tolerance {self.tolerance})")
 
 
 def compare_baseline(results: list[CaseResult], baseline: dict, tolerances: dict) -> list[Drift]:
@@ -431,7 +434,8 @@ def junit_xml(results: list[CaseResult], *, drifts: list[Drift] = ()) -> str:
             st = ET.Element("testcase", classname=cls, name=s["name"], time="0")
             if s["verdict"] != "pass":
                 v = "n/a" if s["value"] is None else f"{s['value']:.4g}"
-                msg = f"{s['metric']} = {v}, limit {limit_text(s)}" + (" (expected to fail)" if r.expect == "fail" else "")
+                msg = (f"{s['metric']} = {v}, limit {limit_text(s)}"
+                       + (" (expected to fail)" if r.expect == "fail" else ""))
                 if r.expect == "fail":
                     ET.SubElement(st, "skipped", message=msg)
                 else:
@@ -452,7 +456,8 @@ def junit_xml(results: list[CaseResult], *, drifts: list[Drift] = ()) -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
-def html_summary(results: list[CaseResult], *, drifts: list[Drift] = (), title: str = "bench regression") -> str:
+def html_summary(results: list[CaseResult], *, drifts: list[Drift] = (),
+                 title: str = "bench regression") -> str:
     """A self-contained HTML page: one row per case, its specs, drift, and links to logs."""
     esc = html.escape
     rows = []
@@ -463,7 +468,8 @@ def html_summary(results: list[CaseResult], *, drifts: list[Drift] = (), title: 
             f"({esc(limit_text(s))}) <b>{esc(s['verdict'])}</b>" for s in r.specs)
         rows.append(
             f"<tr style='background:{colour}'><td>{esc(r.case)}</td><td>{esc(r.expect)}</td>"
-            f"<td>{esc(r.verdict)}</td><td>{'yes' if r.ok else 'NO'}</td><td>{specs or esc(r.error or '')}</td>"
+            f"<td>{esc(r.verdict)}</td><td>{'yes' if r.ok else 'NO'}</td>"
+            f"<td>{specs or esc(r.error or '')}</td>"
             f"<td>{esc(r.reason or '')}</td><td>{r.wall_s:.1f}</td>"
             f"<td>{esc(r.record or '')}</td></tr>")
     drift_html = "".join(f"<li>{esc(d.text())}</li>" for d in drifts) or "<li>none</li>"

@@ -44,8 +44,9 @@ class Progress(Observer):
         self.label, self.stop_time = label, stop_time
 
     def start(self, master):
-        from rich.progress import BarColumn, Progress as RichProgress, TextColumn, TimeRemainingColumn
         from rich.console import Console
+        from rich.progress import BarColumn, TextColumn, TimeRemainingColumn
+        from rich.progress import Progress as RichProgress
 
         self.every = max(1, round(self.stop_time / master.h / 100))
         self.bar = RichProgress(TextColumn("{task.description}"), BarColumn(),
@@ -197,7 +198,8 @@ def _recorder(path: Path, case: Case, case_file, built, master):
             attachments[f"controller/{ctrl.name}"] = ctrl
     metadata = {
         "case": case.name, "case_file": str(case_file), "bench_version": bench.__version__,
-        "git_revision": git_revision(Path(case_file).resolve().parent) or "unknown", "seed": str(case.sensors.seed),
+        "git_revision": git_revision(Path(case_file).resolve().parent) or "unknown",
+        "seed": str(case.sensors.seed),
         "parameters": built.vehicle.model_dump_json(), "step_s": repr(case.step_s),
         "metric_definition_version": DEFINITION_VERSION,
     }

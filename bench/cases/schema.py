@@ -217,7 +217,8 @@ class Case(_Strict):
             raise ValueError(f"duration_s / step_s is {self.duration_s / self.step_s:.3g} master "
                              f"steps; at most {MAX_STEPS:,} per run")
         if self.stimulus.time_s >= self.duration_s:
-            raise ValueError(f"stimulus.time_s {self.stimulus.time_s} is not before duration_s {self.duration_s}")
+            raise ValueError(f"stimulus.time_s {self.stimulus.time_s} is not before duration_s "
+                             f"{self.duration_s}")
         if self.axis == "position" and not self.inner:
             raise ValueError("a position case needs inner: {roll: ..., pitch: ...} controller files")
         if self.stimulus.kind == "square" and self.axis != "position":

@@ -85,8 +85,8 @@ def sample_case(case: Case, nominal: dict[str, float], dispersions, seed: int) -
     """The case with one sample's parameters applied, and those parameters."""
     rng = np.random.default_rng(seed)
     values = draw(dispersions, nominal, rng, case.step_s)
-    plant = case.plant.model_copy(update={"overrides": {**case.plant.overrides,
-                                                        **{k: v for k, v in values.items() if k != "delay_s"}}})
+    params = {k: v for k, v in values.items() if k != "delay_s"}
+    plant = case.plant.model_copy(update={"overrides": {**case.plant.overrides, **params}})
     update = {"plant": plant, "record": False,
               "sensors": case.sensors.model_copy(update={"seed": seed % (2**31)})}
     if "delay_s" in values:

@@ -43,7 +43,8 @@ def design(controller, paper_tables, delay_s, as_json, output):
     if paper_tables:
         if controller:
             raise ConfigError("give either CONTROLLER.yaml or --paper-tables, not both")
-        from bench.control.paper_tables import format_table, paper_tables as tables
+        from bench.control.paper_tables import format_table
+        from bench.control.paper_tables import paper_tables as tables
 
         rows = tables()
         _emit([r.as_dict() for r in rows], as_json, format_table(rows), output)

@@ -22,8 +22,9 @@ scipy.linalg's Riccati solvers, called exactly as python-control's ``lqr``/``lqe
 slycot is absent (``solve_continuous_are``, then ``solve(R, B' X)`` and ``eig(A - B K)``); a test
 holds them to python-control's results.  The solutions are kept in the gains cache
 (:mod:`bench.control.gains_cache`), keyed by the matrices they solve, after the checks of the
-problem (which run every time: they are what names a bad file).  Importing python-control costs 1.5-1.9 s here (it imports
-scipy.signal and matplotlib), ten times the simulation of a test case, so it stays in the analysis
+problem (which run every time: they are what names a bad file).  Importing python-control costs
+1.5-1.9 s here (it imports scipy.signal and matplotlib), ten times the simulation of a test case,
+so it stays in the analysis
 functions only (margins, Padé delay, transfer-function loops: ``bench design`` and the paper's
 tables).
 

@@ -29,7 +29,6 @@ from bench.control.base import RateBlock
 from bench.cosim.block import Port
 from bench.errors import ConfigError
 
-
 #: state index of each measurable state name
 STATE_INDEX = {"angle": 0, "rate": 1, "accel": 2}
 #: default measured states (eq. 22-24: angle and rate; eq. 25: height and acceleration)

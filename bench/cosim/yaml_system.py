@@ -36,8 +36,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from bench.cosim.registry import block_class
 from bench.cosim.system import System, period_ticks_for
-from bench.errors import nearest
-from bench.errors import BenchError, ConfigError, ValidationErrors
+from bench.errors import BenchError, ConfigError, ValidationErrors, nearest
 from bench.yamlio import LocDict, LocList, bounded, format_errors, load_yaml
 
 

@@ -11,8 +11,8 @@ Export writes one CSV per topic plus a manifest, so a folder can be turned back 
   column types) and attachments (copied to ``DIR/attachments/``).
 
 Only JSON channels are exported: Foxglove's protobuf views of a log (``/tf``, ``/bench/log``)
-restate its JSON topics.  Export -> import -> export gives byte-identical folders (tested): every cell is written so that
-parsing it back and writing it again gives the same text.
+restate its JSON topics.  Export -> import -> export gives byte-identical folders (tested): every
+cell is written so that parsing it back and writing it again gives the same text.
 """
 
 from __future__ import annotations

@@ -202,8 +202,8 @@ def drag(**kw):
 
 # -- motor dynamics and delay ----------------------------------------------------------------
 def _dyn_signals(path, input_col, output_col):
-    from bench.signals import load_signals
     from bench.errors import DataError
+    from bench.signals import load_signals
 
     sig = load_signals(path, [input_col, output_col])
     (tu, u), (ty, y) = sig[input_col], sig[output_col]

@@ -30,8 +30,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from bench.errors import DataError
-from bench.sysid.fit import (as_series, fit_percent, free_response_basis, lag_response,
-                             require_varying, same_length, uniform_step)
+from bench.sysid.fit import (
+    as_series,
+    fit_percent,
+    free_response_basis,
+    lag_response,
+    require_varying,
+    same_length,
+    uniform_step,
+)
 from bench.sysid.motor import cutoff_grid
 
 #: least output-error fit [%] of the joint model for the delay to count as identified (ours)

@@ -21,8 +21,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from bench.errors import DataError
-from bench.sysid.fit import (as_series, fit_percent, free_response_basis, lag_response, r2_score,
-                             require_varying, same_length, uniform_step)
+from bench.sysid.fit import (
+    as_series,
+    fit_percent,
+    free_response_basis,
+    lag_response,
+    r2_score,
+    require_varying,
+    same_length,
+    uniform_step,
+)
 
 
 @dataclass(frozen=True)

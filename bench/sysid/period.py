@@ -4,10 +4,10 @@ measure the period of a pendulum swinging through the zero-crossing time").
 The trace is centred on its mean (the IMU is rarely mounted level). A crossing is counted only
 when the angle has left a hysteresis band on the other side, so sensor noise near zero does not add
 crossings: the band is the larger of 10 % of the swing amplitude and 4 noise sigmas (ours; sigma
-from the median absolute first difference, which a slow swing barely moves); its time is interpolated linearly between the
-samples around the sign change (the mean of all sign changes inside the band, when noise gives
-several). The period is twice the slope of a straight-line fit of crossing time against crossing
-number, which uses every crossing instead of the first and last only.
+from the median absolute first difference, which a slow swing barely moves); its time is
+interpolated linearly between the samples around the sign change (the mean of all sign changes
+inside the band, when noise gives several). The period is twice the slope of a straight-line fit
+of crossing time against crossing number, which uses every crossing instead of the first and last only.
 """
 
 from __future__ import annotations

@@ -1,7 +1,6 @@
 """Python plant: RK4 order and exactness, sub-steps, subclass and wrapped models, inputs at t."""
 
 import math
-
 from pathlib import Path
 
 import numpy as np

@@ -7,15 +7,15 @@ scheduler and worker that require certificates the test generates with the ``ope
 
 import shutil
 import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
+from cluster_support import dask_cluster_at
 
-from bench.cases.scheduler import scheduler
+from bench.cases.scheduler import Scheduler, scheduler
 from bench.cli import main
 from bench.errors import ConfigError
+
 
 @pytest.mark.parametrize("address, message", [
     ("", "expected an address like tcp://HOST:PORT"),
@@ -73,48 +73,13 @@ def tls_cluster(tmp_path):
     _make_cert(d, "client", "ca")
     _make_ca(d, "rogue_ca")
     _make_cert(d, "rogue", "rogue_ca")
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    addr = f"tls://127.0.0.1:{port}"
-    dask = str(Path(sys.executable).parent / "dask")
     tls = ["--tls-ca-file", str(d / "ca.pem"), "--tls-cert", str(d / "node.pem"), "--tls-key",
            str(d / "node-key.pem")]
-    procs = [subprocess.Popen([dask, "scheduler", "--protocol", "tls", "--host", "127.0.0.1",
-                               "--port", str(port), "--no-dashboard", *tls], cwd=tmp_path,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    procs.append(subprocess.Popen([dask, "worker", addr, "--nworkers", "1", "--nthreads", "1",
-                                   "--no-dashboard", "--local-directory", str(tmp_path), *tls],
-                                  cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-    client_tls = {"ca": d / "ca.pem", "cert": d / "client.pem", "key": d / "client-key.pem"}
-    try:
-        from distributed import Client
-
-        sched = scheduler(addr, tls_ca=client_tls["ca"], tls_cert=client_tls["cert"],
-                          tls_key=client_tls["key"])
-        deadline = time.time() + 90
-        while True:
-            try:
-                with Client(addr, security=sched.security, timeout="2s") as c:
-                    if c.scheduler_info()["workers"]:
-                        break
-            except OSError:
-                pass
-            if time.time() > deadline:
-                pytest.fail("TLS dask cluster did not start within 90 s")
-            time.sleep(0.5)
-        yield addr, client_tls, d
-    finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+    files = {"ca": d / "ca.pem", "cert": d / "client.pem", "key": d / "client-key.pem"}
+    security = Scheduler("tls://x:1", *(str(files[k]) for k in ("ca", "cert", "key"))).security
+    with dask_cluster_at(tmp_path, nworkers=1, tls=tls, security=security,
+                         worker_cwd=tmp_path) as addr:
+        yield addr, files, d
 
 
 def _tls_args(files):

@@ -27,7 +27,8 @@ def test_delay_is_drawn_on_the_tick_grid():
 
 
 def test_bad_dispersion_text_is_one_clear_error(mini_suite, capsys):
-    code = main(["sweep", str(mini_suite / "roll_lqg.yaml"), "--samples", "2", "--disperse", "ixx=uniformish:2"])
+    code = main(["sweep", str(mini_suite / "roll_lqg.yaml"), "--samples", "2", "--disperse",
+                 "ixx=uniformish:2"])
     assert code == 2 and "--disperse" in capsys.readouterr().err
     code = main(["sweep", str(mini_suite / "roll_lqg.yaml"), "--samples", "2", "--disperse",
                  "ixx=uniform_rel:0.1"])

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from control_loops import H, AxisPlant, Noise, attitude_loop, step_metrics
+from control_loops import AxisPlant, H, Noise, attitude_loop, step_metrics
 
 from bench.control.kalman import KalmanEstimator
 from bench.control.loader import controller_block, estimator_block

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_are
 
-from bench.control.paper_tables import match, paper_tables, _p
+from bench.control.paper_tables import _p, match, paper_tables
 
 W = 15.36
 

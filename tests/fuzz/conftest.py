@@ -1,6 +1,5 @@
 """Fixtures of the fuzz suite (inputs are written under ``tmp_path`` only)."""
 
-from pathlib import Path
 
 import pytest
 from fuzz_inputs import ROOT

@@ -7,8 +7,8 @@ expanded value; 1.9 GB after 25 s); ``lq.Q`` with inf, ``delay_s: 1e308`` and a 
 
 import pytest
 import yaml
-from fuzz_inputs import ROOT, base_case, write_yaml
 from fuzz_harness import assert_clean_error, run_bench
+from fuzz_inputs import ROOT, base_case, write_yaml
 
 LAUGHS = "\n".join(
     [f'l0: &l0 [{", ".join(["lol"] * 9)}]']

@@ -19,7 +19,8 @@ import pytest
 import yaml
 from fuzz_harness import outcome_problems
 from fuzz_inputs import command_for, dump, mutate_csv, mutate_doc, mutate_text, seed_docs, step_record_text
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 KINDS = ["case", "controller", "system", "card", "card_tf", "vehicle", "specs"]
 FAST, HYPOTHESIS, LARGE = 12, 6, 400

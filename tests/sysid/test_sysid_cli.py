@@ -4,10 +4,10 @@ import json
 
 import numpy as np
 import pytest
+from sysid_records import PAPER, chirp, delayed_step, lag_record, pendulum_periods, stand_points
 
 from bench.cli import main
 from bench.vehicle import load_vehicle
-from sysid_records import PAPER, chirp, delayed_step, lag_record, pendulum_periods, stand_points
 
 
 def _csv(path, **cols):

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 from scipy.signal import lsim
+from sysid_records import OTHER, PAPER, chirp, delayed_step, lag_record
 
 from bench.errors import DataError
 from bench.sysid.delay import estimate_delay
 from bench.sysid.fit import fit_percent, lag_response
 from bench.sysid.motor import compare, fit_motor
-from sysid_records import OTHER, PAPER, chirp, delayed_step, lag_record
 
 H = 1e-3  # the paper's load cell samples at 1 kHz (Sec. 3.1.3)
 

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from sysid_records import OTHER, PAPER, bifilar_periods, pendulum_periods, swing_trace
 
 from bench.errors import DataError
 from bench.sysid.pendulum import fit_bifilar, fit_pendulum
 from bench.sysid.period import swing_period
-from sysid_records import OTHER, PAPER, bifilar_periods, pendulum_periods, swing_trace
 
 #: the paper's lengths: Δd from 25 mm to 200 mm in 25 mm steps (Sec. 3.1.2)
 LENGTHS = np.arange(1, 9) * 0.025

@@ -5,11 +5,10 @@ co-simulation master -> bench identify -> parameter file -> the plant again (the
 """
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
-
-from pathlib import Path
 
 from bench.blocks.delay import Delay
 from bench.blocks.fmu import FMUBlock

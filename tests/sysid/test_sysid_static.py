@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
+from sysid_records import OTHER, PAPER, stand_points
 
 from bench.errors import DataError
 from bench.sysid.thrust import consistency_percent, fit_static
-from sysid_records import OTHER, PAPER, stand_points
 
 COMMANDS = np.linspace(0.3, 0.9, 13)  # M*_cmd steps on the stand (ours)
 
