@@ -81,7 +81,12 @@ def plant_block(spec: PlantSpec, *, case_file: str | Path, axis: str, name: str 
         return block, load_vehicle(params, spec.overrides)
     from bench.plants.cards import card_block
 
-    return card_block(name, resolve(spec.card, case_file)), load_vehicle(params, spec.overrides)
+    block = card_block(name, resolve(spec.card, case_file), rig=rig)
+    vehicle = getattr(block, "vehicle", None)  # a vehicle card carries its vehicle (and delays)
+    if vehicle is not None and (spec.params or spec.overrides):
+        raise ConfigError(f"plant card {spec.card}: a vehicle card carries its own vehicle file "
+                          f"and overrides; remove params/overrides from the case")
+    return block, vehicle or load_vehicle(params, spec.overrides)
 
 
 def _quadrotor_groups(block) -> dict:

@@ -14,11 +14,8 @@ import numpy as np
 
 from bench.cosim.block import Block, Port
 from bench.plants import lti
-from bench.plants.effects import CATALOGUE
+from bench.plants.effects import CATALOGUE, InputChain
 from bench.plants.friction import friction_sample
-
-_STATIC = ("input_bias", "gain_error", "quantization", "deadzone", "backlash", "saturation",
-           "rate_limit")
 
 
 class CardBlock(Block):
@@ -64,41 +61,14 @@ class CardBlock(Block):
             self.fx = np.zeros(self.fpath.n_states)
             self.rate_C = lti.rate_output(self.model).C[0]
             self.p = 0.0  # the body's rate as the friction model sees it (from rest)
-        self.back = None
-        self.rl = None
+        self.chain = InputChain(self.eff)
 
     def initialize(self, t0: float) -> None:
         self._h = None
         self.y[:] = 0.0
 
     def _static(self, v: float, h: float) -> float:
-        e = self.eff
-        if "input_bias" in e:
-            v = v + e["input_bias"]
-        if "gain_error" in e:
-            v = v * e["gain_error"]
-        if e.get("quantization", 0.0) > 0:
-            v = float(np.round(v / e["quantization"]) * e["quantization"])
-        if "deadzone" in e:
-            v = float(np.sign(v) * max(abs(v) - e["deadzone"], 0.0))
-        if e.get("backlash", 0.0) > 0:
-            half = 0.5 * e["backlash"]
-            if self.back is None:
-                self.back = v
-            self.back = min(max(self.back, v - half), v + half)
-            v = self.back
-        if "saturation" in e:
-            v = min(max(v, -e["saturation"]), e["saturation"])
-        if "rate_limit" in e:
-            if self.rl is None:
-                self.rl = v
-            lim = e["rate_limit"] * h
-            start = self.rl
-            d = v - start
-            self.rl = start + min(max(d, -lim), lim)
-            # the ZOH-equivalent mean of the ramp over the step (see effects.rate_limit_mean)
-            v = start + np.sign(d) * 0.5 * lim if abs(d) > lim else v - d * abs(d) / (2 * lim)
-        return v
+        return self.chain.step(v, h)
 
     def output(self, t: float) -> None:
         if self._h is None:

@@ -33,7 +33,10 @@ from bench.cosim.registry import make_block
 from bench.errors import ConfigError
 from bench.plants import lti
 from bench.plants.card_block import CardBlock
-from bench.plants.effects import CATALOGUE
+from bench.plants.effects import CATALOGUE, effect_keys
+from bench.plants.vehicle_block import VehicleBlock
+from bench.plants.vehicle_model import AXES, COMMAND_PORTS, MOTOR_PORTS, OUTPUTS
+from bench.vehicle import load_vehicle
 from bench.yamlio import bounded, bounded_magnitude, load_yaml, validate
 
 #: a model coefficient: 0 or a magnitude in [1e-12, 1e12] (issue 14: range-checked at load)
@@ -41,40 +44,91 @@ Coef = bounded_magnitude(1e-12, 1e12)
 
 EffectName = Literal["input_delay", "actuator_lag", "saturation", "rate_limit", "deadzone",
                      "input_bias", "gain_error", "viscous_damping", "sensor_lag",
-                     "coulomb_friction", "backlash", "quantization", "pole_error"]
+                     "coulomb_friction", "backlash", "quantization", "pole_error",
+                     # vehicle level (issue 15), on vehicle cards
+                     "motor_efficiency", "cg_offset", "imu_rotation", "gyro_bias", "accel_bias",
+                     "thrust_drift", "rotational_drag", "motor_lag"]
+
+#: values a selector key takes
+SELECTORS = {"motor": (1, 2, 3, 4), "axis": AXES, "output": OUTPUTS}
+_NONNEGATIVE = ("input_delay", "deadzone", "backlash", "quantization", "viscous_damping",
+                "coulomb_friction")
+_POSITIVE = ("actuator_lag", "sensor_lag", "saturation", "rate_limit", "gain_error", "pole_error",
+             "motor_lag")
 
 
 class EffectSpec(BaseModel):
-    """One effect of an augmented card (issue 9 names and parameter keys)."""
+    """One effect of an augmented card (issue 9 names and parameter keys; on a vehicle card
+    also the vehicle-level effects of issue 15 and an ``axis``/``output``/``motor`` key)."""
 
     model_config = ConfigDict(extra="forbid")
 
     name: EffectName
-    parameters: dict[str, bounded(-1e9, 1e9)] = Field(description="exactly the effect's "
-                                                      "parameter key")
+    parameters: dict[str, int | bounded(-1e9, 1e9) | str] = Field(
+        description="the effect's parameter keys (and its axis, output or motor)")
     delta_bic: float | None = Field(None, description="support found by the diagnosis (info)")
 
     @model_validator(mode="after")
     def _keys(self):
-        key = CATALOGUE[self.name].key
-        if set(self.parameters) != {key}:
-            raise ValueError(f"effect {self.name!r} takes parameters {{{key}}}, "
-                             f"got {{{', '.join(self.parameters)}}}")
-        v = self.parameters[key]
-        if self.name == "input_delay" and v > 10.0:
-            raise ValueError(f"effect 'input_delay': delay_s must be <= 10 s, got {v:g}")
-        if self.name in ("input_delay", "deadzone", "backlash", "quantization",
-                         "viscous_damping", "coulomb_friction") and v < 0:
-            raise ValueError(f"effect {self.name!r}: {key} must be >= 0, got {v}")
-        if self.name in ("actuator_lag", "sensor_lag", "saturation", "rate_limit", "gain_error",
-                         "pole_error") \
-                and not v > 0:
-            raise ValueError(f"effect {self.name!r}: {key} must be > 0, got {v}")
+        allowed = effect_keys(self.name)
+        got = set(self.parameters)
+        if got not in allowed:
+            want = " or ".join("{" + ", ".join(sorted(a)) + "}" for a in allowed)
+            raise ValueError(f"effect {self.name!r} takes parameters {want}, "
+                             f"got {{{', '.join(sorted(got))}}}")
+        for key, v in self.parameters.items():
+            if key in SELECTORS:
+                ok = SELECTORS[key]
+                if key == "motor" and isinstance(v, float) and v.is_integer():
+                    v = self.parameters[key] = int(v)
+                if v not in ok:
+                    raise ValueError(f"effect {self.name!r}: {key} must be one of "
+                                     f"{', '.join(map(str, ok))}, got {v!r}")
+                continue
+            if isinstance(v, str):
+                raise ValueError(f"effect {self.name!r}: {key} must be a number, got {v!r}")
+            if self.name == "input_delay" and v > 10.0:
+                raise ValueError(f"effect 'input_delay': delay_s must be <= 10 s, got {v:g}")
+            if self.name in _NONNEGATIVE and v < 0:
+                raise ValueError(f"effect {self.name!r}: {key} must be >= 0, got {v}")
+            if self.name in _POSITIVE and not v > 0:
+                raise ValueError(f"effect {self.name!r}: {key} must be > 0, got {v}")
+            if self.name == "motor_efficiency" and not v > 0:
+                raise ValueError(f"effect {self.name!r}: {key} must be > 0, got {v}")
+            if self.name == "rotational_drag" and v < 0:
+                raise ValueError(f"effect {self.name!r}: {key} must be >= 0, got {v}")
         return self
 
     @property
     def value(self) -> float:
-        return next(iter(self.parameters.values()))
+        """The single numeric parameter of a single-axis effect."""
+        return next(v for k, v in self.parameters.items() if k not in SELECTORS)
+
+    @property
+    def selector(self) -> tuple[str, str | int] | None:
+        """(``axis`` | ``output`` | ``motor``, its value) or None."""
+        for k in SELECTORS:
+            if k in self.parameters:
+                return k, self.parameters[k]
+        return None
+
+    @property
+    def numbers(self) -> dict[str, float]:
+        return {k: float(v) for k, v in self.parameters.items() if k not in SELECTORS}
+
+
+class SensorSpec(BaseModel):
+    """What the user knows about one sensor output of a vehicle card."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    quantization: bounded(0, 10.0, low_open=True) | None = Field(
+        None, description="output step (BNO055 degree mode: 1/16 deg = 0.0010908 rad)")
+    rate_hz: bounded(0, 1e5, "Hz", low_open=True) | None = Field(
+        None, description="the sensor's own update rate; held between updates (BNO055 fusion: "
+                          "100 Hz)")
+    cutoff_rad_s: bounded(0, 1e6, "rad/s", low_open=True) | None = Field(
+        None, description="known first-order sensor lag")
 
 
 class ModelCard(BaseModel):
@@ -82,11 +136,15 @@ class ModelCard(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    kind: Literal["transfer_function", "state_space", "fmu", "python"]
+    kind: Literal["transfer_function", "state_space", "fmu", "python", "vehicle"]
     name: str = "model"
     description: str = ""
-    input: str = Field(description="input signal: record column (or TOPIC:FIELD) and port name")
-    output: str | list[str] = Field(description="output signal(s), one per row of C")
+    input: str | list[str] | None = Field(None, description=(
+        "input signal: record column (or TOPIC:FIELD) and port name; vehicle: the four command "
+        "ports (f_t_cmd, tau_x_cmd, tau_y_cmd, tau_z_cmd, the default) or m1_cmd..m4_cmd"))
+    output: str | list[str] = Field(description="output signal(s), one per row of C; vehicle: "
+                                                "sensor outputs (phi theta psi p q r acc_x acc_y "
+                                                "acc_z height)")
     num: list[Coef] | None = Field(None, max_length=21,
                                   description="transfer_function: numerator, descending s")
     den: list[Coef] | None = Field(None, max_length=21,
@@ -103,6 +161,16 @@ class ModelCard(BaseModel):
     parameters: dict[str, Any] = Field(default_factory=dict, description="fmu/python parameters")
     step_s: bounded(1e-6, 1.0, "s") | None = Field(None, description="fmu/python: simulation "
                                                                      "step [s]")
+    vehicle: str | None = Field(None, description="vehicle: vehicle parameter file (relative "
+                                                  "to the card; default the paper's)")
+    overrides: dict[str, bounded(-1e9, 1e9) | dict[str, bounded(-1e9, 1e9)]] = Field(
+        default_factory=dict, description="vehicle: vehicle parameters to change (delay_s per axis...)")
+    rig: Literal["free", "roll", "pitch", "yaw", "altitude"] = Field(
+        "free", description="vehicle: free flight or a single-axis test rig (paper Fig. 31)")
+    signals: dict[str, str] = Field(default_factory=dict, description=(
+        "vehicle: record column of a port or output whose name differs (port: column)"))
+    sensors: dict[str, SensorSpec] = Field(default_factory=dict, description=(
+        "vehicle: what is known about each sensor output (quantisation, update rate, lag)"))
     effects: list[EffectSpec] = Field(default_factory=list)
     source: str | None = Field(None, description="provenance (written by bench diagnose)")
 
@@ -137,11 +205,19 @@ class ModelCard(BaseModel):
 
     @model_validator(mode="after")
     def _per_kind(self):
-        need = {"transfer_function": ("num", "den"), "state_space": ("A", "B", "C"),
-                "fmu": ("fmu",), "python": ("plant",)}[self.kind]
+        need = {"transfer_function": ("num", "den", "input"), "state_space": ("A", "B", "C", "input"),
+                "fmu": ("fmu", "input"), "python": ("plant", "input"), "vehicle": ()}[self.kind]
         missing = [k for k in need if getattr(self, k) is None]
         if missing:
             raise ValueError(f"kind {self.kind!r} needs {', '.join(missing)}")
+        if self.kind == "vehicle":
+            return self._vehicle_checks()
+        if not isinstance(self.input, str):
+            raise ValueError(f"kind {self.kind!r} has one input, got {self.input!r}")
+        for e in self.effects:
+            if e.selector is not None or e.name not in CATALOGUE:
+                raise ValueError(f"effect {e.name!r} with {e.selector[0] if e.selector else 'vehicle'} "
+                                 f"parameters belongs on a vehicle card (kind: vehicle)")
         if self.kind == "transfer_function":
             if not any(self.den):
                 raise ValueError("den must have a non-zero coefficient")
@@ -167,6 +243,48 @@ class ModelCard(BaseModel):
         if len(set(names)) != len(names):
             raise ValueError("each effect may appear once")
         return self
+
+    def column(self, port: str) -> str:
+        """Record column of a vehicle card's port or output."""
+        return self.signals.get(port, port)
+
+    def vehicle_params(self):
+        """The vehicle (file + overrides) of a vehicle card."""
+        path = None
+        if self.vehicle:
+            path = Path(self.vehicle)
+            if not path.is_absolute() and self._path is not None:
+                path = self._path.parent / path
+        return load_vehicle(path, self.overrides)
+
+    def _vehicle_checks(self):
+        inputs = self.inputs
+        if inputs not in (list(COMMAND_PORTS), list(MOTOR_PORTS)):
+            raise ValueError(f"a vehicle card's input is [{', '.join(COMMAND_PORTS)}] or "
+                             f"[{', '.join(MOTOR_PORTS)}], got {self.input!r}")
+        bad = [o for o in self.outputs if o not in OUTPUTS]
+        if bad:
+            raise ValueError(f"vehicle output {bad[0]!r}: expected some of {', '.join(OUTPUTS)}")
+        bad = [o for o in self.sensors if o not in OUTPUTS]
+        if bad:
+            raise ValueError(f"sensors: {bad[0]!r} is not a sensor output ({', '.join(OUTPUTS)})")
+        seen = set()
+        for e in self.effects:
+            key = (e.name, e.selector)
+            if key in seen:
+                raise ValueError(f"effect {e.name!r} {e.selector or ''} appears twice")
+            seen.add(key)
+            if e.name in CATALOGUE and e.selector is None:
+                raise ValueError(f"effect {e.name!r} on a vehicle card needs an axis (or, for "
+                                 f"quantization and sensor_lag, an output)")
+        return self
+
+    @property
+    def inputs(self) -> list[str]:
+        """Input ports (a vehicle card's default: the four commands)."""
+        if self.input is None:
+            return list(COMMAND_PORTS)
+        return [self.input] if isinstance(self.input, str) else list(self.input)
 
     @property
     def outputs(self) -> list[str]:
@@ -219,10 +337,11 @@ def write_card(card: ModelCard, path: str | Path) -> Path:
     return p
 
 
-def card_block(name: str, card_or_path: ModelCard | str | Path):
+def card_block(name: str, card_or_path: ModelCard | str | Path, *, rig: str | None = None):
     """A bench Block that simulates the card (with its effects) at the master step.
 
-    transfer_function / state_space cards become a :class:`~bench.plants.card_block.CardBlock`;
+    transfer_function / state_space cards become a :class:`~bench.plants.card_block.CardBlock`,
+    vehicle cards a :class:`~bench.plants.vehicle_block.VehicleBlock` (on ``rig`` when given);
     fmu / python cards build the named plant block (effects on those are not supported yet).
     """
     card = card_or_path if isinstance(card_or_path, ModelCard) else load_card(card_or_path)
@@ -237,6 +356,8 @@ def card_block(name: str, card_or_path: ModelCard | str | Path):
             where = f"{card._path}: " if card._path else ""
             raise ConfigError(f"{where}model card {card.name!r}: cannot build its {card.kind} "
                               f"model: {' '.join(str(exc).split())[:160]}") from None
+    if card.kind == "vehicle":  # a case flies it on its own rig (a roll case: the roll rig)
+        return VehicleBlock(name, card if rig is None else card.model_copy(update={"rig": rig}))
     if card.effects:
         raise ConfigError(f"model card {card.name!r}: effects on {card.kind} cards cannot be "
                           f"simulated as a block yet; use a transfer_function/state_space card")

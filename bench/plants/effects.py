@@ -75,6 +75,73 @@ CATALOGUE: dict[str, EffectKind] = {e.name: e for e in (
                "the model's slowest stable real pole (w_m) at factor x its value, unit DC gain kept"),
 )}
 
+@dataclass(frozen=True)
+class VehicleEffectKind:
+    """One vehicle-level catalogue entry (issue 15; names and keys of the vehicle contract).
+
+    Attributes
+    ----------
+    name : str
+    keys : tuple of str
+        Its numeric parameters, in order.
+    units : tuple of str
+    selector : str or None
+        ``motor`` (1..4), ``axis`` (roll|pitch|yaw, or collective too) or ``output`` (a sensor
+        output): which part of the vehicle it acts on.
+    absent : tuple of float
+        Parameter values at which it vanishes (None: the vehicle's own value, e.g. w_m or the
+        vehicle file's delay).
+    description : str
+    """
+
+    name: str
+    keys: tuple
+    units: tuple
+    selector: str | None
+    absent: tuple
+    description: str
+
+
+VEHICLE_CATALOGUE: dict[str, VehicleEffectKind] = {e.name: e for e in (
+    VehicleEffectKind("motor_efficiency", ("efficiency",), ("1",), "motor", (1.0,),
+                      "that motor's thrust and drag torque x efficiency"),
+    VehicleEffectKind("cg_offset", ("x_m", "y_m"), ("m", "m"), None, (0.0, 0.0),
+                      "centre of mass off the geometric centre (body frame)"),
+    VehicleEffectKind("imu_rotation", ("roll_rad", "pitch_rad", "yaw_rad"), ("rad",) * 3, None,
+                      (0.0, 0.0, 0.0), "IMU mounted rotated (ZYX) relative to the body"),
+    VehicleEffectKind("gyro_bias", ("p", "q", "r"), ("rad/s",) * 3, None, (0.0, 0.0, 0.0),
+                      "constant offset of the gyro's rates"),
+    VehicleEffectKind("accel_bias", ("x", "y", "z"), ("m/s^2",) * 3, None, (0.0, 0.0, 0.0),
+                      "constant offset of the accelerometer's specific force"),
+    VehicleEffectKind("thrust_drift", ("rate_per_s",), ("1/s",), None, (0.0,),
+                      "all motors' thrust gain x (1 + rate t), e.g. battery sag"),
+    VehicleEffectKind("rotational_drag", ("linear", "quadratic"), ("N m s/rad", "N m s^2/rad^2"),
+                      "axis", (0.0, 0.0), "aerodynamic torque -(linear w + quadratic |w| w)"),
+    VehicleEffectKind("motor_lag", ("cutoff_rad_s",), ("rad/s",), "motor", (None,),
+                      "that motor's first-order cutoff w_m"),
+)}
+
+#: single-axis effects a vehicle card applies per axis (``axis`` key) or, for the output-side
+#: ones, per sensor output (``output`` key)
+AXIS_EFFECTS = ("input_delay", "actuator_lag", "saturation", "rate_limit", "deadzone",
+                "input_bias", "gain_error", "backlash", "quantization")
+OUTPUT_EFFECTS = ("quantization", "sensor_lag")
+
+
+def effect_keys(name: str) -> list[set]:
+    """The parameter-key sets effect ``name`` accepts (any one of them)."""
+    if name in VEHICLE_CATALOGUE:
+        k = VEHICLE_CATALOGUE[name]
+        return [set(k.keys) | ({k.selector} if k.selector else set())]
+    key = CATALOGUE[name].key
+    out = [{key}]
+    if name in AXIS_EFFECTS:
+        out.append({key, "axis"})
+    if name in OUTPUT_EFFECTS:
+        out.append({key, "output"})
+    return out
+
+
 #: physical order of the input-side effects: command electronics (bias, gain, quantisation),
 #: transport (delay), then the actuator's own nonlinearities and dynamics.  Delay commutes with
 #: the memoryless ones on a zero-order-hold signal, so the order only matters for the others.
@@ -190,3 +257,50 @@ def backlash(u: np.ndarray, width: float) -> np.ndarray:
         hi = np.concatenate([hi[:shift], nhi])
         shift *= 2
     return lo  # after the full scan every map is constant (lo == hi) thanks to map 0
+
+
+class InputChain:
+    """The sample-level input effects of one input, streamed sample by sample (a Block's step).
+
+    Same order and formulas as :func:`apply_static` on a whole record: bias, gain,
+    quantisation, deadzone, backlash, saturation, then the rate limit's zero-order-hold mean
+    (:func:`rate_limit_mean`).
+
+    Parameters
+    ----------
+    effects : dict
+        ``{name: value}`` of single-axis effects (others are ignored).
+    """
+
+    def __init__(self, effects: dict[str, float]):
+        self.e = dict(effects)
+        self.back = None
+        self.rl = None
+
+    def step(self, v: float, h: float) -> float:
+        e = self.e
+        if "input_bias" in e:
+            v = v + e["input_bias"]
+        if "gain_error" in e:
+            v = v * e["gain_error"]
+        if e.get("quantization", 0.0) > 0:
+            v = float(np.round(v / e["quantization"]) * e["quantization"])
+        if "deadzone" in e:
+            v = float(np.sign(v) * max(abs(v) - e["deadzone"], 0.0))
+        if e.get("backlash", 0.0) > 0:
+            half = 0.5 * e["backlash"]
+            if self.back is None:
+                self.back = v
+            self.back = min(max(self.back, v - half), v + half)
+            v = self.back
+        if "saturation" in e:
+            v = min(max(v, -e["saturation"]), e["saturation"])
+        if "rate_limit" in e:
+            if self.rl is None:
+                self.rl = v
+            lim = e["rate_limit"] * h
+            start = self.rl
+            d = v - start
+            self.rl = start + min(max(d, -lim), lim)
+            v = start + np.sign(d) * 0.5 * lim if abs(d) > lim else v - d * abs(d) / (2 * lim)
+        return float(v)

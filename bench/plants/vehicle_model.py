@@ -1,0 +1,550 @@
+"""The paper's quadrotor with vehicle-level effects, vectorised over a batch of plants.
+
+One implementation of the physics a *vehicle card* stands for (``kind: vehicle``, see
+:mod:`bench.plants.cards`): the diagnosis replays records through it (a batch of candidate
+vehicles times time windows, one row each) and :class:`bench.plants.vehicle_block.VehicleBlock`
+flies it in test cases (a batch of one).  Without effects it is the Python plant
+(:mod:`bench.plants.quadrotor`, eq. 1-11) -- tests/plants holds the two together.
+
+Usage::
+
+    fx = Effects.nominal()                       # or Effects.from_specs(card.effects)
+    T, Th = motor_thrusts(u, h, vehicle, fx)     # u: (4, n) f_t, tau_x, tau_y, tau_z commands
+    S, dW = body_simulate(s0, T_rows, Th_rows, h, vehicle, rows)   # (B, L+1, 12) states
+
+Pieces, in signal order (each effect named as in the catalogue, bench/plants/effects.py):
+
+* *axis commands* (f_t, tau_x, tau_y, tau_z: collective, roll, pitch, yaw) get the per-axis
+  input effects (bias, gain, quantisation, deadzone, backlash, saturation, rate limit,
+  actuator lag) sample by sample, then each axis its own transport delay (``input_delay``,
+  fractional: exact for the zero-order-hold command), then mixing (eq. 10) and the clamp of
+  each M_cmd to [0, 1];
+* *motors*: T_i' = w_i (e_i g(t) b_T M_i - T_i) (eq. 8) with the efficiency e_i
+  (``motor_efficiency``), the motor's own cutoff w_i (``motor_lag``) and the common thrust
+  gain g(t) = 1 + rate t (``thrust_drift``, battery sag), integrated exactly over the piecewise
+  constant delayed commands (a linear recursion, so a whole record is one ``lfilter``);
+* *rigid body* (eq. 2, 4 and the translational eq. 1, 3 written with the earth-frame velocity,
+  an exact change of variables): torques of eq. (11) plus the CG offset's torque
+  f_t (y_cg, -x_cg, 0) (the thrust acts off the centre of mass; on a rig the pivot carries the
+  weight instead, so it is m g cos(theta) cos(phi) (y_cg, -x_cg, 0)), minus the rotational drag
+  lin w + quad |w| w per axis, and the gyroscopic term; RK4 per sample with the thrusts at
+  the sample, its midpoint and its end;
+* *sensors* (:func:`sensor_outputs`): the IMU's Euler angles are those of the IMU frame
+  R_body R_mount (``imu_rotation``, ZYX), its rates R_mount^T w + bias (``gyro_bias``), its
+  specific force R_mount^T (f + w' x r + w x (w x r)) + bias (``accel_bias``) at the geometric
+  centre r = -r_cg; height = -z.
+
+Decisions (ours): the inertia is not moved with the CG (a parallel-axis change of
+m |r_cg|^2, 0.5 % of I_xx at 8 mm); a rig (Fig. 31) freezes the derivatives of the states it
+holds, as the plant does; the thrust drift is evaluated at each sample's midpoint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy import signal
+
+from bench.plants.effects import INPUT_ORDER, apply_static
+
+#: axis commands in plant port order (f_t_cmd, tau_x_cmd, tau_y_cmd, tau_z_cmd)
+AXES = ("collective", "roll", "pitch", "yaw")
+COMMAND_PORTS = ("f_t_cmd", "tau_x_cmd", "tau_y_cmd", "tau_z_cmd")
+MOTOR_PORTS = ("m1_cmd", "m2_cmd", "m3_cmd", "m4_cmd")
+#: the vehicle file's delay key of each axis
+DELAY_KEYS = {"collective": "altitude", "roll": "roll", "pitch": "pitch", "yaw": "yaw"}
+#: sensor outputs of a vehicle record
+OUTPUTS = ("phi", "theta", "psi", "p", "q", "r", "acc_x", "acc_y", "acc_z", "height")
+#: body state order of :func:`body_simulate`
+BODY = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r")
+#: body states a rig lets move (plant's FREE_STATES without the motors)
+RIG_STATES = {
+    "free": tuple(range(12)),
+    "roll": (6, 9), "pitch": (7, 10), "yaw": (8, 11), "altitude": (2, 5),
+}
+#: mixing of eq. (10): M = MIX @ (f_t, tau_x, tau_y, tau_z)
+MIX = np.array([[1.0, -1.0, 0.0, -1.0],
+                [1.0, 0.0, -1.0, 1.0],
+                [1.0, 1.0, 0.0, -1.0],
+                [1.0, 0.0, 1.0, 1.0]])
+UNMIX = np.linalg.inv(MIX)
+#: per-axis input effects in physical order (delay and lag are handled apart)
+_STATIC = tuple(n for n in INPUT_ORDER if n not in ("input_delay", "actuator_lag"))
+
+
+@dataclass(frozen=True)
+class Effects:
+    """Vehicle-level effect values of one plant (absent values = the nominal vehicle).
+
+    Attributes
+    ----------
+    efficiency : tuple of 4 float
+        Motor efficiencies (thrust and drag torque x e_i).
+    cutoff : tuple of 4 float or None
+        Motor cutoffs w_i [rad/s]; None entries take the vehicle's w_m.
+    thrust_drift : float
+        Thrust gain rate [1/s]: gain 1 + rate t.
+    cg : tuple of 2 float
+        Centre of mass offset (x, y) [m], body frame.
+    drag_lin, drag_quad : tuple of 3 float
+        Rotational drag per axis [N m s/rad], [N m s^2/rad^2].
+    delay : tuple of 4 float or None
+        Transport delay per axis (:data:`AXES`) [s]; None takes the vehicle file's.
+    axis : dict
+        Per-axis input effects ``{axis: {name: value}}`` (catalogue names, single-axis meaning).
+    imu_rotation : tuple of 3 float
+        IMU mounting rotation (roll, pitch, yaw) [rad], ZYX.
+    gyro_bias, accel_bias : tuple of 3 float
+        [rad/s], [m/s^2].
+    sensors : dict
+        Output-side effects ``{output: {"sensor_lag": cutoff, "quantization": step}}``.
+    """
+
+    efficiency: tuple = (1.0, 1.0, 1.0, 1.0)
+    cutoff: tuple = (None, None, None, None)
+    thrust_drift: float = 0.0
+    cg: tuple = (0.0, 0.0)
+    drag_lin: tuple = (0.0, 0.0, 0.0)
+    drag_quad: tuple = (0.0, 0.0, 0.0)
+    delay: tuple = (None, None, None, None)
+    axis: dict = field(default_factory=dict)
+    imu_rotation: tuple = (0.0, 0.0, 0.0)
+    gyro_bias: tuple = (0.0, 0.0, 0.0)
+    accel_bias: tuple = (0.0, 0.0, 0.0)
+    sensors: dict = field(default_factory=dict)
+
+    def delays(self, vehicle) -> np.ndarray:
+        """Delay per axis [s] (the vehicle file's where not set)."""
+        d = vehicle.delay_s.model_dump()
+        return np.array([d[DELAY_KEYS[a]] if v is None else float(v)
+                         for a, v in zip(AXES, self.delay)])
+
+    def cutoffs(self, vehicle) -> np.ndarray:
+        w = vehicle.motor_cutoff_rad_s
+        return np.array([w if v is None else float(v) for v in self.cutoff])
+
+    def with_value(self, name: str, key, value) -> "Effects":
+        """A copy with one entry changed (``key``: index for tuples, (axis|output, effect) for
+        the dicts)."""
+        cur = getattr(self, name)
+        if isinstance(cur, dict):
+            outer, inner = key
+            new = {k: dict(v) for k, v in cur.items()}
+            new.setdefault(outer, {})[inner] = value
+            return replace(self, **{name: new})
+        if isinstance(cur, tuple):
+            lst = list(cur)
+            lst[key] = value
+            return replace(self, **{name: tuple(lst)})
+        return replace(self, **{name: value})
+
+
+# -- commands -> motor thrusts ----------------------------------------------------------------
+def axis_commands(commands: np.ndarray, *, motors: bool = False) -> np.ndarray:
+    """(4, n) axis commands from a record's four commands or four motor commands.
+
+    Mixing is linear and invertible (eq. 10), so motor commands become the axis commands that
+    produce them exactly; the clamp acts on the motors either way.
+    """
+    c = np.asarray(commands, float)
+    return UNMIX @ c if motors else c
+
+
+def shaped_commands(u: np.ndarray, h: float, fx: Effects) -> np.ndarray:
+    """Per-axis input effects applied to the (4, n) axis commands, sample by sample.
+
+    The actuator lag is applied to the undelayed samples (lag and delay commute) as the exact
+    per-sample mean of its response, which the zero-order-hold motor step then uses.
+    """
+    if not fx.axis:
+        return u
+    out = u.copy()
+    for i, a in enumerate(AXES):
+        e = fx.axis.get(a)
+        if not e:
+            continue
+        v = out[i]
+        for name in _STATIC:
+            if name in e:
+                v = apply_static(name, e[name], v, h)
+        if "actuator_lag" in e and np.isfinite(e["actuator_lag"]):
+            v = lag_mean(v, e["actuator_lag"], h)
+        out[i] = v
+    return out
+
+
+def lag_mean(u: np.ndarray, cutoff: float, h: float) -> np.ndarray:
+    """Per-sample mean of w/(s + w) driven by the zero-order-hold ``u``, from its steady state
+    at ``u[0]``: x_{k+1} = a x_k + (1 - a) u_k, mean_k = u_k + (x_k - u_k)(1 - a) / (w h)."""
+    a = float(np.exp(-cutoff * h))
+    x = signal.lfilter([0.0, 1.0 - a], [1.0, -a], u, zi=[a * u[0]])[0]
+    x[0] = u[0]
+    return u + (x - u) * (1.0 - a) / (cutoff * h)
+
+
+def motor_thrusts(u: np.ndarray, h: float, vehicle, fx: Effects, *, t0: float = 0.0,
+                  thrust0: np.ndarray | None = None):
+    """Motor thrusts [N] at every sample and sample midpoint.
+
+    Parameters
+    ----------
+    u : ndarray (4, n)
+        Axis commands at the samples (held over each sample, :func:`shaped_commands` applied
+        or not -- this function applies them).
+    h : float
+        Sample period [s].
+    vehicle : bench.vehicle.VehicleParams
+    fx : Effects
+    t0 : float
+        Time of the first sample [s] (for the thrust drift).
+    thrust0 : ndarray (4,), optional
+        Thrusts at the first sample; default: the steady state of the first command.
+
+    Returns
+    -------
+    T : ndarray (n + 1, 4)
+        Thrust at the samples t0 + k h, k = 0..n.
+    Th : ndarray (n, 4)
+        Thrust at the midpoints t0 + (k + 1/2) h.
+    """
+    u = shaped_commands(np.asarray(u, float), h, fx)
+    n = u.shape[1]
+    delays = fx.delays(vehicle) / h
+    m = np.floor(delays + 1e-9).astype(int)
+    f = np.where(delays - m < 1e-9, 0.0, delays - m)
+    # sub-interval boundaries within a sample (fractions of h) where a delayed axis switches
+    cuts = np.unique(np.concatenate([[0.0, 1.0], f[f > 0]]))
+    # value of each axis before/after its switch: u[k - m - 1] / u[k - m], held at u[0] before
+    idx = np.arange(n)
+    new = np.stack([u[i][np.clip(idx - m[i], 0, n - 1)] for i in range(4)])
+    old = np.stack([u[i][np.clip(idx - m[i] - 1, 0, n - 1)] for i in range(4)])
+    t_mid = t0 + (idx + 0.5) * h
+    gain = vehicle.thrust_gain_n * (1.0 + fx.thrust_drift * t_mid)
+    eff = np.asarray(fx.efficiency, float)
+    w = fx.cutoffs(vehicle)
+    # targets per sub-interval j: (J, 4, n)
+    targets = []
+    for j in range(len(cuts) - 1):
+        mid = 0.5 * (cuts[j] + cuts[j + 1])
+        ax = np.where((mid < f)[:, None], old, new)  # axes not yet switched: old
+        mcmd = np.clip(MIX @ ax, 0.0, 1.0)
+        targets.append(eff[:, None] * gain[None, :] * mcmd)
+    targets = np.stack(targets)
+    if thrust0 is None:
+        thrust0 = targets[0, :, 0]
+    T = np.empty((n + 1, 4))
+    Th = np.empty((n, 4))
+    for i in range(4):
+        a = np.exp(-w[i] * h)
+        # input of the recursion T_{k+1} = a T_k + b_k over the sub-intervals, and the same to h/2
+        b = np.zeros(n)
+        bh = np.zeros(n)
+        for j in range(len(cuts) - 1):
+            lo, hi = cuts[j] * h, cuts[j + 1] * h
+            b += targets[j, i] * (np.exp(-w[i] * (h - hi)) - np.exp(-w[i] * (h - lo)))
+            lo2, hi2 = min(lo, 0.5 * h), min(hi, 0.5 * h)
+            if hi2 > lo2:
+                bh += targets[j, i] * (np.exp(-w[i] * (0.5 * h - hi2)) - np.exp(-w[i] * (0.5 * h - lo2)))
+        Tk = signal.lfilter([1.0], [1.0, -a], b, zi=[a * thrust0[i]])[0]
+        T[0, i] = thrust0[i]
+        T[1:, i] = Tk
+        Th[:, i] = np.exp(-w[i] * 0.5 * h) * T[:-1, i] + bh
+    return T, Th
+
+
+# -- rigid body -------------------------------------------------------------------------------
+@dataclass
+class Rows:
+    """Per-row plant parameters of a batch (arrays of shape (B,) or (B, k))."""
+
+    cg: np.ndarray  # (B, 2)
+    drag_lin: np.ndarray  # (B, 3)
+    drag_quad: np.ndarray  # (B, 3)
+
+    @classmethod
+    def of(cls, effects: list[Effects]) -> "Rows":
+        return cls(np.array([e.cg for e in effects], float),
+                   np.array([e.drag_lin for e in effects], float),
+                   np.array([e.drag_quad for e in effects], float))
+
+    def take(self, idx: np.ndarray) -> "Rows":
+        return Rows(self.cg[idx], self.drag_lin[idx], self.drag_quad[idx])
+
+
+class Body:
+    """Right-hand side of the rigid body (eq. 1-4) for a batch, thrusts given.
+
+    Parameters
+    ----------
+    vehicle : bench.vehicle.VehicleParams
+    rig : str
+        ``free`` or a rig of :data:`RIG_STATES`.
+    rows : Rows
+    """
+
+    def __init__(self, vehicle, rig: str, rows: Rows):
+        self.m = vehicle.mass_kg
+        self.g = vehicle.gravity_m_s2
+        self.r = vehicle.arm_length_m
+        self.kd = vehicle.drag_gain_nm / vehicle.thrust_gain_n
+        self.I = np.array([vehicle.ixx_kg_m2, vehicle.iyy_kg_m2, vehicle.izz_kg_m2])
+        self.rig = rig
+        self.mask = np.zeros(12)
+        self.mask[list(RIG_STATES[rig])] = 1.0
+        self.rows = rows
+        self.has_cg = bool(np.any(rows.cg))
+        self.has_lin = bool(np.any(rows.drag_lin))
+        self.has_quad = bool(np.any(rows.drag_quad))
+        #: external body-frame torque [N m] and force [N] (3, B) of eq. (3)-(4), or None
+        self.tau_w = None
+        self.f_w = None
+
+    def torques(self, s: np.ndarray, T: np.ndarray) -> np.ndarray:
+        """Body torques [N m] (3, B) for states ``s`` (12, B) and thrusts ``T`` (4, B)."""
+        t1, t2, t3, t4 = T
+        tx = self.r * (t3 - t1)
+        ty = self.r * (t4 - t2)
+        tz = self.kd * (-t1 + t2 - t3 + t4)
+        if self.has_cg:
+            if self.rig == "free":
+                lever = t1 + t2 + t3 + t4
+            else:  # the pivot carries the weight, which acts at the centre of mass
+                lever = self.m * self.g * np.cos(s[7]) * np.cos(s[6])
+            tx = tx + lever * self.rows.cg[:, 1]
+            ty = ty - lever * self.rows.cg[:, 0]
+        w = s[9:12]
+        if self.has_lin:
+            tx = tx - self.rows.drag_lin[:, 0] * w[0]
+            ty = ty - self.rows.drag_lin[:, 1] * w[1]
+            tz = tz - self.rows.drag_lin[:, 2] * w[2]
+        if self.has_quad:
+            aw = np.abs(w)
+            tx = tx - self.rows.drag_quad[:, 0] * aw[0] * w[0]
+            ty = ty - self.rows.drag_quad[:, 1] * aw[1] * w[1]
+            tz = tz - self.rows.drag_quad[:, 2] * aw[2] * w[2]
+        tau = np.stack([tx, ty, tz])
+        return tau if self.tau_w is None else tau + self.tau_w
+
+    def __call__(self, s: np.ndarray, T: np.ndarray) -> np.ndarray:
+        """ds/dt (12, B)."""
+        phi, th, psi, p, q, r = s[6], s[7], s[8], s[9], s[10], s[11]
+        sph, cph = np.sin(phi), np.cos(phi)
+        sth, cth = np.sin(th), np.cos(th)
+        tau = self.torques(s, T)
+        ixx, iyy, izz = self.I
+        d = np.empty_like(s)
+        d[0:3] = s[3:6]
+        if self.rig == "free":
+            sps, cps = np.sin(psi), np.cos(psi)
+            a = (T[0] + T[1] + T[2] + T[3]) / self.m
+            d[3] = -a * (cps * sth * cph + sps * sph)
+            d[4] = -a * (sps * sth * cph - cps * sph)
+            d[5] = self.g - a * cth * cph
+            if self.f_w is not None:  # R f_w / m
+                R = rotation_zyx(phi, th, psi)
+                d[3:6] += np.einsum("ijb,jb->ib", R, self.f_w) / self.m
+        else:
+            d[3] = d[4] = 0.0
+            d[5] = self.g - (T[0] + T[1] + T[2] + T[3]) / self.m if self.rig == "altitude" else 0.0
+        tth = sth / cth
+        d[6] = p + sph * tth * q + cph * tth * r
+        d[7] = cph * q - sph * r
+        d[8] = (sph * q + cph * r) / cth
+        d[9] = (tau[0] - (izz - iyy) * q * r) / ixx
+        d[10] = (tau[1] - (ixx - izz) * r * p) / iyy
+        d[11] = (tau[2] - (iyy - ixx) * p * q) / izz
+        if self.rig != "free":
+            d *= self.mask[:, None]
+        return d
+
+
+def body_simulate(s0: np.ndarray, T: np.ndarray, Th: np.ndarray, h: float, body: Body):
+    """RK4 of the body over L samples for a batch.
+
+    Parameters
+    ----------
+    s0 : ndarray (12, B)
+        Initial body states.
+    T : ndarray (L + 1, 4, B)
+        Thrusts at the samples; ``Th`` (L, 4, B) at the midpoints.
+    h : float
+    body : Body
+
+    Returns
+    -------
+    S : ndarray (L + 1, 12, B)
+        States at the samples.
+    D : ndarray (L + 1, 12, B)
+        Their derivatives (the angular accelerations for the accelerometer's lever arm).
+    """
+    L = Th.shape[0]
+    S = np.empty((L + 1,) + s0.shape)
+    D = np.empty_like(S)
+    s = np.array(s0, float)
+    S[0] = s
+    half = 0.5 * h
+    for k in range(L):
+        k1 = body(s, T[k])
+        D[k] = k1
+        k2 = body(s + half * k1, Th[k])
+        k3 = body(s + half * k2, Th[k])
+        k4 = body(s + h * k3, T[k + 1])
+        s = s + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        S[k + 1] = s
+    D[L] = body(s, T[L])
+    return S, D
+
+
+# -- sensors ----------------------------------------------------------------------------------
+def rotation_zyx(roll, pitch, yaw) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) (body -> earth for Euler angles), shape (3, 3, ...)."""
+    sr, cr = np.sin(roll), np.cos(roll)
+    sp, cp = np.sin(pitch), np.cos(pitch)
+    sy, cy = np.sin(yaw), np.cos(yaw)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def sensor_outputs(S: np.ndarray, D: np.ndarray, T: np.ndarray, vehicle, rig: str,
+                   mounts: np.ndarray, gyro_bias: np.ndarray, accel_bias: np.ndarray,
+                   cg: np.ndarray, names) -> np.ndarray:
+    """The IMU's and height sensor's readings, shape (len(names), L, B).
+
+    Parameters
+    ----------
+    S, D : ndarray (L, 12, B)
+        Body states and derivatives at the samples.
+    T : ndarray (L, 4, B)
+        Thrusts at the samples.
+    mounts : ndarray (B, 3)
+        IMU mounting rotation (roll, pitch, yaw) [rad] per row.
+    gyro_bias, accel_bias, cg : ndarray (B, 3), (B, 3), (B, 2)
+    names : sequence of str
+        Outputs wanted (:data:`OUTPUTS`).
+    """
+    names = list(names)
+    out = {}
+    rotated = bool(np.any(mounts))
+    Rm = rotation_zyx(mounts[:, 0], mounts[:, 1], mounts[:, 2]) if rotated else None  # (3,3,B)
+    if {"phi", "theta", "psi"} & set(names):
+        if rotated:
+            R = rotation_zyx(S[:, 6], S[:, 7], S[:, 8])  # (3, 3, L, B)
+            Ri = np.einsum("ijlb,jkb->iklb", R, Rm)
+            out["phi"] = np.arctan2(Ri[2, 1], Ri[2, 2])
+            out["theta"] = -np.arcsin(np.clip(Ri[2, 0], -1.0, 1.0))
+            out["psi"] = np.arctan2(Ri[1, 0], Ri[0, 0])
+        else:
+            out["phi"], out["theta"], out["psi"] = S[:, 6], S[:, 7], S[:, 8]
+    if {"p", "q", "r"} & set(names):
+        w = S[:, 9:12]  # (L, 3, B)
+        if rotated:
+            w = np.einsum("jib,ljb->lib", Rm, w)
+        w = w + gyro_bias.T[None]
+        out["p"], out["q"], out["r"] = w[:, 0], w[:, 1], w[:, 2]
+    if {"acc_x", "acc_y", "acc_z"} & set(names):
+        L, B = S.shape[0], S.shape[2]
+        if rig == "free":
+            f = np.zeros((L, 3, B))
+            f[:, 2] = -T.sum(axis=1) / vehicle.mass_kg
+            if np.any(cg):  # the IMU at the geometric centre, -r_cg from the centre of mass
+                rv = np.zeros((3, B))
+                rv[0], rv[1] = -cg[:, 0], -cg[:, 1]
+                w = S[:, 9:12]
+                wd = D[:, 9:12]
+                f = f + np.cross(wd, rv[None], axis=1) \
+                    + np.cross(w, np.cross(w, rv[None], axis=1), axis=1)
+        else:  # the pivot does not move: gravity only
+            g = vehicle.gravity_m_s2
+            phi, th = S[:, 6], S[:, 7]
+            f = -g * np.stack([-np.sin(th), np.cos(th) * np.sin(phi), np.cos(th) * np.cos(phi)],
+                              axis=1)
+            if rig == "altitude":
+                f = f + np.stack([np.zeros_like(phi), np.zeros_like(phi), D[:, 5]], axis=1)
+        if rotated:
+            f = np.einsum("jib,ljb->lib", Rm, f)
+        f = f + accel_bias.T[None]
+        out["acc_x"], out["acc_y"], out["acc_z"] = f[:, 0], f[:, 1], f[:, 2]
+    if "height" in names:
+        out["height"] = -S[:, 2]
+    return np.stack([out[n] for n in names])
+
+
+# -- effects <-> card entries -------------------------------------------------------------------
+def effects_from_specs(specs, *, sensors: dict | None = None) -> Effects:
+    """:class:`Effects` from card entries ``[(name, parameters)]`` (vehicle card vocabulary)
+    and the card's known ``sensors`` ``{output: {"quantization", "rate_hz", "cutoff_rad_s"}}``."""
+    fx = Effects()
+    sens: dict = {}
+    for out, spec in (sensors or {}).items():
+        d = {k: v for k, v in spec.items() if v is not None}
+        if "cutoff_rad_s" in d:
+            d["sensor_lag"] = d.pop("cutoff_rad_s")
+        sens[out] = d
+    for name, params in specs:
+        p = dict(params)
+        if name == "motor_efficiency":
+            fx = fx.with_value("efficiency", int(p["motor"]) - 1, float(p["efficiency"]))
+        elif name == "motor_lag":
+            fx = fx.with_value("cutoff", int(p["motor"]) - 1, float(p["cutoff_rad_s"]))
+        elif name == "thrust_drift":
+            fx = replace(fx, thrust_drift=float(p["rate_per_s"]))
+        elif name == "cg_offset":
+            fx = replace(fx, cg=(float(p["x_m"]), float(p["y_m"])))
+        elif name == "rotational_drag":
+            i = ("roll", "pitch", "yaw").index(p["axis"])
+            fx = fx.with_value("drag_lin", i, float(p["linear"]))
+            fx = fx.with_value("drag_quad", i, float(p["quadratic"]))
+        elif name == "imu_rotation":
+            fx = replace(fx, imu_rotation=(float(p["roll_rad"]), float(p["pitch_rad"]),
+                                           float(p["yaw_rad"])))
+        elif name == "gyro_bias":
+            fx = replace(fx, gyro_bias=(float(p["p"]), float(p["q"]), float(p["r"])))
+        elif name == "accel_bias":
+            fx = replace(fx, accel_bias=(float(p["x"]), float(p["y"]), float(p["z"])))
+        elif name == "input_delay":
+            fx = fx.with_value("delay", AXES.index(p["axis"]), float(p["delay_s"]))
+        elif "output" in p:
+            key = "step" if name == "quantization" else "cutoff_rad_s"
+            sens.setdefault(p["output"], {})[name] = float(p[key])
+        elif "axis" in p:
+            (key, v), = ((k, v) for k, v in p.items() if k != "axis")
+            fx = fx.with_value("axis", (p["axis"], name), float(v))
+        else:
+            raise ValueError(f"effect {name!r} is not a vehicle-level entry")
+    return replace(fx, sensors=sens)
+
+
+def apply_sensor(y: np.ndarray, t: np.ndarray, spec: dict, *, phase: float = 0.0,
+                 quantize: bool = True) -> np.ndarray:
+    """A sensor's own dynamics on a true output ``y`` (..., L) sampled at times ``t`` (L,):
+    first-order lag (from the steady state of the first sample's ramp), hold between updates at
+    ``rate_hz`` (update instants ``phase + j / rate_hz``), then quantisation (``quantize``)."""
+    out = y
+    h = float(t[1] - t[0]) if t.size > 1 else 1.0
+    w = spec.get("sensor_lag")
+    if w is not None and np.isfinite(w) and out.shape[-1] > 1:
+        # x' = w (y - x) with y linear between samples (exact for a first-order hold)
+        a = float(np.exp(-w * h))
+        c = 1.0 - (1.0 - a) / (w * h)
+        d = 1.0 - a - c
+        flat = out.reshape(-1, out.shape[-1])
+        x0 = flat[:, 0] - (flat[:, 1] - flat[:, 0]) / (h * w)  # a lag trails a ramp by slope / w
+        rest = signal.lfilter([c, d], [1.0, -a], flat[:, 1:], axis=-1,
+                              zi=(d * flat[:, 0] + a * x0)[:, None])[0]
+        out = np.concatenate([x0[:, None], rest], axis=1).reshape(out.shape)
+    rate = spec.get("rate_hz")
+    if rate:
+        period = 1.0 / rate
+        j = np.floor((t - phase) / period + 1e-9)
+        tu = phase + j * period  # last update at or before each sample
+        idx = np.clip((tu - t[0]) / h, 0.0, t.size - 1.0)
+        lo = np.floor(idx).astype(int)
+        hi = np.minimum(lo + 1, t.size - 1)
+        frac = idx - lo
+        out = out[..., lo] * (1.0 - frac) + out[..., hi] * frac
+    q = spec.get("quantization")
+    if quantize and q:
+        out = np.round(out / q) * q
+    return out
