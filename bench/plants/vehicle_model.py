@@ -283,13 +283,16 @@ class Body:
     rows : Rows
     """
 
-    def __init__(self, vehicle, rig: str, rows: Rows):
+    def __init__(self, vehicle, rig: str, rows: Rows, *, horizontal: bool = True):
         self.m = vehicle.mass_kg
         self.g = vehicle.gravity_m_s2
         self.r = vehicle.arm_length_m
         self.kd = vehicle.drag_gain_nm / vehicle.thrust_gain_n
         self.I = np.array([vehicle.ixx_kg_m2, vehicle.iyy_kg_m2, vehicle.izz_kg_m2])
         self.rig = rig
+        #: integrate the horizontal position and velocity (a replay of sensor outputs needs
+        #: neither: without translational drag nothing else depends on them)
+        self.horizontal = horizontal
         self.mask = np.zeros(12)
         self.mask[list(RIG_STATES[rig])] = 1.0
         self.rows = rows
@@ -300,60 +303,70 @@ class Body:
         self.tau_w = None
         self.f_w = None
 
-    def torques(self, s: np.ndarray, T: np.ndarray) -> np.ndarray:
-        """Body torques [N m] (3, B) for states ``s`` (12, B) and thrusts ``T`` (4, B)."""
+    def torques(self, s: np.ndarray, T: np.ndarray, trig=None):
+        """Body torques [N m] (tau_x, tau_y, tau_z), each (B,), for states ``s`` (12, B) and
+        thrusts ``T`` (4, B); ``trig``: (cos phi, cos theta) when already computed."""
         t1, t2, t3, t4 = T
         tx = self.r * (t3 - t1)
         ty = self.r * (t4 - t2)
-        tz = self.kd * (-t1 + t2 - t3 + t4)
+        tz = self.kd * (t2 + t4 - t1 - t3)
+        rows = self.rows
         if self.has_cg:
             if self.rig == "free":
                 lever = t1 + t2 + t3 + t4
             else:  # the pivot carries the weight, which acts at the centre of mass
-                lever = self.m * self.g * np.cos(s[7]) * np.cos(s[6])
-            tx = tx + lever * self.rows.cg[:, 1]
-            ty = ty - lever * self.rows.cg[:, 0]
-        w = s[9:12]
+                cph, cth = trig if trig is not None else (np.cos(s[6]), np.cos(s[7]))
+                lever = self.m * self.g * cth * cph
+            tx = tx + lever * rows.cg[:, 1]
+            ty = ty - lever * rows.cg[:, 0]
+        p, q, r = s[9], s[10], s[11]
         if self.has_lin:
-            tx = tx - self.rows.drag_lin[:, 0] * w[0]
-            ty = ty - self.rows.drag_lin[:, 1] * w[1]
-            tz = tz - self.rows.drag_lin[:, 2] * w[2]
+            tx = tx - rows.drag_lin[:, 0] * p
+            ty = ty - rows.drag_lin[:, 1] * q
+            tz = tz - rows.drag_lin[:, 2] * r
         if self.has_quad:
-            aw = np.abs(w)
-            tx = tx - self.rows.drag_quad[:, 0] * aw[0] * w[0]
-            ty = ty - self.rows.drag_quad[:, 1] * aw[1] * w[1]
-            tz = tz - self.rows.drag_quad[:, 2] * aw[2] * w[2]
-        tau = np.stack([tx, ty, tz])
-        return tau if self.tau_w is None else tau + self.tau_w
+            tx = tx - rows.drag_quad[:, 0] * np.abs(p) * p
+            ty = ty - rows.drag_quad[:, 1] * np.abs(q) * q
+            tz = tz - rows.drag_quad[:, 2] * np.abs(r) * r
+        if self.tau_w is not None:
+            tx, ty, tz = tx + self.tau_w[0], ty + self.tau_w[1], tz + self.tau_w[2]
+        return tx, ty, tz
 
     def __call__(self, s: np.ndarray, T: np.ndarray) -> np.ndarray:
         """ds/dt (12, B)."""
         phi, th, psi, p, q, r = s[6], s[7], s[8], s[9], s[10], s[11]
         sph, cph = np.sin(phi), np.cos(phi)
         sth, cth = np.sin(th), np.cos(th)
-        tau = self.torques(s, T)
+        tx, ty, tz = self.torques(s, T, (cph, cth))
         ixx, iyy, izz = self.I
         d = np.empty_like(s)
-        d[0:3] = s[3:6]
         if self.rig == "free":
-            sps, cps = np.sin(psi), np.cos(psi)
             a = (T[0] + T[1] + T[2] + T[3]) / self.m
-            d[3] = -a * (cps * sth * cph + sps * sph)
-            d[4] = -a * (sps * sth * cph - cps * sph)
+            d[2] = s[5]
             d[5] = self.g - a * cth * cph
-            if self.f_w is not None:  # R f_w / m
-                R = rotation_zyx(phi, th, psi)
-                d[3:6] += np.einsum("ijb,jb->ib", R, self.f_w) / self.m
+            if self.horizontal:
+                sps, cps = np.sin(psi), np.cos(psi)
+                d[0], d[1] = s[3], s[4]
+                d[3] = -a * (cps * sth * cph + sps * sph)
+                d[4] = -a * (sps * sth * cph - cps * sph)
+                if self.f_w is not None:  # R f_w / m
+                    R = rotation_zyx(phi, th, psi)
+                    d[3:6] += np.einsum("ijb,jb->ib", R, self.f_w) / self.m
+            else:
+                d[0] = d[1] = d[3] = d[4] = 0.0
         else:
-            d[3] = d[4] = 0.0
+            d[0:5] = 0.0
+            d[2] = s[5]
             d[5] = self.g - (T[0] + T[1] + T[2] + T[3]) / self.m if self.rig == "altitude" else 0.0
-        tth = sth / cth
-        d[6] = p + sph * tth * q + cph * tth * r
+        icth = 1.0 / cth
+        tth = sth * icth
+        sq, cr = sph * q, cph * r
+        d[6] = p + (sq + cr) * tth
         d[7] = cph * q - sph * r
-        d[8] = (sph * q + cph * r) / cth
-        d[9] = (tau[0] - (izz - iyy) * q * r) / ixx
-        d[10] = (tau[1] - (ixx - izz) * r * p) / iyy
-        d[11] = (tau[2] - (iyy - ixx) * p * q) / izz
+        d[8] = (sq + cr) * icth
+        d[9] = (tx - (izz - iyy) * q * r) / ixx
+        d[10] = (ty - (ixx - izz) * r * p) / iyy
+        d[11] = (tz - (iyy - ixx) * p * q) / izz
         if self.rig != "free":
             d *= self.mask[:, None]
         return d

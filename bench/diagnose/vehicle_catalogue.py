@@ -1,0 +1,259 @@
+"""The vehicle-level catalogue as search entries: what each effect changes and where it is
+searched.
+
+Usage::
+
+    entries = vehicle_entries(replay)            # the entries this record can inform
+    fx = apply(entries[:2], [z1, z2], replay.base)
+
+An :class:`Entry` is one catalogue effect on one part of the vehicle (motor 2's efficiency, the
+roll axis's delay, the phi output's lag ...), with its numeric parameters searched in a
+coordinate ``z`` (linear, or the time constant 1/cutoff for lags so that "absent" is z = 0)
+between bounds.  Bounds are *physical* where the effect cannot go further (a delay or a drag
+below 0, a lag faster than the log can show) and *search* bounds elsewhere; an estimate within
+``BOUND_MARGIN`` of a search bound is refused as "does not fit" (issue 15, honesty rule).
+
+Which entries a record gets: every vehicle-level one (``bench.plants.effects.VEHICLE_CATALOGUE``)
+that acts on the rig's moving axes and on the recorded outputs, the per-axis input effects
+(issue 9's, on each moving axis), the output-side lag on each output; the per-axis delay of every
+axis is searched from the vehicle's own value (so a modelled 60 ms is re-fitted: issue 15 item 4).
+Not searched on a vehicle (ours): ``pole_error`` (a per-motor ``motor_lag`` names the physics
+it stood in for), ``viscous_damping`` (``rotational_drag``'s linear term), ``coulomb_friction``,
+and output quantisation, which the record's own values reveal without a fit
+(:func:`bench.diagnose.vehicle_replay.lattice`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from bench.plants import vehicle_model as vm
+
+#: an estimate this close to a search bound (fraction of the range) does not fit (ours)
+BOUND_MARGIN = 0.02
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One searchable effect.
+
+    Attributes
+    ----------
+    name : str
+        Catalogue name (contract vocabulary).
+    selector : tuple or None
+        ``("motor", 2)``, ``("axis", "roll")`` or ``("output", "phi")``.
+    keys : tuple of str
+        Reported numeric parameters.
+    lo, hi : tuple of float
+        Bounds of ``z`` per parameter.
+    physical : tuple of (bool, bool)
+        Whether each bound is physical (an estimate may sit there).
+    absent : tuple of float
+        ``z`` of the nominal model (the vehicle's or the card's value).
+    fd : tuple of float
+        Finite-difference step in ``z``.
+    smooth : bool
+        Gauss-Newton applies; otherwise a grid (saturation, deadzone, backlash, rate limit,
+        quantisation) is searched.
+    generic : bool
+        A single-axis input effect (its story is not a vehicle part).
+    """
+
+    name: str
+    selector: tuple | None
+    keys: tuple
+    lo: tuple
+    hi: tuple
+    physical: tuple
+    absent: tuple
+    fd: tuple
+    smooth: bool = True
+    generic: bool = False
+    grid_n: int = 0
+    #: z -> reported value per key ("inv": 1/z cutoff from a time constant; "lin": z)
+    transform: str = "lin"
+
+    @property
+    def label(self) -> str:
+        if self.selector is None:
+            return self.name
+        return f"{self.name}[{self.selector[0]}={self.selector[1]}]"
+
+    @property
+    def k(self) -> int:
+        return len(self.keys)
+
+    @property
+    def stage(self) -> str:
+        """``sensor``: acts after the body (no re-simulation); ``dynamics`` otherwise."""
+        if self.name in ("imu_rotation", "gyro_bias", "accel_bias", "sensor_lag"):
+            return "sensor"
+        return "dynamics"
+
+    def values(self, z) -> dict:
+        """Reported parameters for coordinates ``z``."""
+        z = np.atleast_1d(np.asarray(z, float))
+        out = {}
+        for key, zi in zip(self.keys, z):
+            if self.transform == "inv":
+                out[key] = float(np.inf if zi <= 0 else 1.0 / zi)
+            else:
+                out[key] = float(zi)
+        if self.selector is not None:
+            out = {self.selector[0]: self.selector[1], **out}
+        return out
+
+    def z_of(self, params: dict) -> np.ndarray:
+        out = []
+        for key in self.keys:
+            v = float(params[key])
+            out.append((0.0 if not np.isfinite(v) else 1.0 / v) if self.transform == "inv" else v)
+        return np.array(out)
+
+    def at_bound(self, z) -> bool:
+        """True when an estimate sits within the margin of a *search* bound."""
+        z = np.atleast_1d(np.asarray(z, float))
+        for zi, lo, hi, (plo, phi) in zip(z, self.lo, self.hi, self.physical):
+            m = BOUND_MARGIN * (hi - lo)
+            if (not plo and zi <= lo + m) or (not phi and zi >= hi - m):
+                return True
+        return False
+
+    def clip(self, z) -> np.ndarray:
+        return np.clip(np.atleast_1d(np.asarray(z, float)), self.lo, self.hi)
+
+    def grid(self) -> np.ndarray:
+        """Grid values of a non-smooth (single-parameter) entry (geometric for a rate limit,
+        whose cost lives on a log scale)."""
+        if self.name == "rate_limit":
+            return np.geomspace(self.lo[0], self.hi[0], self.grid_n)
+        return np.linspace(self.lo[0], self.hi[0], self.grid_n)
+
+
+def apply(entries, zs, base: vm.Effects) -> vm.Effects:
+    """``base`` with each entry set to its coordinates."""
+    fx = base
+    for e, z in zip(entries, zs):
+        fx = _apply_one(fx, e, np.atleast_1d(np.asarray(z, float)))
+    return fx
+
+
+def _apply_one(fx: vm.Effects, e: Entry, z: np.ndarray) -> vm.Effects:
+    sel = e.selector
+    if e.name == "motor_efficiency":
+        return fx.with_value("efficiency", sel[1] - 1, float(z[0]))
+    if e.name == "motor_lag":
+        return fx.with_value("cutoff", sel[1] - 1, float(1.0 / z[0]))
+    if e.name == "thrust_drift":
+        return replace(fx, thrust_drift=float(z[0]))
+    if e.name == "cg_offset":
+        return replace(fx, cg=(float(z[0]), float(z[1])))
+    if e.name == "rotational_drag":
+        i = ("roll", "pitch", "yaw").index(sel[1])
+        return fx.with_value("drag_lin", i, float(z[0])).with_value("drag_quad", i, float(z[1]))
+    if e.name == "imu_rotation":
+        return replace(fx, imu_rotation=tuple(float(v) for v in z))
+    if e.name == "gyro_bias":
+        return replace(fx, gyro_bias=tuple(float(v) for v in z))
+    if e.name == "accel_bias":
+        return replace(fx, accel_bias=tuple(float(v) for v in z))
+    if e.name == "input_delay":
+        return fx.with_value("delay", vm.AXES.index(sel[1]), float(max(z[0], 0.0)))
+    if e.name == "sensor_lag":
+        if z[0] <= 0:
+            return fx
+        sens = {k: dict(v) for k, v in fx.sensors.items()}
+        sens.setdefault(sel[1], {})["sensor_lag"] = float(1.0 / z[0])
+        return replace(fx, sensors=sens)
+    # per-axis input effects (single-axis meaning)
+    v = float(z[0])
+    if e.name == "actuator_lag":
+        if v <= 0:
+            return fx
+        v = 1.0 / v
+    if e.name in ("saturation", "rate_limit") and not np.isfinite(v):
+        return fx
+    return fx.with_value("axis", (sel[1], e.name), v)
+
+
+def vehicle_entries(r) -> list[Entry]:
+    """The entries record ``r`` (a :class:`~bench.diagnose.vehicle_replay.VehicleReplay`) can
+    inform."""
+    veh = r.vehicle
+    rig = r.rig
+    outs = set(r.names)
+    T = float(r.rec.t[-1] - r.rec.t[0])
+    h = r.h
+    axes = {"free": ("collective", "roll", "pitch", "yaw"), "roll": ("roll",), "pitch": ("pitch",),
+            "yaw": ("yaw",), "altitude": ("collective",)}[rig]
+    motors = {"free": (1, 2, 3, 4), "roll": (1, 3), "pitch": (2, 4), "yaw": (1, 2, 3, 4),
+              "altitude": (1, 2, 3, 4)}[rig]
+    delays = r.base.delays(veh)
+    w_m = r.base.cutoffs(veh)
+    E: list[Entry] = []
+    P, S = (True, True), (False, False)
+    for m in motors:
+        E.append(Entry("motor_efficiency", ("motor", m), ("efficiency",), (0.3,), (1.6,), (S,),
+                       (r.base.efficiency[m - 1],), (0.02,)))
+    for m in motors:
+        tau = 1.0 / w_m[m - 1]
+        E.append(Entry("motor_lag", ("motor", m), ("cutoff_rad_s",), (tau / 5.0,), (tau * 5.0,),
+                       (S,), (tau,), (0.05 * tau,), transform="inv"))
+    E.append(Entry("thrust_drift", None, ("rate_per_s",), (-0.6 / T,), (0.6 / T,), (S,),
+                   (r.base.thrust_drift,), (0.02 / T,)))
+    if rig in ("free", "roll", "pitch"):
+        E.append(Entry("cg_offset", None, ("x_m", "y_m"), (-0.05, -0.05), (0.05, 0.05), (S, S),
+                       tuple(r.base.cg), (0.002, 0.002)))
+    for i, ax in enumerate(("roll", "pitch", "yaw")):
+        if ax in axes:
+            E.append(Entry("rotational_drag", ("axis", ax), ("linear", "quadratic"), (0.0, 0.0),
+                           (0.3, 0.1), ((True, False), (True, False)),
+                           (r.base.drag_lin[i], r.base.drag_quad[i]), (0.002, 0.0005)))
+    imu_outs = outs & {"phi", "theta", "psi", "p", "q", "r", "acc_x", "acc_y", "acc_z"}
+    if imu_outs:
+        E.append(Entry("imu_rotation", None, ("roll_rad", "pitch_rad", "yaw_rad"), (-0.2,) * 3,
+                       (0.2,) * 3, (S, S, S), tuple(r.base.imu_rotation), (0.002,) * 3))
+    if outs & {"p", "q", "r"}:
+        E.append(Entry("gyro_bias", None, ("p", "q", "r"), (-0.3,) * 3, (0.3,) * 3, (S, S, S),
+                       tuple(r.base.gyro_bias), (0.002,) * 3))
+    if outs & {"acc_x", "acc_y", "acc_z"}:
+        E.append(Entry("accel_bias", None, ("x", "y", "z"), (-3.0,) * 3, (3.0,) * 3, (S, S, S),
+                       tuple(r.base.accel_bias), (0.02,) * 3))
+    for i, ax in enumerate(vm.AXES):
+        if ax not in axes:
+            continue
+        E.append(Entry("input_delay", ("axis", ax), ("delay_s",), (0.0,), (0.3,), ((True, False),),
+                       (float(delays[i]),), (0.002,)))
+        u = r.rec.U[i]
+        us = float(np.percentile(np.abs(u - np.median(u)), 99)) or float(np.max(np.abs(u))) or 1.0
+        umax = float(np.max(np.abs(u))) or 1.0
+        have = r.base.axis.get(ax, {})
+        E.append(Entry("input_bias", ("axis", ax), ("bias",), (-us,), (us,), (S,),
+                       (have.get("input_bias", 0.0),), (0.02 * us,), generic=True))
+        E.append(Entry("gain_error", ("axis", ax), ("factor",), (0.3,), (3.0,), (S,),
+                       (have.get("gain_error", 1.0),), (0.02,), generic=True))
+        lag = have.get("actuator_lag")
+        E.append(Entry("actuator_lag", ("axis", ax), ("cutoff_rad_s",), (0.0,), (0.5,),
+                       ((True, False),), (0.0 if lag is None else 1.0 / lag,), (0.005,),
+                       generic=True, transform="inv"))
+        if ax != "collective":
+            E.append(Entry("saturation", ("axis", ax), ("limit",), (0.3 * umax,), (umax,), (S,),
+                           (np.inf,), (0.0,), smooth=False, generic=True, grid_n=9))
+            E.append(Entry("deadzone", ("axis", ax), ("width",), (0.0,), (0.5 * us,),
+                           ((True, False),), (0.0,), (0.0,), smooth=False, generic=True, grid_n=9))
+            E.append(Entry("backlash", ("axis", ax), ("width",), (0.0,), (us,), ((True, False),),
+                           (0.0,), (0.0,), smooth=False, generic=True, grid_n=9))
+        du = float(np.max(np.abs(np.diff(u))) / h) or 1.0
+        E.append(Entry("rate_limit", ("axis", ax), ("rate_per_s",), (0.02 * du,), (du,), (S,),
+                       (np.inf,), (0.0,), smooth=False, generic=True, grid_n=9))
+        E.append(Entry("quantization", ("axis", ax), ("step",), (0.0,), (0.25 * us,),
+                       ((True, False),), (0.0,), (0.0,), smooth=False, generic=True, grid_n=12))
+    for o in r.names:
+        lag = r.base.sensors.get(o, {}).get("sensor_lag")
+        E.append(Entry("sensor_lag", ("output", o), ("cutoff_rad_s",), (0.0,), (0.5,),
+                       ((True, False),), (0.0 if lag is None else 1.0 / lag,), (0.003,),
+                       transform="inv"))
+    return E

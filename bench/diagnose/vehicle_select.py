@@ -1,0 +1,541 @@
+"""Fit and select vehicle-level effects: screen by sensitivities, refine by Gauss-Newton on
+batches of perturbed vehicles, forward selection by BIC, held-out confirmation.
+
+Usage::
+
+    ex = explain_vehicle(replay)      # VehicleExplanation: verdict, best, alternatives, table
+
+Speed (issue 15: 30 s of CPU for a 60 s, 200 Hz flight): most candidates change few
+parameters, so every step is one *batch* simulation of many perturbed vehicles at once
+(:meth:`VehicleReplay.simulate`, vectorised over vehicles x windows):
+
+* screen: the residual's finite-difference sensitivity to every smooth parameter at the nominal
+  vehicle (one batch), then each entry's linearised least-squares fit -- its predicted
+  likelihood gain ranks it; non-smooth entries (limits, play, quantisers) and the delays (side
+  minima) are evaluated on grids (a few batches);
+* the best singles are refined jointly in one Gauss-Newton loop (each iteration one batch of
+  their finite differences and one of the trial steps; non-smooth members by local grids);
+* forward steps: at each of the best singles (and then the best pair) the sensitivities of every
+  other entry are screened again and the best extensions refined -- so a second effect that
+  explains nothing alone is still found next to a dominant one.
+
+Selection rules (the single-axis ones of :mod:`bench.diagnose.select`, same constants):
+BIC with the per-output concentrated likelihood sum_i n_i ln(SSE_i / n_i), on the AR(1)
+effective sample size of each output once the best set is known; every member of a set must
+be worth ``THRESHOLD``; a member that changes the prediction by less than ``RELEVANCE_MIN`` of
+the window's signal in every window is negligible; an estimate within the margin of a search
+bound does not fit (:data:`bench.diagnose.vehicle_catalogue.BOUND_MARGIN`) and is never
+reported; the best set is confirmed on held-out alternate windows; other valid sets within
+``TIE`` make the verdict ``indistinguishable``.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bench.diagnose.select import HELDOUT_MIN, RELEVANCE_MIN, RHO_MIN, THRESHOLD, TIE
+from bench.diagnose.vehicle_catalogue import Entry, apply, vehicle_entries
+from bench.diagnose.vehicle_replay import VehicleReplay, subset
+
+#: refined singles, forward extensions per step, sets carried from a step (ours)
+TOP_SINGLES = 8
+TOP_EXTENSIONS = 4
+FORWARD_FROM = 3
+MAX_EFFECTS = 3
+GN_ITERATIONS = 5
+#: window of the first, robust search [s] (ours)
+SHORT_WINDOW_S = 0.25
+
+
+@dataclass
+class VCandidate:
+    """One fitted set of vehicle entries."""
+
+    entries: tuple
+    z: tuple
+    sse: np.ndarray  # unweighted SSE per output
+    bic: float = 0.0
+    delta_bic: float = 0.0
+    member_delta_bic: dict = field(default_factory=dict)
+    valid: bool = False
+    status: str = "unsupported"
+    relevance: dict = field(default_factory=dict)
+    at_bound: list = field(default_factory=list)
+
+    @property
+    def labels(self) -> tuple:
+        return tuple(e.label for e in self.entries)
+
+    @property
+    def k(self) -> int:
+        return sum(e.k for e in self.entries)
+
+    def key(self) -> frozenset:
+        return frozenset(self.labels)
+
+    def fx(self, base):
+        return apply(self.entries, self.z, base)
+
+
+@dataclass
+class VehicleExplanation:
+    verdict: str
+    best: VCandidate
+    nominal: VCandidate
+    alternatives: list
+    candidates: list
+    heldout: dict
+    dropped: list
+    n_eval: int
+    n_eff: np.ndarray
+    entries: list
+    negligible: dict = field(default_factory=dict)
+
+
+class Search:
+    """Batched evaluations, scores and Gauss-Newton refinement on one replay."""
+
+    def __init__(self, r: VehicleReplay):
+        self.r = r
+        self.n_eff = np.full(r.p, float(r.n_used))
+        self.n_eval = 0
+
+    # -- evaluation ---------------------------------------------------------------------------
+    def residuals(self, sets: list[tuple[tuple, tuple]], r: VehicleReplay | None = None):
+        r = r or self.r
+        fxs = [apply(entries, zs, r.base) for entries, zs in sets]
+        self.n_eval += len(fxs)
+        return r.residuals(fxs)
+
+    def loglik(self, sse: np.ndarray) -> float:
+        """-2 ln L (concentrated per output, up to a constant) on the effective samples."""
+        return float(np.sum(self.n_eff * np.log(np.maximum(sse, 1e-300) / self.r.n_used)))
+
+    def bic(self, sse: np.ndarray, k: int) -> float:
+        return self.loglik(sse) + k * np.log(float(np.sum(self.n_eff)))
+
+    def candidate(self, entries, zs, R) -> VCandidate:
+        c = VCandidate(tuple(entries), tuple(np.asarray(z, float) for z in zs),
+                       self.r.sse_outputs(R[None])[0])
+        return c
+
+    # -- linear screen ------------------------------------------------------------------------
+    def screen(self, at: VCandidate, R0: np.ndarray, entries: list[Entry]) -> dict:
+        """Predicted -2 ln L of ``at`` extended by each smooth entry (linearised fit)."""
+        sets, cols = [], []
+        for e in entries:
+            for j in range(e.k):
+                z = np.array(e.absent, float)
+                z[j] += e.fd[j]
+                sets.append((at.entries + (e,), at.z + (z,)))
+                cols.append((e, j))
+        if not sets:
+            return {}
+        Rs = self.residuals(sets)
+        out = {}
+        i = 0
+        for e in entries:
+            J = np.stack([(Rs[i + j] - R0).reshape(-1) / e.fd[j] for j in range(e.k)], axis=1)
+            i += e.k
+            dz = self._step(J, R0.reshape(-1))
+            dz = e.clip(np.array(e.absent) + dz) - np.array(e.absent)
+            pred = R0.reshape(-1) + J @ dz
+            sse = self.r.sse_outputs(pred.reshape(1, *R0.shape))[0]
+            out[e.label] = (self.loglik(sse), np.array(e.absent) + dz, float(np.linalg.norm(J)))
+        return out
+
+    @staticmethod
+    def _step(J: np.ndarray, r0: np.ndarray, lam: float = 1e-6) -> np.ndarray:
+        """Gauss-Newton step minimising ||r0 + J dz|| (Levenberg damping ``lam``)."""
+        JtJ = J.T @ J
+        d = np.diag(JtJ).copy()
+        d[d <= 0] = 1.0
+        A = JtJ + lam * np.diag(d)
+        try:
+            return -np.linalg.solve(A, J.T @ r0)
+        except np.linalg.LinAlgError:
+            return -np.linalg.lstsq(J, r0, rcond=1e-10)[0]
+
+    # -- refinement ---------------------------------------------------------------------------
+    def refine(self, sets: list[tuple[tuple, tuple]], *, iterations: int = GN_ITERATIONS,
+               r: VehicleReplay | None = None) -> list[tuple[tuple, np.ndarray]]:
+        """Gauss-Newton (and local grids for non-smooth members) on several sets at once.
+
+        Returns the refined coordinates and weighted residuals per set.
+        """
+        r = r or self.r
+        cur = [(tuple(ent), tuple(np.array(z, float) for z in zs)) for ent, zs in sets]
+        R = self.residuals(cur, r)
+        cost = np.sum(R.reshape(len(cur), -1) ** 2, axis=1)
+        active = np.ones(len(cur), bool)
+        for it in range(iterations):
+            # local grids for non-smooth members
+            trial, owner = [], []
+            for i, (ent, zs) in enumerate(cur):
+                if not active[i]:
+                    continue
+                for m, e in enumerate(ent):
+                    if e.smooth:
+                        continue
+                    g = e.grid()
+                    span = (g[1] - g[0]) if e.name != "rate_limit" else None
+                    if span is None:  # geometric: local factors
+                        vals = zs[m][0] * np.geomspace(0.8, 1.25, 7) ** (0.5 ** it)
+                    else:
+                        vals = zs[m][0] + span * (0.5 ** it) * np.linspace(-1, 1, 7)
+                    for v in e.clip(vals):
+                        z2 = list(zs)
+                        z2[m] = np.array([v])
+                        trial.append((ent, tuple(z2)))
+                        owner.append(i)
+            if trial:
+                Rt = self.residuals(trial, r)
+                ct = np.sum(Rt.reshape(len(trial), -1) ** 2, axis=1)
+                for j, i in enumerate(owner):
+                    if ct[j] < cost[i]:
+                        cur[i], cost[i], R[i] = trial[j], ct[j], Rt[j]
+            # Gauss-Newton on the smooth members
+            fd_sets, fd_meta = [], []
+            for i, (ent, zs) in enumerate(cur):
+                if not active[i]:
+                    continue
+                for m, e in enumerate(ent):
+                    if not e.smooth:
+                        continue
+                    for j in range(e.k):
+                        z2 = [np.array(z) for z in zs]
+                        step = e.fd[j] if z2[m][j] + e.fd[j] <= e.hi[j] else -e.fd[j]
+                        z2[m][j] += step
+                        fd_sets.append((ent, tuple(z2)))
+                        fd_meta.append((i, m, j, step))
+            if not fd_sets:
+                break
+            Rf = self.residuals(fd_sets, r)
+            steps = {}
+            cols: dict[int, list] = {}
+            for q, (i, m, j, step) in enumerate(fd_meta):
+                cols.setdefault(i, []).append(((Rf[q] - R[i]).reshape(-1) / step, m, j))
+            trial, owner = [], []
+            for i, cl in cols.items():
+                J = np.stack([c[0] for c in cl], axis=1)
+                dz = self._step(J, R[i].reshape(-1))
+                steps[i] = (dz, [(c[1], c[2]) for c in cl])
+                for alpha in (1.0, 0.4):
+                    ent, zs = cur[i]
+                    z2 = [np.array(z) for z in zs]
+                    for d, (m, j) in zip(dz, steps[i][1]):
+                        z2[m][j] += alpha * d
+                    z2 = [ent[m].clip(z) for m, z in enumerate(z2)]
+                    trial.append((ent, tuple(z2)))
+                    owner.append(i)
+            Rt = self.residuals(trial, r)
+            ct = np.sum(Rt.reshape(len(trial), -1) ** 2, axis=1)
+            improved = np.zeros(len(cur), bool)
+            for j, i in enumerate(owner):
+                if ct[j] < cost[i] * (1 - 1e-9):
+                    gain = (cost[i] - ct[j]) / max(cost[i], 1e-300)
+                    cur[i], cost[i], R[i] = trial[j], ct[j], Rt[j]
+                    improved[i] = gain > 1e-7
+            active &= improved
+            if not active.any():
+                break
+        return [(cur[i][1], R[i]) for i in range(len(cur))]
+
+
+def _grid_singles(s: Search, entries: list[Entry], ll0: float, *, delays_only=False) -> dict:
+    """Best grid point of each non-smooth entry and of each delay (its cost has side minima):
+    ``{label: (gain in -2 ln L over the nominal, z)}``."""
+    sets, meta = [], []
+    for e in entries:
+        if e.name == "input_delay":
+            vals = np.arange(0.0, e.hi[0] + 1e-9, 0.02)
+        elif e.smooth or delays_only:
+            continue
+        else:
+            vals = e.grid()
+        for v in vals:
+            sets.append(((e,), (np.array([v]),)))
+            meta.append(e.label)
+    if not sets:
+        return {}
+    Rs = s.residuals(sets)
+    sse = s.r.sse_outputs(Rs)
+    best: dict = {}
+    for j, lab in enumerate(meta):
+        gain = ll0 - s.loglik(sse[j])
+        if lab not in best or gain > best[lab][0]:
+            best[lab] = (gain, sets[j][1][0])
+    return best
+
+
+def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None):
+    """Screen, refine and extend on one replay (see the module docstring).
+
+    ``seeds``: sets ``(labels, z)`` found on another replay (the short windows), refined here
+    from their estimates; ``grid``: that replay's grid results for the non-smooth entries
+    (only the delays are searched on a grid again).  Returns (candidates by key, residual by
+    key, nominal, grid results).
+    """
+    R0 = s.residuals([((), ())])[0]
+    nominal = s.candidate((), (), R0)
+    smooth = [e for e in entries if e.smooth]
+    lin = s.screen(nominal, R0, smooth)
+    # entries whose whole range cannot move the residual by the noise are not identifiable here
+    reach = {lab: v[2] * max(h - l for h, l in zip(by_label[lab].hi, by_label[lab].lo)) / 2
+             for lab, v in lin.items()}
+    ll0 = s.loglik(nominal.sse)
+    if grid is None:
+        grid = _grid_singles(s, entries, ll0)
+    else:  # the non-smooth entries' grids from the short windows; the delays again here
+        grid = {**{k: v for k, v in grid.items() if by_label[k].name != "input_delay"},
+                **_grid_singles(s, entries, ll0, delays_only=True)}
+    ranked = [(ll0 - ll, lab, z) for lab, (ll, z, _) in lin.items() if reach[lab] >= 3.0]
+    for lab, (gain, z) in grid.items():
+        prev = next((x for x in ranked if x[1] == lab), None)
+        if prev is None or gain > prev[0]:
+            ranked = [x for x in ranked if x[1] != lab] + [(gain, lab, z)]
+    ranked.sort(key=lambda x: -x[0])
+    start = [((lab,), (z,)) for gain, lab, z in ranked if gain > 0][:TOP_SINGLES]
+    have = {frozenset(labs) for labs, _ in start}
+    for labs, zs in seeds:
+        if frozenset(labs) not in have and all(lab in by_label for lab in labs):
+            start.append((tuple(labs), tuple(zs)))
+            have.add(frozenset(labs))
+    fits = s.refine([(tuple(by_label[lab] for lab in labs), zs) for labs, zs in start])
+    cands: dict[frozenset, VCandidate] = {nominal.key(): nominal}
+    residual_of = {nominal.key(): R0}
+    for (labs, _), (zs, R) in zip(start, fits):
+        c = s.candidate(tuple(by_label[lab] for lab in labs), zs, R)
+        cands[c.key()] = c
+        residual_of[c.key()] = R
+    multi = [c for c in cands.values() if len(c.entries) > 1]
+    if multi:
+        _fit_rests(s, cands, residual_of, multi, by_label)
+    _score(s, list(cands.values()), nominal, residual_of)
+    # -- forward steps from the best singles (and the seeded sets), then from the best pair
+    frontier = sorted([c for c in cands.values() if c.entries and c.delta_bic > THRESHOLD
+                       and not c.at_bound], key=lambda c: c.bic)
+    frontier = [c for c in frontier if len(c.entries) == 1][:FORWARD_FROM] + \
+        [c for c in frontier if len(c.entries) > 1 and c.valid][:1]
+    for _ in range(2, MAX_EFFECTS + 1):
+        new_sets = []
+        for base_c in frontier:
+            if len(base_c.entries) >= MAX_EFFECTS:
+                continue
+            Rb = residual_of[base_c.key()]
+            have = set(base_c.labels)
+            others = [e for e in smooth if e.label not in have and reach.get(e.label, 0) >= 3.0
+                      and _compatible(base_c.entries, e)]
+            ext = s.screen(base_c, Rb, others)
+            llb = s.loglik(base_c.sse)
+            best_ext = [(llb - v[0], lab, v[1]) for lab, v in ext.items() if v[0] < llb - 2.0]
+            # grid entries (non-smooth, delays): their single grid gain and optimum as the start
+            for lab, (gain, z) in grid.items():
+                if gain > THRESHOLD and lab not in have and _compatible(base_c.entries, by_label[lab]):
+                    best_ext.append((gain, lab, z))
+            best_ext.sort(key=lambda x: -x[0])
+            for _, lab, z in best_ext[:TOP_EXTENSIONS]:
+                key = frozenset(have | {lab})
+                if key in cands or any(frozenset(x[0]) == key for x in new_sets):
+                    continue
+                new_sets.append((tuple(base_c.labels) + (lab,), base_c.z + (np.asarray(z),)))
+        if not new_sets:
+            break
+        fits = s.refine([(tuple(by_label[lab] for lab in labs), zs) for labs, zs in new_sets])
+        added = []
+        for (labs, _), (zs, R) in zip(new_sets, fits):
+            c = s.candidate(tuple(by_label[lab] for lab in labs), zs, R)
+            cands[c.key()] = c
+            residual_of[c.key()] = R
+            added.append(c)
+        _fit_rests(s, cands, residual_of, added, by_label)
+        _score(s, list(cands.values()), nominal, residual_of)
+        frontier = sorted([c for c in added if c.valid], key=lambda c: c.bic)[:1]
+        if not frontier:
+            break
+    return cands, residual_of, nominal, grid
+
+
+def explain_vehicle(r: VehicleReplay, *, short: VehicleReplay | None = None,
+                    names: list[str] | None = None) -> VehicleExplanation:
+    """Fit the vehicle catalogue on ``r`` and decide (see the module docstring).
+
+    ``short``: the same record on short windows (:data:`SHORT_WINDOW_S`), searched first.  A
+    large effect (a 15 % weak motor turns the nominal vehicle over within a 1 s window) leaves
+    the long windows' nominal trajectory far outside where its sensitivities mean anything;
+    on short windows it drifts little, the screen names it and the estimate seeds the long
+    windows, which then have the power for the small effects and make the decision.
+    """
+    entries = vehicle_entries(r)
+    if names:
+        entries = [e for e in entries if e.name in names]
+    by_label = {e.label: e for e in entries}
+    seeds = []
+    grid = None
+    n_eval = 0
+    if short is not None:
+        ss = Search(short)
+        cs, _, _, grid = _search(ss, entries, by_label)
+        n_eval += ss.n_eval
+        seeds = [(c.labels, c.z) for c in sorted(cs.values(), key=lambda c: c.bic)
+                 if c.entries and c.delta_bic > THRESHOLD and not c.at_bound][:2 * TOP_SINGLES]
+    s = Search(r)
+    cands, residual_of, nominal, _ = _search(s, entries, by_label, seeds, grid)
+    R0 = residual_of[nominal.key()]
+    allc = list(cands.values())
+    _score(s, allc, nominal, residual_of)
+    best = _best(allc, nominal)
+    # misspecification guard: effective sample size per output from the best set's residual
+    rho = _lag1(r, residual_of.get(best.key(), R0))
+    if np.any(rho > RHO_MIN):
+        s.n_eff = r.n_used * (1 - np.clip(rho, 0, 0.99)) / (1 + np.clip(rho, 0, 0.99))
+        _score(s, allc, nominal, residual_of)
+        best = _best(allc, nominal)
+    heldout, best, dropped = _confirm(s, best, cands, nominal, residual_of, by_label)
+    alternatives = []
+    if best.entries:
+        alternatives = [c for c in allc if c.valid and c is not best and c.entries
+                        and c.bic - best.bic < TIE and not (c.key() < best.key())
+                        and not (c.key() > best.key())]
+    verdict = "no_missing_physics" if not best.entries else (
+        "indistinguishable" if alternatives else "mismatch")
+    negligible = {}
+    for c in allc:
+        for lab, v in c.relevance.items():
+            if v < RELEVANCE_MIN and c.member_delta_bic.get(lab, 0) > THRESHOLD:
+                negligible[lab] = min(v, negligible.get(lab, np.inf))
+    return VehicleExplanation(verdict, best, nominal, alternatives, allc, heldout, dropped,
+                              s.n_eval + n_eval, s.n_eff, entries, negligible)
+
+
+def _compatible(entries: tuple, e: Entry) -> bool:
+    """One entry per effect and part (two delays on one axis make no sense)."""
+    return all(x.label != e.label for x in entries)
+
+
+def _fit_rests(s: Search, cands, residual_of, added, by_label) -> None:
+    """Fit every set-minus-one-member not fitted yet (a member's support needs it)."""
+    todo = []
+    for c in added:
+        for m in range(len(c.entries)):
+            ent = c.entries[:m] + c.entries[m + 1:]
+            key = frozenset(e.label for e in ent)
+            if key in cands or any(frozenset(e.label for e in x[0]) == key for x in todo):
+                continue
+            todo.append((ent, c.z[:m] + c.z[m + 1:]))
+    if not todo:
+        return
+    fits = s.refine(todo, iterations=3)
+    for (ent, _), (zs, R) in zip(todo, fits):
+        c = s.candidate(ent, zs, R)
+        cands[c.key()] = c
+        residual_of[c.key()] = R
+
+
+def _lag1(r: VehicleReplay, R: np.ndarray) -> np.ndarray:
+    """Lag-1 autocorrelation of each output's residual (within windows)."""
+    Rw = R.reshape(r.nw, r.p, r.L)
+    num = np.sum(Rw[:, :, 1:] * Rw[:, :, :-1], axis=(0, 2))
+    den = np.sum(Rw * Rw, axis=(0, 2))
+    return num / np.maximum(den, 1e-300)
+
+
+def relevance(r: VehicleReplay, R_with: np.ndarray, R_without: np.ndarray) -> float:
+    """Largest per-window, per-output change of the prediction between two sets, relative to
+    the window's own signal variation (each window keeps its own free response)."""
+    d = (R_with - R_without).reshape(r.nw, r.p, r.L) * r.sigma[None, :, None]
+    y = r.Yw.transpose(1, 0, 2)  # (nw, p, L)
+    num = np.sqrt(np.sum(d * d, axis=2))
+    den = np.sqrt(np.sum((y - y.mean(axis=2, keepdims=True)) ** 2, axis=2))
+    return float(np.max(num / np.maximum(den, 1e-12)))
+
+
+def _score(s: Search, cands: list[VCandidate], nominal: VCandidate, residual_of) -> None:
+    """BIC, support, relevance, bound and validity of every candidate."""
+    by_key = {c.key(): c for c in cands}
+    for c in cands:
+        c.bic = s.bic(c.sse, c.k)
+    for c in cands:
+        c.delta_bic = nominal.bic - c.bic
+        c.member_delta_bic = {}
+        c.relevance = {}
+        c.at_bound = [e.label for e, z in zip(c.entries, c.z) if e.at_bound(z)]
+        for e in c.entries:
+            rest = by_key.get(c.key() - {e.label})
+            c.member_delta_bic[e.label] = (rest.bic - c.bic) if rest is not None else -np.inf
+            if rest is not None and c.key() in residual_of and rest.key() in residual_of \
+                    and c.member_delta_bic[e.label] > 0:
+                c.relevance[e.label] = relevance(s.r, residual_of[c.key()], residual_of[rest.key()])
+        supported = all(v > THRESHOLD for v in c.member_delta_bic.values())
+        low = [lab for lab, v in c.relevance.items() if v < RELEVANCE_MIN]
+        if not c.entries:
+            c.valid, c.status = True, "valid"
+        elif c.at_bound:
+            c.valid, c.status = False, "at_bound"
+        elif not supported:
+            c.valid, c.status = False, "unsupported"
+        elif low:
+            c.valid, c.status = False, "negligible"
+        else:
+            c.valid, c.status = True, "valid"
+
+
+def _best(cands: list[VCandidate], nominal: VCandidate) -> VCandidate:
+    valid = [c for c in cands if c.valid]
+    return min(valid, key=lambda c: c.bic) if valid else nominal
+
+
+def _folds(r: VehicleReplay) -> list[np.ndarray]:
+    idx = np.arange(r.nw)
+    return [idx % 2 == 0, idx % 2 == 1]
+
+
+def _heldout(s: Search, c: VCandidate) -> np.ndarray:
+    """Cross-fitted SSE per output of ``c``: each fold scored with parameters refitted on the
+    other."""
+    r = s.r
+    sse = np.zeros(r.p)
+    for test in _folds(r):
+        train = ~test
+        zs = c.z
+        if c.entries:
+            rt = subset(r, train)
+            zs = s.refine([(c.entries, c.z)], iterations=2, r=rt)[0][0]
+        rv = subset(r, test)
+        R = s.residuals([(c.entries, zs)], rv)
+        sse += rv.sse_outputs(R)[0]
+    return sse
+
+
+def _confirm(s: Search, best: VCandidate, cands, nominal, residual_of, by_label):
+    """Held-out check of ``best``; drop members that do not generalise (repeat on the rest)."""
+    dropped = []
+    sse0 = _heldout(s, nominal)
+    ll0 = s.loglik(sse0)
+    gains: dict = {}
+    by_key = {c.key(): c for c in cands.values()}
+    sse_best = sse0
+    while best.entries:
+        sse_best = _heldout(s, best)
+        ll_best = s.loglik(sse_best)
+        bad = None
+        gains = {}
+        for e in best.entries:
+            rest = by_key.get(best.key() - {e.label})
+            ll_rest = ll0 if not rest or not rest.entries else s.loglik(_heldout(s, rest))
+            gains[e.label] = ll_rest - ll_best
+            if gains[e.label] < HELDOUT_MIN and bad is None:
+                bad = e.label
+        if bad is None:
+            break
+        dropped.append(bad)
+        best = by_key.get(best.key() - {bad}, nominal)
+        if not best.valid:
+            best = nominal
+    return {"sse_before": sse0, "sse_after": sse_best, "gain_chi2": gains}, best, dropped
+
+
+__all__ = ["explain_vehicle", "VehicleExplanation", "VCandidate", "Search", "itertools"]
