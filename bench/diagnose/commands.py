@@ -54,13 +54,23 @@ def diagnose(model_path, case_path, data_path, input_name, output_names, as_json
     else:
         card = load_card(model_path)
         sig_in, sig_out = card.input, card.outputs
-    sig_in = input_name or sig_in
-    sig_out = list(output_names) or list(sig_out)
-    signals = load_signals(data_path, [sig_in, *sig_out] if data_path.lower().endswith(".mcap")
-                           else None)
     names = [e.strip() for e in effects.split(",") if e.strip()] if effects else None
-    d = run(card, signals, input_name=sig_in, output_names=sig_out, window_s=window_s,
-            effects=names)
+    if card.kind == "vehicle":
+        if input_name:
+            raise ConfigError("--input: a vehicle card names its four command columns itself "
+                              "(input:, signals:)")
+        if output_names:
+            card = card.model_copy(update={"output": list(output_names)})
+        wanted = [card.column(p) for p in card.inputs + card.outputs]
+        signals = load_signals(data_path, wanted if data_path.lower().endswith(".mcap") else None)
+        d = run(card, signals, window_s=window_s, effects=names)
+    else:
+        sig_in = input_name or sig_in
+        sig_out = list(output_names) or list(sig_out)
+        signals = load_signals(data_path, [sig_in, *sig_out]
+                               if data_path.lower().endswith(".mcap") else None)
+        d = run(card, signals, input_name=sig_in, output_names=sig_out, window_s=window_s,
+                effects=names)
     doc = d.to_json()
     if out_card:
         write_card(d.augmented_card(), out_card)
@@ -76,16 +86,34 @@ def _table(doc: dict) -> None:
     e = click.echo
     e(f"verdict: {doc['verdict']}", err=True)
     for eff in doc["effects"]:
-        (k, v), = eff["parameters"].items()
+        params = eff["parameters"]
+        where = "".join(f"[{k}={params[k]}]" for k in ("axis", "output", "motor") if k in params)
+        nums = {k: v for k, v in params.items() if k not in ("axis", "output", "motor")}
         ci = eff["evidence"].get("ci95")
-        band = f"[{ci[0]:.4g}, {ci[1]:.4g}]" if ci else ""
-        e(f"  {eff['name']:<18} {k} = {v:<12.6g} 95 % {band:<22} ΔBIC {eff['delta_bic']:.1f}",
+        band = f"95 % [{ci[0]:.4g}, {ci[1]:.4g}]" if ci else ""
+        vals = ", ".join(f"{k} = {v:.6g}" for k, v in nums.items() if v is not None)
+        e(f"  {eff['name'] + where:<30} {vals:<34} {band:<24} ΔBIC {eff['delta_bic']:.1f}",
           err=True)
-        if eff["name"] == "pole_error":
-            e(f"    {eff['evidence']['summary'].split(' -- ')[-1]}", err=True)
+        if eff["name"] == "pole_error" or "modelled" in eff["evidence"]:
+            e(f"    {eff['evidence']['summary'].split(' -- ')[-1].split('; BIC')[0]}", err=True)
+        if "trend" in eff["evidence"]:
+            e(f"    drifts: {eff['evidence']['trend']['summary']}", err=True)
     for alt in doc["alternatives"]:
-        names = " + ".join(f"{x['name']}({next(iter(x['parameters'].values())):g})" for x in alt["effects"])
+        names = " + ".join(x["evidence"].get("label", x["name"]) for x in alt["effects"])
         e(f"  tied: {names}  (BIC gap {alt['bic_gap']:.1f})", err=True)
+    if doc.get("unexplained"):
+        u = doc["unexplained"]
+        where = ", ".join(f"{w['t0']:.1f}-{w['t1']:.1f} s" for w in u.get("windows", [])[:4])
+        e(f"  unexplained: the {u['output']} residual ({u.get('axis') or '-'} axis) still "
+          f"follows {u['signal']} (correlation {u['correlation']:+.3f}, z = {u['z']:.1f})"
+          f"{'; most in ' + where if where else ''}", err=True)
+    fit = doc.get("fit")
+    if fit:
+        e(f"fit % per output (windowed | free run, {fit['segment_s']:g} s segments), "
+          f"before -> after:", err=True)
+        for o, f in fit["outputs"].items():
+            e(f"  {o:<8} {_pct(f['windowed_before'])} -> {_pct(f['windowed_after'])}   |   "
+              f"{_pct(f['free_run_before'])} -> {_pct(f['free_run_after'])}", err=True)
     e(f"NRMSE held-out {doc['nrmse_before']:.4f} -> {doc['nrmse_after']:.4f}  "
       f"(fit {doc['fit_percent_before']:.1f} % -> {doc['fit_percent_after']:.1f} %)", err=True)
     e(f"flagged windows: {len(doc['windows'])}, coherent bands: {len(doc['bands'])}, "
@@ -96,6 +124,11 @@ def _table(doc: dict) -> None:
     e("candidates (best first):", err=True)
     why = {"valid": "", "unsupported": "  (not significant)",
            "negligible": f"  (negligible: < {100 * doc['settings']['relevance_min']:g} % of the signal)"}
+    why["at_bound"] = "  (at its search bound: does not fit)"
     for c in doc["candidates"][:8]:
         label = " + ".join(c["effects"]) or "(nominal)"
-        e(f"  {label:<36} ΔBIC {c['delta_bic']:>10.1f}{why[c['status']]}", err=True)
+        e(f"  {label:<48} ΔBIC {c['delta_bic']:>10.1f}{why.get(c['status'], '')}", err=True)
+
+
+def _pct(v) -> str:
+    return "    -  " if v is None else f"{v:6.1f}"

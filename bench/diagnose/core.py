@@ -24,6 +24,7 @@ from bench.diagnose.select import (
     explain,
 )
 from bench.diagnose.uncertainty import profile_interval
+from bench.diagnose.vehicle_core import diagnose_vehicle
 from bench.errors import ConfigError
 from bench.plants import lti
 from bench.plants.card_linearize import linearize_card
@@ -202,6 +203,8 @@ def diagnose(card: ModelCard, signals, *, input_name: str | None = None,
     effects : list of str, optional
         Restrict the catalogue.
     """
+    if card.kind == "vehicle":
+        return diagnose_vehicle(card, signals, window_s=window_s, effects=effects)
     t0 = time.perf_counter()
     c0 = time.process_time()
     info: dict = {}
@@ -253,7 +256,10 @@ def diagnose(card: ModelCard, signals, *, input_name: str | None = None,
 
 
 def leftover_misfit(doc: dict) -> str:
-    """A warning when the chosen model's residual is still not white (empty when it is)."""
+    """A warning when the chosen model's residual is still not white (empty when it is; a
+    vehicle diagnosis says ``unexplained`` instead)."""
+    if doc["model"].get("kind") == "vehicle":
+        return ""
     after = doc["residual_checks"]["after"]
     if after["white"]:
         return ""

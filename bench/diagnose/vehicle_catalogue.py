@@ -194,7 +194,7 @@ def vehicle_entries(r) -> list[Entry]:
     delays = r.base.delays(veh)
     w_m = r.base.cutoffs(veh)
     E: list[Entry] = []
-    P, S = (True, True), (False, False)
+    S = (False, False)  # both bounds are search bounds
     for m in motors:
         E.append(Entry("motor_efficiency", ("motor", m), ("efficiency",), (0.3,), (1.6,), (S,),
                        (r.base.efficiency[m - 1],), (0.02,)))
@@ -241,16 +241,16 @@ def vehicle_entries(r) -> list[Entry]:
                        generic=True, transform="inv"))
         if ax != "collective":
             E.append(Entry("saturation", ("axis", ax), ("limit",), (0.3 * umax,), (umax,), (S,),
-                           (np.inf,), (0.0,), smooth=False, generic=True, grid_n=9))
+                           (np.inf,), (0.0,), smooth=False, generic=True, grid_n=7))
             E.append(Entry("deadzone", ("axis", ax), ("width",), (0.0,), (0.5 * us,),
-                           ((True, False),), (0.0,), (0.0,), smooth=False, generic=True, grid_n=9))
+                           ((True, False),), (0.0,), (0.0,), smooth=False, generic=True, grid_n=7))
             E.append(Entry("backlash", ("axis", ax), ("width",), (0.0,), (us,), ((True, False),),
-                           (0.0,), (0.0,), smooth=False, generic=True, grid_n=9))
+                           (0.0,), (0.0,), smooth=False, generic=True, grid_n=7))
         du = float(np.max(np.abs(np.diff(u))) / h) or 1.0
         E.append(Entry("rate_limit", ("axis", ax), ("rate_per_s",), (0.02 * du,), (du,), (S,),
-                       (np.inf,), (0.0,), smooth=False, generic=True, grid_n=9))
+                       (np.inf,), (0.0,), smooth=False, generic=True, grid_n=7))
         E.append(Entry("quantization", ("axis", ax), ("step",), (0.0,), (0.25 * us,),
-                       ((True, False),), (0.0,), (0.0,), smooth=False, generic=True, grid_n=12))
+                       ((True, False),), (0.0,), (0.0,), smooth=False, generic=True, grid_n=10))
     for o in r.names:
         lag = r.base.sensors.get(o, {}).get("sensor_lag")
         E.append(Entry("sensor_lag", ("output", o), ("cutoff_rad_s",), (0.0,), (0.5,),

@@ -237,6 +237,7 @@ class VehicleReplay:
             s = step / np.sqrt(12.0) if step else noise_sigma(y[::hold[0]] if hold else y)
             self.floor[i] = max(s, 1e-9 * (np.std(y) + 1e-12))
         self._sensor_rates = self._sensor_rate_specs(known)
+        self._thrust_cache: dict = {}
         self.Yw = self._windows(record.Y)  # (p, nw, L)
         self.free = self._free_states()
         self.sigma = self.floor.copy()
@@ -404,8 +405,7 @@ class VehicleReplay:
                 Jw[:, i] = sens[:, :, pos[st], :] * (-1.0 if o == "height" else 1.0)
         # the sensors' own lag and hold act on the free response too
         for j in range(nf):
-            Y = Jw[:, :, :, j].transpose(1, 0, 2).copy()
-            Jw[:, :, :, j] = self._sensors(Y, self.base).transpose(1, 0, 2)
+            Jw[:, :, :, j] = self._sensors(np.ascontiguousarray(Jw[:, :, :, j]), self.base)
         Jw = Jw / self.sigma[None, :, None, None]
         self._set_basis(Jw.reshape(self.nw, self.p * self.L, nf))
 
@@ -433,52 +433,80 @@ class VehicleReplay:
 
     # -- simulation ---------------------------------------------------------------------------
     def simulate(self, fxs: list[vm.Effects], anchors: list[np.ndarray] | None = None) -> np.ndarray:
-        """Sensor outputs of each vehicle in every window from its anchors, (c, p, nw, L)."""
+        """Sensor outputs of each vehicle in every window from its anchors, (nw, c, p, L).
+
+        Vehicles that differ only in their sensors (IMU mount, biases, sensor lags) share one
+        body simulation; motor thrusts are computed once per distinct input side.
+        """
         c = len(fxs)
         anchors = anchors if anchors is not None else [self.anchors] * c
         nw, L, h = self.nw, self.L, self.h
-        # motor thrusts per distinct input side
-        keys, thr = {}, []
+        dyn: dict = {}
         owner = []
-        for fx in fxs:
+        for fx, a in zip(fxs, anchors):
             k = _input_key(fx)
-            if k not in keys:
-                keys[k] = len(thr)
-                T, Th = vm.motor_thrusts(self.rec.U, h, self.vehicle, fx, t0=self.rec.t[0])
-                thr.append((T, Th))
-            owner.append(keys[k])
-        starts = self.starts
-        idx_T = starts[None, :] + np.arange(L + 1)[:, None]  # (L+1, nw)
-        idx_h = starts[None, :] + np.arange(L)[:, None]
-        out = np.empty((c, self.p, nw, L))
-        rows_per = nw
-        per_chunk = max(1, CHUNK_ROWS // rows_per)
-        for c0 in range(0, c, per_chunk):
-            part = list(range(c0, min(c, c0 + per_chunk)))
-            T = np.concatenate([thr[owner[j]][0][idx_T].transpose(0, 2, 1) for j in part], axis=2)
-            Th = np.concatenate([thr[owner[j]][1][idx_h].transpose(0, 2, 1) for j in part], axis=2)
-            rows = vm.Rows(np.repeat(np.array([fxs[j].cg for j in part], float), nw, axis=0),
-                           np.repeat(np.array([fxs[j].drag_lin for j in part], float), nw, axis=0),
-                           np.repeat(np.array([fxs[j].drag_quad for j in part], float), nw, axis=0))
+            dk = (k, fx.cg, fx.drag_lin, fx.drag_quad, id(a))
+            if dk not in dyn:
+                dyn[dk] = (len(dyn), fx, a, k)
+            owner.append(dyn[dk][0])
+        dyns = sorted(dyn.values(), key=lambda d: d[0])
+        members: dict[int, list[int]] = {}
+        for j, d in enumerate(owner):
+            members.setdefault(d, []).append(j)
+        out = np.empty((nw, c, self.p, L))
+        per_chunk = max(1, CHUNK_ROWS // nw)
+        for d0 in range(0, len(dyns), per_chunk):
+            part = dyns[d0:d0 + per_chunk]
+            thr = [self._thrusts(d[1], d[3]) for d in part]
+            T = np.concatenate([t[0] for t in thr], axis=2)
+            Th = np.concatenate([t[1] for t in thr], axis=2)
+            rows = vm.Rows(np.repeat(np.array([d[1].cg for d in part], float), nw, axis=0),
+                           np.repeat(np.array([d[1].drag_lin for d in part], float), nw, axis=0),
+                           np.repeat(np.array([d[1].drag_quad for d in part], float), nw, axis=0))
             body = vm.Body(self.vehicle, self.rig, rows, horizontal=False)
-            s0 = np.concatenate([anchors[j] for j in part], axis=1)
+            s0 = np.concatenate([d[2] for d in part], axis=1)
             S, D = vm.body_simulate(s0, T, Th, h, body)
-            B = len(part) * nw
-            mounts = np.repeat(np.array([fxs[j].imu_rotation for j in part], float), nw, axis=0)
-            gb = np.repeat(np.array([fxs[j].gyro_bias for j in part], float), nw, axis=0)
-            ab = np.repeat(np.array([fxs[j].accel_bias for j in part], float), nw, axis=0)
-            Yh = vm.sensor_outputs(S[:L], D[:L], T[:L], self.vehicle, self.rig, mounts, gb, ab,
-                                   rows.cg, self.names)  # (p, L, B)
-            Yh = Yh.reshape(self.p, L, len(part), nw).transpose(2, 0, 3, 1)  # (part, p, nw, L)
-            for jj, j in enumerate(part):
-                out[j] = self._sensors(Yh[jj], fxs[j])
-            del S, D, T, Th, B
+            S, D, T = S[:L], D[:L], T[:L]
+            cands = [j for d in part for j in members[d[0]]]
+            pos = {d[0]: q for q, d in enumerate(part)}
+            if len(cands) == len(part):
+                Sg, Dg, Tg = S, D, T
+            else:
+                rows_idx = np.concatenate([pos[owner[j]] * nw + np.arange(nw) for j in cands])
+                Sg, Dg, Tg = S[:, :, rows_idx], D[:, :, rows_idx], T[:, :, rows_idx]
+            mounts = np.repeat(np.array([fxs[j].imu_rotation for j in cands], float), nw, axis=0)
+            gb = np.repeat(np.array([fxs[j].gyro_bias for j in cands], float), nw, axis=0)
+            ab = np.repeat(np.array([fxs[j].accel_bias for j in cands], float), nw, axis=0)
+            cg = np.repeat(np.array([fxs[j].cg for j in cands], float), nw, axis=0)
+            Y = vm.sensor_readings(Sg, Dg, Tg, self.vehicle, self.rig, mounts, gb, ab, cg,
+                                   self.names)  # {name: (L, cands x windows)}
+            for i, name in enumerate(self.names):
+                out[:, cands, i, :] = Y[name].reshape(L, len(cands), nw).transpose(2, 1, 0)
+            for j in cands:
+                self._sensors(out[:, j], fxs[j])
+            del S, D, T, Th, Sg, Dg, Tg, Y
         return out
 
+    def _thrusts(self, fx: vm.Effects, key) -> tuple[np.ndarray, np.ndarray]:
+        """Motor thrusts of ``fx``'s input side in window layout, (L+1, 4, nw) and (L, 4, nw)
+        (cached: most candidates share their input side with a few others)."""
+        got = self._thrust_cache.get(key)
+        if got is None:
+            T, Th = vm.motor_thrusts(self.rec.U, self.h, self.vehicle, fx, t0=self.rec.t[0])
+            idx_T = self.starts[None, :] + np.arange(self.L + 1)[:, None]  # (L+1, nw)
+            idx_h = self.starts[None, :] + np.arange(self.L)[:, None]
+            got = (np.ascontiguousarray(T[idx_T].transpose(0, 2, 1)),
+                   np.ascontiguousarray(Th[idx_h].transpose(0, 2, 1)))
+            if len(self._thrust_cache) >= 48:
+                self._thrust_cache.pop(next(iter(self._thrust_cache)))
+            self._thrust_cache[key] = got
+        return got
+
     def _sensors(self, Y: np.ndarray, fx: vm.Effects) -> np.ndarray:
-        """Each output's lag and update-rate hold (the quantisation is measurement noise here:
-        rounding the prediction would make every fit's cost a staircase)."""
-        tw = self.rec.t[self.starts[:, None] + np.arange(self.L)[None, :]]
+        """Each output's lag and update-rate hold on ``Y`` (nw, p, L), in place (the
+        quantisation is measurement noise here: rounding the prediction would make every
+        fit's cost a staircase)."""
+        tw = None
         for i, o in enumerate(self.names):
             spec = dict(fx.sensors.get(o, {}))
             spec.pop("quantization", None)
@@ -487,21 +515,23 @@ class VehicleReplay:
                 spec["rate_hz"] = rate["rate_hz"]
             if not spec:
                 continue
+            if tw is None:
+                tw = self.rec.t[self.starts[:, None] + np.arange(self.L)[None, :]]
             phase = rate["phase"] if rate else 0.0
             if "rate_hz" in spec:  # per window, with the absolute update instants
-                for w in range(self.nw):
-                    Y[i, w] = vm.apply_sensor(Y[i, w], tw[w], spec, phase=phase, quantize=False)
+                for w in range(Y.shape[0]):
+                    Y[w, i] = vm.apply_sensor(Y[w, i], tw[w], spec, phase=phase, quantize=False)
             else:
-                Y[i] = vm.apply_sensor(Y[i], tw[0], spec, quantize=False)
+                Y[:, i] = vm.apply_sensor(Y[:, i], tw[0], spec, quantize=False)
         return Y
 
     # -- scoring ------------------------------------------------------------------------------
-    def residuals(self, fxs: list[vm.Effects], Yh: np.ndarray | None = None) -> np.ndarray:
+    def residuals(self, fxs: list[vm.Effects]) -> np.ndarray:
         """Weighted residual after each window's free initial state, (c, nw, p L)."""
-        if Yh is None:
-            Yh = self.simulate(fxs)
-        E = (self.Yw[None] - Yh) / self.sigma[None, :, None, None]
-        E = np.ascontiguousarray(E.transpose(2, 0, 1, 3)).reshape(self.nw, len(Yh), -1)
+        E = self.simulate(fxs)  # (nw, c, p, L): the prediction, turned into the residual in place
+        np.subtract(self.Yw.transpose(1, 0, 2)[:, None], E, out=E)
+        E *= (1.0 / self.sigma)[None, None, :, None]
+        E = E.reshape(self.nw, len(fxs), -1)
         E -= (E @ self.Q) @ self.Qt  # batched over windows (BLAS)
         return E.transpose(1, 0, 2)
 
@@ -529,9 +559,9 @@ class VehicleReplay:
         re-fitted (Gauss-Newton, three passes) to the whole segment: what a user sees
         when the corrected vehicle flies the recorded commands.
         """
-        m = max(1, int(round(segment_s / (self.L * self.h))))
-        seg_starts = list(range(0, self.nw, m))
+        m = max(1, min(int(round(segment_s / (self.L * self.h))), self.nw))
         big = replace_windows(self, m)
+        seg_starts = [i * m for i in range(big.nw)]
         anchors = self.anchors[:, seg_starts].copy()
         pred = None
         steps = {2: 1e-3, 5: 1e-3, 6: 1e-4, 7: 1e-4, 8: 1e-4, 9: 1e-4, 10: 1e-4, 11: 1e-4}
@@ -541,7 +571,7 @@ class VehicleReplay:
                 a = anchors.copy()
                 a[s] += steps[s]
                 sets.append(a)
-            Yh = big.simulate([fx] * len(sets), sets)
+            Yh = big.simulate([fx] * len(sets), sets).transpose(1, 2, 0, 3)  # (c, p, nw, L)
             pred = Yh[0]
             if it == 3:
                 break
@@ -572,6 +602,7 @@ def subset(r: VehicleReplay, windows: np.ndarray) -> VehicleReplay:
     sub.anchors = r.anchors[:, w]
     sub.Q = r.Q[w]
     sub.Qt = r.Qt[w]
+    sub._thrust_cache = {}
     sub.Vinv = r.Vinv[w]
     return sub
 
@@ -586,6 +617,7 @@ def replace_windows(r: VehicleReplay, m: int) -> VehicleReplay:
     big.starts = r.k0 + np.arange(big.nw) * big.L
     big.used = slice(r.k0, r.k0 + big.n_used)
     big.Yw = big._windows(r.rec.Y)
+    big._thrust_cache = {}
     return big
 
 

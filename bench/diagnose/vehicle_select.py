@@ -43,9 +43,11 @@ from bench.diagnose.vehicle_replay import VehicleReplay, subset
 #: refined singles, forward extensions per step, sets carried from a step (ours)
 TOP_SINGLES = 8
 TOP_EXTENSIONS = 4
-FORWARD_FROM = 3
+FORWARD_FROM = 2
 MAX_EFFECTS = 3
-GN_ITERATIONS = 5
+GN_ITERATIONS = 4
+#: the screen's sensitivities on every n-th window (ours)
+SCREEN_EVERY = 2
 #: window of the first, robust search [s] (ours)
 SHORT_WINDOW_S = 0.25
 
@@ -123,28 +125,37 @@ class Search:
         return c
 
     # -- linear screen ------------------------------------------------------------------------
-    def screen(self, at: VCandidate, R0: np.ndarray, entries: list[Entry]) -> dict:
-        """Predicted -2 ln L of ``at`` extended by each smooth entry (linearised fit)."""
-        sets, cols = [], []
+    def screen(self, at: VCandidate, R0: np.ndarray, entries: list[Entry], *,
+               every: int = SCREEN_EVERY) -> dict:
+        """Predicted -2 ln L of ``at`` extended by each smooth entry (linearised fit), with
+        the sensitivities taken on every ``every``-th window (a ranking needs no more), the
+        likelihood scaled back to all windows.  Returns ``{label: (-2 ln L, z, |J|)}``."""
+        sets = []
         for e in entries:
             for j in range(e.k):
                 z = np.array(e.absent, float)
                 z[j] += e.fd[j]
                 sets.append((at.entries + (e,), at.z + (z,)))
-                cols.append((e, j))
         if not sets:
             return {}
-        Rs = self.residuals(sets)
+        r = self.r
+        mask = np.arange(r.nw) % every == 0 if every > 1 and r.nw >= 4 * every else \
+            np.ones(r.nw, bool)
+        rs = subset(r, mask) if not mask.all() else r
+        scale = r.nw / rs.nw
+        R0s = R0[mask]
+        Rs = self.residuals(sets, rs)
         out = {}
         i = 0
         for e in entries:
-            J = np.stack([(Rs[i + j] - R0).reshape(-1) / e.fd[j] for j in range(e.k)], axis=1)
+            J = np.stack([(Rs[i + j] - R0s).reshape(-1) / e.fd[j] for j in range(e.k)], axis=1)
             i += e.k
-            dz = self._step(J, R0.reshape(-1))
+            dz = self._step(J, R0s.reshape(-1))
             dz = e.clip(np.array(e.absent) + dz) - np.array(e.absent)
-            pred = R0.reshape(-1) + J @ dz
-            sse = self.r.sse_outputs(pred.reshape(1, *R0.shape))[0]
-            out[e.label] = (self.loglik(sse), np.array(e.absent) + dz, float(np.linalg.norm(J)))
+            pred = R0s.reshape(-1) + J @ dz
+            sse = rs.sse_outputs(pred.reshape(1, *R0s.shape))[0] * scale
+            out[e.label] = (self.loglik(sse), np.array(e.absent) + dz,
+                            float(np.linalg.norm(J) * np.sqrt(scale)))
         return out
 
     @staticmethod
@@ -167,10 +178,13 @@ class Search:
         Returns the refined coordinates and weighted residuals per set.
         """
         r = r or self.r
+        if not sets:
+            return []
         cur = [(tuple(ent), tuple(np.array(z, float) for z in zs)) for ent, zs in sets]
         R = self.residuals(cur, r)
         cost = np.sum(R.reshape(len(cur), -1) ** 2, axis=1)
         active = np.ones(len(cur), bool)
+        lam = np.full(len(cur), 1e-6)
         for it in range(iterations):
             # local grids for non-smooth members
             trial, owner = [], []
@@ -183,9 +197,9 @@ class Search:
                     g = e.grid()
                     span = (g[1] - g[0]) if e.name != "rate_limit" else None
                     if span is None:  # geometric: local factors
-                        vals = zs[m][0] * np.geomspace(0.8, 1.25, 7) ** (0.5 ** it)
+                        vals = zs[m][0] * np.geomspace(0.8, 1.25, 5) ** (0.5 ** it)
                     else:
-                        vals = zs[m][0] + span * (0.5 ** it) * np.linspace(-1, 1, 7)
+                        vals = zs[m][0] + span * (0.5 ** it) * np.linspace(-1, 1, 5)
                     for v in e.clip(vals):
                         z2 = list(zs)
                         z2[m] = np.array([v])
@@ -214,32 +228,31 @@ class Search:
             if not fd_sets:
                 break
             Rf = self.residuals(fd_sets, r)
-            steps = {}
             cols: dict[int, list] = {}
             for q, (i, m, j, step) in enumerate(fd_meta):
                 cols.setdefault(i, []).append(((Rf[q] - R[i]).reshape(-1) / step, m, j))
             trial, owner = [], []
             for i, cl in cols.items():
                 J = np.stack([c[0] for c in cl], axis=1)
-                dz = self._step(J, R[i].reshape(-1))
-                steps[i] = (dz, [(c[1], c[2]) for c in cl])
-                for alpha in (1.0, 0.4):
-                    ent, zs = cur[i]
-                    z2 = [np.array(z) for z in zs]
-                    for d, (m, j) in zip(dz, steps[i][1]):
-                        z2[m][j] += alpha * d
-                    z2 = [ent[m].clip(z) for m, z in enumerate(z2)]
-                    trial.append((ent, tuple(z2)))
-                    owner.append(i)
+                dz = self._step(J, R[i].reshape(-1), lam[i])
+                ent, zs = cur[i]
+                z2 = [np.array(z) for z in zs]
+                for d, (m, j) in zip(dz, [(c[1], c[2]) for c in cl]):
+                    z2[m][j] += d
+                z2 = [ent[m].clip(z) for m, z in enumerate(z2)]
+                trial.append((ent, tuple(z2)))
+                owner.append(i)
             Rt = self.residuals(trial, r)
             ct = np.sum(Rt.reshape(len(trial), -1) ** 2, axis=1)
-            improved = np.zeros(len(cur), bool)
             for j, i in enumerate(owner):
                 if ct[j] < cost[i] * (1 - 1e-9):
                     gain = (cost[i] - ct[j]) / max(cost[i], 1e-300)
                     cur[i], cost[i], R[i] = trial[j], ct[j], Rt[j]
-                    improved[i] = gain > 1e-7
-            active &= improved
+                    lam[i] = max(lam[i] * 0.1, 1e-6)
+                    active[i] = gain > 1e-7
+                else:  # Levenberg-Marquardt: a shorter, steeper step next time
+                    lam[i] *= 30.0
+                    active[i] = lam[i] < 1e4
             if not active.any():
                 break
         return [(cur[i][1], R[i]) for i in range(len(cur))]
@@ -271,7 +284,8 @@ def _grid_singles(s: Search, entries: list[Entry], ll0: float, *, delays_only=Fa
     return best
 
 
-def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None):
+def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None,
+            max_effects: int = MAX_EFFECTS):
     """Screen, refine and extend on one replay (see the module docstring).
 
     ``seeds``: sets ``(labels, z)`` found on another replay (the short windows), refined here
@@ -282,29 +296,41 @@ def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None
     R0 = s.residuals([((), ())])[0]
     nominal = s.candidate((), (), R0)
     smooth = [e for e in entries if e.smooth]
-    lin = s.screen(nominal, R0, smooth)
+    ll0 = s.loglik(nominal.sse)
+    start, fits = [], []
+    seeds = [(tuple(labs), tuple(zs)) for labs, zs in seeds
+             if all(lab in by_label for lab in labs)]
+    if seeds:
+        # the short windows' sets, refined here; if one holds up, the forward steps from it
+        # screen every entry where it matters (at the nominal vehicle the long windows'
+        # sensitivities are poor when something big is missing)
+        start = list(seeds)
+        fits = s.refine([(tuple(by_label[lab] for lab in labs), zs) for labs, zs in start])
+    strong = any(ll0 - s.loglik(s.r.sse_outputs(R[None])[0]) > THRESHOLD for _, R in fits)
+    lin = {}
+    if not strong:
+        lin = s.screen(nominal, R0, smooth)
+        if grid is None:
+            grid = _grid_singles(s, entries, ll0)
+        else:  # the non-smooth entries' grids from the short windows; the delays again
+            grid = {**{k: v for k, v in grid.items() if by_label[k].name != "input_delay"},
+                    **_grid_singles(s, entries, ll0, delays_only=True)}
+    grid = grid or {}
     # entries whose whole range cannot move the residual by the noise are not identifiable here
     reach = {lab: v[2] * max(h - l for h, l in zip(by_label[lab].hi, by_label[lab].lo)) / 2
              for lab, v in lin.items()}
-    ll0 = s.loglik(nominal.sse)
-    if grid is None:
-        grid = _grid_singles(s, entries, ll0)
-    else:  # the non-smooth entries' grids from the short windows; the delays again here
-        grid = {**{k: v for k, v in grid.items() if by_label[k].name != "input_delay"},
-                **_grid_singles(s, entries, ll0, delays_only=True)}
-    ranked = [(ll0 - ll, lab, z) for lab, (ll, z, _) in lin.items() if reach[lab] >= 3.0]
-    for lab, (gain, z) in grid.items():
-        prev = next((x for x in ranked if x[1] == lab), None)
-        if prev is None or gain > prev[0]:
-            ranked = [x for x in ranked if x[1] != lab] + [(gain, lab, z)]
-    ranked.sort(key=lambda x: -x[0])
-    start = [((lab,), (z,)) for gain, lab, z in ranked if gain > 0][:TOP_SINGLES]
-    have = {frozenset(labs) for labs, _ in start}
-    for labs, zs in seeds:
-        if frozenset(labs) not in have and all(lab in by_label for lab in labs):
-            start.append((tuple(labs), tuple(zs)))
-            have.add(frozenset(labs))
-    fits = s.refine([(tuple(by_label[lab] for lab in labs), zs) for labs, zs in start])
+    if not strong:
+        ranked = [(ll0 - ll, lab, z) for lab, (ll, z, _) in lin.items() if reach[lab] >= 3.0]
+        for lab, (gain, z) in grid.items():
+            prev = next((x for x in ranked if x[1] == lab), None)
+            if prev is None or gain > prev[0]:
+                ranked = [x for x in ranked if x[1] != lab] + [(gain, lab, z)]
+        ranked.sort(key=lambda x: -x[0])
+        have = {frozenset(labs) for labs, _ in start}
+        singles = [((lab,), (z,)) for gain, lab, z in ranked if gain > THRESHOLD
+                   and frozenset((lab,)) not in have][:TOP_SINGLES]
+        start += singles
+        fits += s.refine([(tuple(by_label[lab] for lab in labs), zs) for labs, zs in singles])
     cands: dict[frozenset, VCandidate] = {nominal.key(): nominal}
     residual_of = {nominal.key(): R0}
     for (labs, _), (zs, R) in zip(start, fits):
@@ -320,14 +346,14 @@ def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None
                        and not c.at_bound], key=lambda c: c.bic)
     frontier = [c for c in frontier if len(c.entries) == 1][:FORWARD_FROM] + \
         [c for c in frontier if len(c.entries) > 1 and c.valid][:1]
-    for _ in range(2, MAX_EFFECTS + 1):
+    for _ in range(2, max_effects + 1):
         new_sets = []
         for base_c in frontier:
-            if len(base_c.entries) >= MAX_EFFECTS:
+            if len(base_c.entries) >= max_effects:
                 continue
             Rb = residual_of[base_c.key()]
             have = set(base_c.labels)
-            others = [e for e in smooth if e.label not in have and reach.get(e.label, 0) >= 3.0
+            others = [e for e in smooth if e.label not in have and reach.get(e.label, 3.0) >= 3.0
                       and _compatible(base_c.entries, e)]
             ext = s.screen(base_c, Rb, others)
             llb = s.loglik(base_c.sse)
@@ -377,11 +403,12 @@ def explain_vehicle(r: VehicleReplay, *, short: VehicleReplay | None = None,
     grid = None
     n_eval = 0
     if short is not None:
-        ss = Search(short)
-        cs, _, _, grid = _search(ss, entries, by_label)
+        # every second short window: the first search looks for what is big
+        ss = Search(subset(short, np.arange(short.nw) % 2 == 0) if short.nw >= 16 else short)
+        cs, _, _, grid = _search(ss, entries, by_label, max_effects=2)
         n_eval += ss.n_eval
         seeds = [(c.labels, c.z) for c in sorted(cs.values(), key=lambda c: c.bic)
-                 if c.entries and c.delta_bic > THRESHOLD and not c.at_bound][:2 * TOP_SINGLES]
+                 if c.entries and c.delta_bic > THRESHOLD][:TOP_SINGLES]
     s = Search(r)
     cands, residual_of, nominal, _ = _search(s, entries, by_label, seeds, grid)
     R0 = residual_of[nominal.key()]
@@ -420,6 +447,8 @@ def _fit_rests(s: Search, cands, residual_of, added, by_label) -> None:
     """Fit every set-minus-one-member not fitted yet (a member's support needs it)."""
     todo = []
     for c in added:
+        if _hopeless(s, c, cands):
+            continue
         for m in range(len(c.entries)):
             ent = c.entries[:m] + c.entries[m + 1:]
             key = frozenset(e.label for e in ent)
@@ -433,6 +462,17 @@ def _fit_rests(s: Search, cands, residual_of, added, by_label) -> None:
         c = s.candidate(ent, zs, R)
         cands[c.key()] = c
         residual_of[c.key()] = R
+
+
+def _hopeless(s: Search, c: VCandidate, cands) -> bool:
+    """A set that some already-fitted rest beats or matches within the threshold cannot be
+    valid: its other rests need not be fitted."""
+    b = s.bic(c.sse, c.k)
+    for m in range(len(c.entries)):
+        rest = cands.get(c.key() - {c.entries[m].label})
+        if rest is not None and s.bic(rest.sse, rest.k) - b <= THRESHOLD:
+            return True
+    return False
 
 
 def _lag1(r: VehicleReplay, R: np.ndarray) -> np.ndarray:

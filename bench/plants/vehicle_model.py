@@ -423,7 +423,16 @@ def rotation_zyx(roll, pitch, yaw) -> np.ndarray:
 def sensor_outputs(S: np.ndarray, D: np.ndarray, T: np.ndarray, vehicle, rig: str,
                    mounts: np.ndarray, gyro_bias: np.ndarray, accel_bias: np.ndarray,
                    cg: np.ndarray, names) -> np.ndarray:
-    """The IMU's and height sensor's readings, shape (len(names), L, B).
+    """The IMU's and height sensor's readings, shape (len(names), L, B) (see
+    :func:`sensor_readings`)."""
+    out = sensor_readings(S, D, T, vehicle, rig, mounts, gyro_bias, accel_bias, cg, names)
+    return np.stack([out[n] for n in names])
+
+
+def sensor_readings(S: np.ndarray, D: np.ndarray, T: np.ndarray, vehicle, rig: str,
+                    mounts: np.ndarray, gyro_bias: np.ndarray, accel_bias: np.ndarray,
+                    cg: np.ndarray, names) -> dict:
+    """The IMU's and height sensor's readings, ``{name: (L, B)}`` (views where they are states).
 
     Parameters
     ----------
@@ -454,20 +463,23 @@ def sensor_outputs(S: np.ndarray, D: np.ndarray, T: np.ndarray, vehicle, rig: st
         w = S[:, 9:12]  # (L, 3, B)
         if rotated:
             w = np.einsum("jib,ljb->lib", Rm, w)
-        w = w + gyro_bias.T[None]
+        if np.any(gyro_bias):
+            w = w + gyro_bias.T[None]
         out["p"], out["q"], out["r"] = w[:, 0], w[:, 1], w[:, 2]
     if {"acc_x", "acc_y", "acc_z"} & set(names):
         L, B = S.shape[0], S.shape[2]
         if rig == "free":
             f = np.zeros((L, 3, B))
             f[:, 2] = -T.sum(axis=1) / vehicle.mass_kg
-            if np.any(cg):  # the IMU at the geometric centre, -r_cg from the centre of mass
-                rv = np.zeros((3, B))
-                rv[0], rv[1] = -cg[:, 0], -cg[:, 1]
-                w = S[:, 9:12]
-                wd = D[:, 9:12]
-                f = f + np.cross(wd, rv[None], axis=1) \
-                    + np.cross(w, np.cross(w, rv[None], axis=1), axis=1)
+            if np.any(cg):  # the IMU at the geometric centre, r = -r_cg from the centre of mass
+                rx, ry = -cg[:, 0], -cg[:, 1]
+                p, q, r = S[:, 9], S[:, 10], S[:, 11]
+                dp, dq, dr = D[:, 9], D[:, 10], D[:, 11]
+                # w' x r + w x (w x r) with r = (rx, ry, 0)
+                wr = p * rx + q * ry
+                f[:, 0] += -dr * ry + (p * wr - (p * p + q * q + r * r) * rx)
+                f[:, 1] += dr * rx + (q * wr - (p * p + q * q + r * r) * ry)
+                f[:, 2] += (dp * ry - dq * rx) + r * wr
         else:  # the pivot does not move: gravity only
             g = vehicle.gravity_m_s2
             phi, th = S[:, 6], S[:, 7]
@@ -477,11 +489,12 @@ def sensor_outputs(S: np.ndarray, D: np.ndarray, T: np.ndarray, vehicle, rig: st
                 f = f + np.stack([np.zeros_like(phi), np.zeros_like(phi), D[:, 5]], axis=1)
         if rotated:
             f = np.einsum("jib,ljb->lib", Rm, f)
-        f = f + accel_bias.T[None]
+        if np.any(accel_bias):
+            f = f + accel_bias.T[None]
         out["acc_x"], out["acc_y"], out["acc_z"] = f[:, 0], f[:, 1], f[:, 2]
     if "height" in names:
         out["height"] = -S[:, 2]
-    return np.stack([out[n] for n in names])
+    return out
 
 
 # -- effects <-> card entries -------------------------------------------------------------------

@@ -37,7 +37,6 @@ def flight(fx: vm.Effects | None = None, *, duration_s=30.0, rate_hz=200.0, seed
     ref[2] = np.where((ph > 0.25) & (ph < 0.75), amp[1, seg], 0.0) if pitch else 0.0
     ref[3] = np.where(ph > 0.5, amp[2, seg], 0.0) if yaw else 0.0
     ref[0] = np.where((t % 10.0) < 5.0, 0.0, 0.5)
-    hover = veh.mass_kg * veh.gravity_m_s2 / (4 * veh.thrust_gain_n)
     trim = hover_trim(veh, fx)  # the integrators start trimmed (a flight starts from hover)
     d_samples = [int(round(d / h)) for d in delay_s]
     cmd_hist = np.zeros((4, n))

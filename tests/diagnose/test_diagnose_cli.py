@@ -133,7 +133,8 @@ def test_model_card_schema_class_is_exposed():
     from bench.plants.cards import ModelCard
 
     s = ModelCard.model_json_schema()
-    assert set(s["properties"]["kind"]["enum"]) == {"transfer_function", "state_space", "fmu", "python"}
+    assert set(s["properties"]["kind"]["enum"]) == {"transfer_function", "state_space", "fmu", "python",
+                                                   "vehicle"}
 
 
 def test_card_shape_errors_are_reported_with_the_file(tmp_path):

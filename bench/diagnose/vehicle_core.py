@@ -1,0 +1,361 @@
+"""One whole-vehicle diagnosis: replay, explain, check what is left, and the result it prints.
+
+Usage::
+
+    d = diagnose_vehicle(card, signals)          # card: kind: vehicle
+    d.to_json()                                  # the stable output (schema: issue 9, extended)
+    d.corrected_card()                           # the vehicle with the found effects (-o)
+
+What is left (issue 15, honesty): after the best set the residual of every output is tested
+for structure a missing effect would leave -- correlation with what the vehicle did (the
+commands, the motor commands, the predicted attitude, rates and height and their products
+and squares, time), each correlation on its effective sample size (Bartlett: the residual's
+and the signal's lag-1 autocorrelations).  The largest |z| over outputs and signals above
+``UNEXPLAINED_Z`` (ours, calibrated on clean records, see the README) makes the verdict
+``unexplained``: the record shows physics the catalogue cannot express.  It names the output,
+the signal, the axis and the time windows where the residual stands out.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bench.diagnose import locate
+from bench.diagnose.select import RELEVANCE_MIN, THRESHOLD, TIE
+from bench.diagnose.vehicle_replay import VehicleReplay, prepare_vehicle_record
+from bench.diagnose.vehicle_select import (
+    SHORT_WINDOW_S,
+    VCandidate,
+    VehicleExplanation,
+    explain_vehicle,
+)
+from bench.plants import vehicle_model as vm
+from bench.plants.cards import EffectSpec, ModelCard
+from bench.plants.effects import VEHICLE_CATALOGUE
+
+#: |z| of the residual's largest correlation with a recorded signal above which a structure is
+#: left that no found effect explains (ours; calibrated on clean records, README)
+UNEXPLAINED_Z = 8.0
+#: free-run segment [s] (ours): long enough that a wrong vehicle drifts visibly
+FREE_RUN_S = 10.0
+
+_AXIS_OF = {"phi": "roll", "p": "roll", "acc_y": "roll", "theta": "pitch", "q": "pitch",
+            "acc_x": "pitch", "psi": "yaw", "r": "yaw", "height": "collective",
+            "acc_z": "collective"}
+
+
+@dataclass
+class VehicleDiagnosis:
+    """Result of :func:`diagnose_vehicle` (see :meth:`to_json`)."""
+
+    card: ModelCard
+    replay: VehicleReplay
+    explanation: VehicleExplanation
+    windows: list
+    fit: dict
+    structure: dict
+    nrmse_before: float
+    nrmse_after: float
+    runtime_s: float
+    cpu_s: float
+    trends: dict = field(default_factory=dict)
+    #: predictions for the report: {"windowed": (before, after), "free_run": (before, after)},
+    #: each (p, n_used)
+    predictions: dict = field(default_factory=dict)
+
+    @property
+    def verdict(self) -> str:
+        if self.structure.get("unexplained"):
+            return "unexplained"
+        return self.explanation.verdict
+
+    # -- reporting ----------------------------------------------------------------------------
+    def effect_dicts(self, c: VCandidate) -> list[dict]:
+        ex = self.explanation
+        out = []
+        base = self.replay.base
+        for e, z in zip(c.entries, c.z):
+            params = e.values(z)
+            params = {k: (_round(v, 9) if isinstance(v, float) else v) for k, v in params.items()}
+            modelled = _modelled(e, base, self.replay.vehicle)
+            summary = _summary(e, params, modelled, c.member_delta_bic.get(e.label, c.delta_bic))
+            ev = {"summary": summary,
+                  "ci95": None,
+                  "heldout_gain_chi2": _round(ex.heldout.get("gain_chi2", {}).get(e.label))
+                  if c is ex.best else None,
+                  "equivalent": [],
+                  "jointly_fitted_with": [x.label for x in c.entries if x is not e],
+                  "label": e.label}
+            if modelled is not None:
+                ev["modelled"] = modelled
+            if e.label in self.trends and c is ex.best:
+                ev["trend"] = self.trends[e.label]
+            out.append({"name": e.name, "parameters": params,
+                        "delta_bic": _round(c.member_delta_bic.get(e.label, c.delta_bic)),
+                        "evidence": ev})
+        return out
+
+    def to_json(self) -> dict:
+        ex = self.explanation
+        r = self.replay
+        best = ex.best
+        alts = [{"effects": self.effect_dicts(a), "delta_bic": _round(a.delta_bic),
+                 "bic_gap": _round(a.bic - best.bic)} for a in ex.alternatives]
+        table = sorted(ex.candidates, key=lambda c: c.bic)
+        detected = {o: {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+                    for o, d in r.detected.items() if d}
+        return {
+            "verdict": self.verdict,
+            "effects": self.effect_dicts(best) if best.entries else [],
+            "alternatives": alts,
+            "nrmse_before": _round(self.nrmse_before, 6),
+            "nrmse_after": _round(self.nrmse_after, 6),
+            "fit_percent_before": _round(100.0 * (1.0 - self.nrmse_before), 3),
+            "fit_percent_after": _round(100.0 * (1.0 - self.nrmse_after), 3),
+            "fit": self.fit,
+            "windows": self.windows,
+            "bands": [],
+            "runtime_s": _round(self.runtime_s, 3),
+            "cpu_s": _round(self.cpu_s, 3),
+            "unexplained": self.structure if self.structure.get("unexplained") else None,
+            "residual_structure": self.structure,
+            "candidates": [{"effects": list(c.labels),
+                            "parameters": {e.label: e.values(z) for e, z in zip(c.entries, c.z)},
+                            "delta_bic": _round(c.delta_bic), "valid": c.valid,
+                            "status": c.status,
+                            "relevance": {k: _round(v, 6) for k, v in c.relevance.items()}}
+                           for c in table[:40]],
+            "residual_checks": {"after": {"white": not self.structure.get("unexplained")}},
+            "dropped_on_heldout": ex.dropped,
+            "negligible": {k: _round(v, 6) for k, v in ex.negligible.items()},
+            "model": {"name": self.card.name, "kind": "vehicle", "rig": r.rig,
+                      "inputs": self.card.inputs, "outputs": r.names,
+                      "vehicle": self.card.vehicle or "paper"},
+            "record": {"samples": int(r.rec.n), "step_s": r.h,
+                       "duration_s": float(r.rec.t[-1] - r.rec.t[0] + r.h),
+                       "noise_sigma": [float(x) for x in r.floor],
+                       "detected": detected},
+            "settings": {"window_s": r.L * r.h, "short_window_s": SHORT_WINDOW_S,
+                         "bic_threshold": THRESHOLD, "tie": TIE, "relevance_min": RELEVANCE_MIN,
+                         "unexplained_z": UNEXPLAINED_Z, "free_run_segment_s": FREE_RUN_S,
+                         "evaluations": ex.n_eval},
+        }
+
+    def augmented_card(self) -> ModelCard:
+        """``-o``: the corrected vehicle (:meth:`corrected_card`)."""
+        return self.corrected_card()
+
+    def corrected_card(self) -> ModelCard:
+        """The input card with the found effects (re-fitted ones replaced): a vehicle card
+        ``bench run`` can fly (``plant: {card: ...}``).  Delays go into the vehicle overrides
+        (``delay_s``), which a case's command path takes from its plant's vehicle."""
+        card = self.card.model_copy(deep=True)
+        best = self.explanation.best
+        overrides = {k: (dict(v) if isinstance(v, dict) else v) for k, v in card.overrides.items()}
+        effects = list(card.effects)
+        for e, z in zip(best.entries, best.z):
+            params = e.values(z)
+            if e.name == "input_delay":
+                key = vm.DELAY_KEYS[params["axis"]]
+                overrides.setdefault("delay_s", {})[key] = float(params["delay_s"])
+                continue
+            effects = [x for x in effects if not (x.name == e.name and x.selector == e.selector)]
+            effects.append(EffectSpec(name=e.name, parameters=params,
+                                      delta_bic=float(best.member_delta_bic.get(e.label, 0.0))))
+        for o, d in self.replay.detected.items():  # the record's own sensor steps
+            if "quantization" in d and o not in card.sensors:
+                effects = [x for x in effects if not (x.name == "quantization"
+                                                      and x.selector == ("output", o))]
+                effects.append(EffectSpec(name="quantization",
+                                          parameters={"output": o, "step": float(d["quantization"])}))
+        card.effects = effects
+        card.overrides = overrides
+        card.source = (f"bench diagnose: {self.verdict} on {self.replay.rec.n} samples "
+                       f"({', '.join(self.replay.names)})")
+        return card
+
+
+def _modelled(e, base: vm.Effects, vehicle):
+    """The card's value of a re-fitted entry (delays, and effects the card already had)."""
+    if e.name == "input_delay":
+        return float(base.delays(vehicle)[vm.AXES.index(e.selector[1])])
+    if e.name == "motor_lag":
+        return float(base.cutoffs(vehicle)[e.selector[1] - 1])
+    if e.name == "motor_efficiency" and base.efficiency[e.selector[1] - 1] != 1.0:
+        return float(base.efficiency[e.selector[1] - 1])
+    return None
+
+
+def _summary(e, params: dict, modelled, dbic) -> str:
+    nums = {k: v for k, v in params.items() if k not in ("axis", "output", "motor")}
+    where = f" ({e.selector[0]} {e.selector[1]})" if e.selector else ""
+    desc = VEHICLE_CATALOGUE[e.name].description if e.name in VEHICLE_CATALOGUE else e.name
+    if e.name == "input_delay":
+        s = f"transport delay{where}: {1e3 * nums['delay_s']:.1f} ms"
+        if modelled is not None:
+            s += f" (the card models {1e3 * modelled:.0f} ms; this record says " \
+                 f"{1e3 * nums['delay_s']:.0f} ms)"
+    else:
+        vals = ", ".join(f"{k} = {v:.4g}" for k, v in nums.items())
+        s = f"{desc}{where}: {vals}"
+        if modelled is not None:
+            s += f" (the card models {modelled:.4g})"
+    return s + f"; BIC drops by {dbic:.1f} when it is added"
+
+
+def _round(v, nd: int = 3):
+    if v is None:
+        return None
+    v = float(v)
+    if not np.isfinite(v):
+        return None
+    return round(v, nd)
+
+
+# -- what is left -------------------------------------------------------------------------------
+def _detrend(x: np.ndarray, L: int) -> np.ndarray:
+    """Remove each window's (1, t) fit (what a window's free response can absorb)."""
+    n = x.size // L * L
+    X = x[:n].reshape(-1, L)
+    t = np.arange(L) - 0.5 * (L - 1)
+    a = X.mean(axis=1, keepdims=True)
+    b = (X * t).sum(axis=1, keepdims=True) / np.sum(t * t)
+    return (X - a - b * t).reshape(-1)
+
+
+def _lag1(x: np.ndarray) -> float:
+    d = float(np.dot(x, x))
+    return float(np.dot(x[1:], x[:-1]) / d) if d > 0 else 0.0
+
+
+def residual_structure(r: VehicleReplay, R: np.ndarray, fx: vm.Effects) -> dict:
+    """The residual's largest correlation with a signal of the flight (see the module
+    docstring)."""
+    res = r.series(R)  # (p, n_used)
+    pred = r.rec.Y[:, r.used] - res
+    sl = r.used
+    # commands two samples earlier: in closed loop the command at a sample already carries
+    # that sample's measurement noise (feedback, not missing physics)
+    lag = slice(sl.start - 2, sl.stop - 2)
+    U = r.rec.U[:, lag]
+    M = vm.MIX @ U
+    sig: dict[str, np.ndarray] = {}
+    for i, a in enumerate(vm.AXES):
+        sig[f"{vm.COMMAND_PORTS[i]}"] = U[i]
+    for i in range(4):
+        sig[f"m{i + 1}_cmd"] = M[i]
+    P = {o: pred[i] for i, o in enumerate(r.names)}
+    for o, v in P.items():
+        sig[f"{o} (predicted)"] = v
+        sig[f"|{o}| {o} (predicted)"] = np.abs(v) * v
+    for a, b in (("p", "q"), ("q", "r"), ("p", "r")):
+        if a in P and b in P:
+            sig[f"{a} {b} (predicted)"] = P[a] * P[b]
+    t = r.rec.t[sl] - r.rec.t[sl][0]
+    sig["time"] = t
+    for name, v in r.rec.others.items():
+        sig[name] = v[sl]
+    L = r.L
+    tests = {k: _detrend(v, L) for k, v in sig.items() if np.ptp(v) > 0}
+    best = {"z": 0.0}
+    per_output = {}
+    for i, o in enumerate(r.names):
+        e = _detrend(res[i], L)
+        se = np.sqrt(np.dot(e, e))
+        if se == 0:
+            continue
+        rho_e = _lag1(e)
+        top = (0.0, None, 0.0)
+        for k, x in tests.items():
+            if k.startswith(f"{o} ") or k.startswith(f"|{o}|"):
+                continue  # the output's own prediction: the residual is orthogonal to it by fit
+            sx = np.sqrt(np.dot(x, x))
+            if sx == 0:
+                continue
+            c = float(np.dot(e, x) / (se * sx))
+            rr = rho_e * _lag1(x)
+            n_eff = e.size * (1 - rr) / (1 + rr)
+            z = abs(c) * np.sqrt(max(n_eff, 1.0))
+            if z > abs(top[0]):
+                top = (z, k, c)
+        per_output[o] = {"z": round(top[0], 2), "signal": top[1], "correlation": round(top[2], 4)}
+        if top[0] > best["z"]:
+            best = {"z": round(top[0], 2), "output": o, "signal": top[1],
+                    "correlation": round(top[2], 4), "axis": _AXIS_OF.get(o)}
+    best["unexplained"] = bool(best["z"] > UNEXPLAINED_Z)
+    best["per_output"] = per_output
+    if best.get("output"):
+        i = r.names.index(best["output"])
+        wins = locate.windows(r.rec.t[sl], res[i], float(r.floor[i]), r.rec.U[0, sl],
+                              best["output"], h=r.h)
+        best["windows"] = [{"t0": w["t0"], "t1": w["t1"]} for w in wins[:10]]
+    return best
+
+
+def _fit_percent(y: np.ndarray, yhat: np.ndarray) -> float | None:
+    ok = np.isfinite(yhat)
+    if ok.sum() < 10:
+        return None
+    d = np.linalg.norm(y[ok] - y[ok].mean())
+    if d == 0:
+        return None
+    return round(float(max(100.0 * (1.0 - np.linalg.norm(y[ok] - yhat[ok]) / d), -999.0)), 2)
+
+
+def diagnose_vehicle(card: ModelCard, signals, *, window_s: float = 1.0,
+                     effects: list[str] | None = None) -> VehicleDiagnosis:
+    """Diagnose a vehicle card against a whole-vehicle record.
+
+    Parameters
+    ----------
+    card : ModelCard
+        ``kind: vehicle`` (vehicle file, rig, known sensors, effects already modelled).
+    signals : bench.signals.Signals
+    window_s : float
+        Window of the final fit [s] (the search starts on :data:`SHORT_WINDOW_S`).
+    effects : list of str, optional
+        Restrict the catalogue (names).
+    """
+    t0 = time.perf_counter()
+    c0 = time.process_time()
+    rec = prepare_vehicle_record(signals, card)
+    r = VehicleReplay(card, rec, window_s=window_s)
+    short = VehicleReplay(card, rec, window_s=SHORT_WINDOW_S) if window_s > SHORT_WINDOW_S else None
+    ex = explain_vehicle(r, short=short, names=effects)
+    best = ex.best
+    fx_best = best.fx(r.base)
+    R0, R1 = r.residuals([r.base, fx_best])
+    structure = residual_structure(r, R1, fx_best)
+    # fit per output: windowed (each 1 s window its own state) and free run (one per segment)
+    y = rec.Y[:, r.used]
+    win0 = y - r.series(R0)
+    win1 = y - r.series(R1)
+    free0 = r.free_run(r.base, FREE_RUN_S)
+    free1 = r.free_run(fx_best, FREE_RUN_S) if best.entries else free0
+    fit = {"segment_s": FREE_RUN_S, "outputs": {}}
+    for i, o in enumerate(r.names):
+        fit["outputs"][o] = {
+            "windowed_before": _fit_percent(y[i], win0[i]),
+            "windowed_after": _fit_percent(y[i], win1[i]),
+            "free_run_before": _fit_percent(y[i], free0[i]),
+            "free_run_after": _fit_percent(y[i], free1[i]),
+        }
+    wins = []
+    res0 = r.series(R0)
+    for i, o in enumerate(r.names):
+        wins += locate.windows(rec.t[r.used], res0[i], float(r.floor[i]), rec.U[0, r.used], o,
+                               h=r.h)
+    # held-out NRMSE, outputs weighted by their noise floor (dimensionless)
+    yw = (y - y.mean(axis=1, keepdims=True)) / r.sigma[:, None]
+    denom = float(np.sum(yw * yw))
+    ho = ex.heldout
+    nr0 = float(np.sqrt(np.sum(ho["sse_before"] / r.sigma ** 2) / denom))
+    nr1 = float(np.sqrt(np.sum(ho["sse_after"] / r.sigma ** 2) / denom))
+    d = VehicleDiagnosis(card, r, ex, wins, fit, structure, nr0, nr1, 0.0, 0.0,
+                         predictions={"windowed": (win0, win1), "free_run": (free0, free1)})
+    d.runtime_s = time.perf_counter() - t0
+    d.cpu_s = time.process_time() - c0
+    return d
