@@ -47,7 +47,8 @@ def score(item, doc) -> dict:
     ci = {e["name"]: e["evidence"].get("ci95") for e in doc["effects"]}
     for n, val in truth.items():
         if n in found and found[n] is not None:
-            errs[n] = abs(found[n] - val) * 1e3 if n == "input_delay" else 100 * abs(found[n] - val) / abs(val)
+            errs[n] = (abs(found[n] - val) * 1e3 if n == "input_delay"
+                       else 100 * abs(found[n] - val) / abs(val))
             if ci.get(n):
                 covered.append(ci[n][0] <= val <= ci[n][1])
     return {"right": right, "false": false, "errs": errs, "found": found, "alts": sorted(alts),
@@ -143,7 +144,8 @@ def card_kinds() -> None:
         "fmu quadrotor": ModelCard(kind="fmu", fmu=str(root / "fmus" / "quadrotor.fmu"),
                                    input="tau_x_cmd", output="phi"),
     }
-    print("card kind            verdict     effects                                   cpu s  wall s  linearize s")
+    print("card kind            verdict     effects                                   cpu s  wall s  "
+          "linearize s")
     for label, card in cards.items():
         t0 = time.perf_counter()
         try:

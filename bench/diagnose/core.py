@@ -11,7 +11,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.errors import nearest
 from bench.diagnose import locate
 from bench.diagnose.fit import coordinates
 from bench.diagnose.replay import Record, Replay, noise_sigma, prepare_record
@@ -25,7 +24,7 @@ from bench.diagnose.select import (
 )
 from bench.diagnose.uncertainty import profile_interval
 from bench.diagnose.vehicle_core import diagnose_vehicle
-from bench.errors import ConfigError
+from bench.errors import ConfigError, nearest
 from bench.plants import lti
 from bench.plants.card_linearize import linearize_card
 from bench.plants.cards import EffectSpec, ModelCard
@@ -133,9 +132,10 @@ class Diagnosis:
             m = self.replay.model
             card = ModelCard(kind="state_space", name=f"{self.card.name}_linear",
                              description=f"linearisation of {self.card.kind} card "
-                                         f"{self.card.name!r}: {(self.model_info or {}).get('linearized_from', '')}",
+                                         f"{self.card.name!r}: "
+                                         f"{(self.model_info or {}).get('linearized_from', '')}",
                              input=self.card.input, output=self.card.output,
-                             A=m.A.tolist(), B=m.B.tolist(), C=m.C.tolist(), D=m.D.tolist(),
+                             A=_clean(m.A), B=_clean(m.B), C=_clean(m.C), D=_clean(m.D),
                              output_order=m.order,
                              effects=[EffectSpec(name=k, parameters={CATALOGUE[k].key: float(v)})
                                       for k, v in self.replay.base.items()])
@@ -147,6 +147,14 @@ class Diagnosis:
         card.source = (f"bench diagnose: {self.verdict} on {self.record.n} samples "
                        f"({self.record.input_name} -> {', '.join(self.record.output_names)})")
         return card
+
+
+def _clean(M: np.ndarray) -> list:
+    """A linearisation's matrix for a card: entries at rounding level (a numerical 1e-25 where
+    the model has a structural 0) written as 0, as the card's coefficient range requires."""
+    M = np.asarray(M, float)
+    tol = max(1e-12, 1e-12 * float(np.max(np.abs(M)))) if M.size else 0.0
+    return np.where(np.abs(M) < tol, 0.0, M).tolist()
 
 
 def _status(c: Candidate) -> str:

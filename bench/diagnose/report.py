@@ -114,6 +114,8 @@ def write_report(d, out_dir) -> Path:
                    f"(BIC gap {a['bic_gap']:.1f})</li>" for a in doc["alternatives"])
     imgs = "".join(f'<h2>{k[:-4]}</h2><img src="data:image/png;base64,'
                    f'{base64.b64encode(v).decode()}" style="max-width:100%">' for k, v in images.items())
+    note = f"<p><b>Note:</b> {html.escape(warning)}.</p>" if warning else ""
+    tied = f"<h2>Tied alternatives</h2><ul>{alts}</ul>" if alts else ""
     page = f"""<!doctype html><html><head><meta charset="utf-8"><title>bench diagnose</title>
 <style>body{{font-family:sans-serif;max-width:1100px;margin:auto}}td,th{{padding:2px 8px;text-align:left}}
 table{{border-collapse:collapse}}tr:nth-child(even){{background:#f4f4f4}}</style></head><body>
@@ -125,10 +127,10 @@ at {doc['record']['step_s'] * 1e3:.2f} ms.</p>
 <p>Held-out NRMSE {doc['nrmse_before']:.4f} &rarr; {doc['nrmse_after']:.4f}
 (fit {doc['fit_percent_before']:.1f} % &rarr; {doc['fit_percent_after']:.1f} %).
 Run time {doc['runtime_s']:.2f} s.</p>
-<h2>Effects</h2><ul>{effs}</ul>{f'<p><b>Note:</b> {html.escape(warning)}.</p>' if warning else ''}{'<h2>Tied alternatives</h2><ul>' + alts + '</ul>' if alts else ''}
+<h2>Effects</h2><ul>{effs}</ul>{note}{tied}
 {imgs}
-<h2>Candidates (best BIC first)</h2><table><tr><th>effects</th><th>parameters</th><th>&Delta;BIC vs nominal</th>
-<th>significant</th></tr>{rows}</table>
+<h2>Candidates (best BIC first)</h2><table><tr><th>effects</th><th>parameters</th>
+<th>&Delta;BIC vs nominal</th><th>significant</th></tr>{rows}</table>
 <h2>Residual checks</h2><pre>{html.escape(json.dumps(doc['residual_checks'], indent=1))}</pre>
 </body></html>"""
     p = out / "index.html"
@@ -224,7 +226,8 @@ table{{border-collapse:collapse}}tr:nth-child(even){{background:#f4f4f4}}</style
 <h2>Fit % per output</h2><table><tr><th>output</th><th>windowed, nominal</th><th>windowed, corrected</th>
 <th>free run, nominal</th><th>free run, corrected</th></tr>{rows}</table>
 {imgs}
-<h2>Candidates (best BIC first)</h2><table><tr><th>effects</th><th>&Delta;BIC vs nominal</th><th>status</th></tr>
+<h2>Candidates (best BIC first)</h2><table>
+<tr><th>effects</th><th>&Delta;BIC vs nominal</th><th>status</th></tr>
 {cands}</table></body></html>"""
     p = out / "index.html"
     p.write_text(page, encoding="utf-8")

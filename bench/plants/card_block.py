@@ -4,8 +4,9 @@ Per step (ZOH input over ``h``): the sample-level input effects in physical orde
 gain, quantisation, deadzone, backlash, saturation, rate limit), then the fractional input
 delay, actuator lag, plant (with viscous damping), sensor lag -- all exact ZOH -- and Coulomb
 friction with sticking as an added angular acceleration held over the step
-(:func:`bench.plants.friction.friction_sample` on the step's mean applied acceleration).  The same discretisation as the diagnosis (:mod:`bench.plants.lti`), so a
-written card reproduces the fit it came from.
+(:func:`bench.plants.friction.friction_sample` on the step's mean applied acceleration).
+The same discretisation as the diagnosis (:mod:`bench.plants.lti`), so a written card
+reproduces the fit it came from.
 """
 
 from __future__ import annotations
