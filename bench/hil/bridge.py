@@ -33,7 +33,7 @@ Decisions
 * A zero command is never ramped: cutting the motors is the safe direction on a rig, and the
   failsafe must not keep them spinning for the length of a ramp.
 * The IMU is read at the rate the sensor delivers new data (BNO055 fusion output: 100 Hz,
-  datasheet Table 3-14), not polled back to back: a faster poll returns the same registers
+  datasheet BST-BNO055-DS000), not polled back to back: a faster poll returns the same registers
   again (at 1 kHz loops the data are held between updates anyway), keeps the UART busy
   (~265 transactions a second) and costs the I/O thread GIL time the loop needs.  Reads are
   timed to complete one margin before a loop deadline, so the loop sees the freshest sample.
@@ -128,7 +128,7 @@ class HilIO:
     imu_baud : int
         The IMU's UART rate [bit/s] (a read's wire time, to time it before a deadline).
     realtime : bool
-        Ask for SCHED_FIFO (priority 45, below the loop thread's 50) in the I/O thread.
+        Ask for SCHED_FIFO in the I/O thread (45) and the zero stream (44), below the loop's 50.
 
     Raw frames are recorded by the links' hooks (:class:`~bench.hil.can_link.CanLink`,
     :class:`~bench.hil.serial_link.SerialLink`), set by the session.
@@ -241,8 +241,9 @@ class HilIO:
                 next_drain = now + CAN_DRAIN_NS
             if now * 1e-9 - self._last_node_status >= 1.0:
                 self._last_node_status = now * 1e-9
-                for can_id, data in self.codec.node_status(int(now * 1e-9 - self._t0)):
-                    self.can.send(can_id, data, extended=True)
+                with self._send_lock:  # the codec's transfer ids are shared with the commands
+                    for can_id, data in self.codec.node_status(int(now * 1e-9 - self._t0)):
+                        self.can.send(can_id, data, extended=True)
             # on time for the next read and the next drain (each wake-up takes the GIL a moment)
             time.sleep(max(0.0, (min(next_read, next_drain) - time.monotonic_ns()) * 1e-9))
 
