@@ -247,7 +247,8 @@ class ImuMapping:
         for name in self.euler:
             sign, base = (-1.0, name[1:]) if str(name).startswith("-") else (1.0, str(name))
             if base not in _EULER_NAMES:
-                raise ConfigError(f"IMU euler: expected heading, roll or pitch (optionally '-'), got {name!r}")
+                raise ConfigError(f"IMU euler: expected heading, roll or pitch (optionally '-'), "
+                                  f"got {name!r}")
             picks.append((_EULER_NAMES.index(base), sign))
         if len(picks) != 3 or len({i for i, _ in picks}) != 3:
             raise ConfigError(f"IMU euler: expected each of heading, roll, pitch once, got {self.euler!r}")
@@ -313,7 +314,8 @@ class ImuSample:
     raw: dict = field(default_factory=dict)
 
 
-def decode_burst(data: bytes, mapping: ImuMapping, *, unit_sel: int = UNIT_SEL_SI, t_ns: int = 0) -> ImuSample:
+def decode_burst(data: bytes, mapping: ImuMapping, *, unit_sel: int = UNIT_SEL_SI,
+                 t_ns: int = 0) -> ImuSample:
     """Decode the 24-byte burst 0x08..0x1F (ACC, MAG, GYR, EUL) into an :class:`ImuSample`."""
     if len(data) != BURST_LEN:
         raise ValueError(f"BNO055 burst: expected {BURST_LEN} bytes, got {len(data)}")
@@ -433,7 +435,8 @@ class Bno055:
             self.device_errors += 1
             code = resp.status if resp.status is not None else -1
             raise HardwareError(f"BNO055 on {self.link.description}: write 0x{reg:02X}: expected "
-                                f"EE 01 (write success), got status 0x{code:02X} {STATUS_NAMES.get(code, '?')}")
+                                f"EE 01 (write success), got status 0x{code:02X} "
+                                f"{STATUS_NAMES.get(code, '?')}")
 
     def configure(self, mode: int = MODE_NDOF, *, settle: bool = True) -> None:
         """Check CHIP_ID, go to CONFIG, select SI units, then ``mode`` (default NDOF fusion).

@@ -403,7 +403,8 @@ class HILBridge(Block):
             raise ConfigError(f"hil_bridge {name!r}: it is created by a HIL session (bench hil CASE.yaml), "
                               "which opens the devices; a system file cannot open them by itself")
         if inputs is None:
-            inputs = tuple(Port(n, "1", default=0.0) for n in ("f_t_cmd", "tau_x_cmd", "tau_y_cmd", "tau_z_cmd"))
+            names = ("f_t_cmd", "tau_x_cmd", "tau_y_cmd", "tau_z_cmd")
+            inputs = tuple(Port(n, "1", default=0.0) for n in names)
         if outputs is None:
             units = {"phi": "rad", "theta": "rad", "psi": "rad", "p": "rad/s", "q": "rad/s", "r": "rad/s"}
             outputs = tuple(Port(n, units.get(n, "m/s2")) for n in _IMU_OUTPUTS)

@@ -48,7 +48,8 @@ def _print(out, as_json: bool) -> None:
                 click.echo(json.dumps(out.result.get("specs", []), indent=2), err=True)
         motor = next((n for n in out.notes if n.startswith("motor test")), None)
         status = f"FAILSAFE {out.reason}: {out.detail}" if out.reason else (
-            "dry run complete (not armed)" if not out.armed else f"{motor} complete" if motor else "session complete")
+            "dry run complete (not armed)" if not out.armed
+            else f"{motor} complete" if motor else "session complete")
         click.echo(f"{status}; log {out.record or 'not recorded'}", err=True)
     exit_with(out.exit_code)
 

@@ -77,10 +77,12 @@ class EmulatedConfig(_Strict):
 
     faults: list[str] = Field(default_factory=list, description="KIND@T[:P], see bench emulate rig --help")
     plant: str = Field("quadrotor", description="block kind of the emulated plant")
-    params: dict = Field(default_factory=dict, description="plant parameters (default rig: roll, input_mode: motors)")
-    esc_timeout_s: bounded(0.1, 0.02, 1.0, "s", "the emulated ESC's command timeout (real ESCs: 20 ms to 1 s)")
-    log: str | None = Field(None, description="file name (inside the log folder) of the JSON-lines log of "
-                                                   "what the devices saw (default <case file stem>_rig.jsonl)")
+    params: dict = Field(default_factory=dict,
+                         description="plant parameters (default rig: roll, input_mode: motors)")
+    esc_timeout_s: bounded(0.1, 0.02, 1.0, "s",
+                           "the emulated ESC's command timeout (real ESCs: 20 ms to 1 s)")
+    log: str | None = Field(None, description="file name (inside the log folder) of the JSON-lines log "
+                            "of what the devices saw (default <case file stem>_rig.jsonl)")
     realtime: bool = Field(True, description="the rig asks for SCHED_FIFO (when permitted)")
     command_delay_s: bounded(None, 0.0, 0.5, "s", "ESC-to-plant delay; null: the vehicle's delay_s for "
                              "the rig axis less the sensing path (Sec. 3.1.5)", optional=True)
@@ -211,9 +213,11 @@ class HilConfig(_Strict):
         tilt = self.preflight.max_tilt_rad
         if tilt >= min(self.envelope.max_roll_rad, self.envelope.max_pitch_rad):
             raise PydanticCustomError("out_of_bounds", "preflight.max_tilt_rad {tilt} rad must be below the "
-                                      "envelope's max_roll_rad and max_pitch_rad", {"tilt": format_bound(tilt)})
+                                      "envelope's max_roll_rad and max_pitch_rad",
+                                      {"tilt": format_bound(tilt)})
         if not self.emulator:
-            missing = [k for k, v in (("can.channel", self.can.channel), ("imu.port", self.imu.port)) if v is None]
+            paths = (("can.channel", self.can.channel), ("imu.port", self.imu.port))
+            missing = [k for k, v in paths if v is None]
             if missing:
                 raise ValueError(f"a session on real devices needs {' and '.join(missing)} "
                                  "(or emulated: true)")
@@ -253,6 +257,7 @@ def _models(ann):
 def load_hil(case, case_file) -> HilConfig:
     """Validate the case's ``hil:`` section (with the case file's lines in errors)."""
     if case.hil is None:
-        raise ConfigError(f"{case_file}: no hil: section (links, protocols, rates); see README 'Hardware in the loop'")
+        raise ConfigError(f"{case_file}: no hil: section (links, protocols, rates); "
+                          "see README 'Hardware in the loop'")
     doc = load_yaml(case_file)
     return validate(_CaseHil, {"hil": case.hil}, source=str(case_file), lines_from=doc).hil

@@ -77,7 +77,8 @@ class DbcEscCodec(EscCodec):
         names = {s.name for s in self.cmd_msg.signals}
         for s in command_signals:
             if s not in names:
-                raise ConfigError(f"DBC message {command_message}: no signal {s!r}; signals: {', '.join(sorted(names))}")
+                raise ConfigError(f"DBC message {command_message}: no signal {s!r}; "
+                                  f"signals: {', '.join(sorted(names))}")
         self.command_signals = tuple(command_signals)
         #: the command frame's id kind (the CAN link sends it so)
         self.extended = bool(self.cmd_msg.is_extended_frame)

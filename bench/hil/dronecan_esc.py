@@ -217,7 +217,8 @@ class DroneCanCodec(EscCodec):
         toggle = 0
         for i, f in enumerate(frames):
             tail = f.bytes[-1]
-            if (tail & 0x20) != toggle or bool(tail & 0x80) != (i == 0) or bool(tail & 0x40) != (i == len(frames) - 1):
+            sot, eot = bool(tail & 0x80), bool(tail & 0x40)
+            if (tail & 0x20) != toggle or sot != (i == 0) or eot != (i == len(frames) - 1):
                 self.errors += 1
                 return None
             toggle ^= 0x20

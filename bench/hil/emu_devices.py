@@ -217,7 +217,8 @@ class EmulatedBno055:
         return self.regs[B.OPR_MODE] & 0x0F
 
     def update(self, now: float, state: dict) -> None:
-        """Refresh the data registers from the plant (``phi, theta, psi, p, q, r, acc_x..z``) at the fusion rate."""
+        """Refresh the data registers from the plant (``phi, theta, psi, p, q, r, acc_x..z``) at
+        the fusion rate."""
         if self.mode == B.MODE_CONFIG or now < self._next_fusion:
             return
         self._next_fusion = max(self._next_fusion + self.fusion_period, now)

@@ -20,23 +20,28 @@ def emulate():
 @click.option("--param", "params", multiple=True, metavar="KEY=VALUE",
               help="Plant parameter (YAML value), e.g. --param rig=roll --param phi0=0.1.")
 @click.option("--fault", "faults", multiple=True, metavar="KIND@T[:P]",
-              help="Fault T s after the first non-zero command (T = start: from the start): imu_silent, "
-                   "garbage[:noise|prefix], can_drop[:p], esc_status_stop, latency[:s], can_close, overrun[:p].")
+              help="Fault T s after the first non-zero command (T = start: from the start): "
+                   "imu_silent, garbage[:noise|prefix], can_drop[:p], esc_status_stop, latency[:s], "
+                   "can_close, overrun[:p].")
 @click.option("--esc-timeout", default=0.1, show_default=True, help="ESC command timeout [s].")
-@click.option("--log", "log_path", type=click.Path(dir_okay=False), help="JSON-lines log of what the devices saw.")
+@click.option("--log", "log_path", type=click.Path(dir_okay=False),
+              help="JSON-lines log of what the devices saw.")
 @click.option("--duration", type=float, help="Stop after this many seconds (default: until SIGTERM/Ctrl-C).")
 @click.option("--imu-mapping", "mapping", metavar="JSON",
-              help='BNO055 axes/Euler mapping as in a case\'s hil.imu.mapping, e.g. \'{"axes": [[0,1,0],[1,0,0],[0,0,-1]], "euler": ["-pitch", "-roll", "heading"]}\'.')
+              help="BNO055 axes/Euler mapping as in a case's hil.imu.mapping, e.g. "
+                   '\'{"axes": [[0,1,0],[1,0,0],[0,0,-1]], "euler": ["-pitch", "-roll", "heading"]}\'.')
 @click.option("--command-delay", type=float, default=None,
-              help="Delay [s] between the ESC and the plant (default: the vehicle's delay_s for the rig axis).")
+              help="Delay [s] between the ESC and the plant (default: the vehicle's delay_s for the "
+                   "rig axis).")
 @click.option("--realtime/--no-realtime", default=True, show_default=True,
               help="Ask for SCHED_FIFO (the JSON line says whether it was granted).")
 @click.option("--faults-on-device", is_flag=True,
-              help="Allow --fault with a real port (--can or --serial not 'pty'): faults then reach real hardware.")
+              help="Allow --fault with a real port (--can or --serial not 'pty'): faults then reach "
+                   "real hardware.")
 @click.option("--liveness-fd", type=int, default=None, hidden=True,
               help="Read end of the spawning bench's liveness pipe: the rig stops when it closes.")
-def rig(can_url, serial_url, baud, plant, params, faults, esc_timeout, log_path, duration, mapping, command_delay,
-        realtime, faults_on_device, liveness_fd):
+def rig(can_url, serial_url, baud, plant, params, faults, esc_timeout, log_path, duration, mapping,
+        command_delay, realtime, faults_on_device, liveness_fd):
     """Run a plant in real time behind an emulated DroneCAN ESC and BNO055.
 
     Prints the device paths as one JSON line on stdout, e.g.
@@ -48,8 +53,8 @@ def rig(can_url, serial_url, baud, plant, params, faults, esc_timeout, log_path,
 
     real = [f"--{name} {url}" for name, url in (("can", can_url), ("serial", serial_url)) if url != "pty"]
     if faults and real and not faults_on_device:
-        raise ConfigError(f"--fault with a real port ({', '.join(real)}): the faults would reach the hardware "
-                          "on that port; add --faults-on-device to mean it")
+        raise ConfigError(f"--fault with a real port ({', '.join(real)}): the faults would reach the "
+                          "hardware on that port; add --faults-on-device to mean it")
 
     plant_params = {}
     for item in params:
@@ -66,7 +71,9 @@ def rig(can_url, serial_url, baud, plant, params, faults, esc_timeout, log_path,
         try:
             imu_mapping = ImuMapping.from_config(json.loads(mapping))
         except (json.JSONDecodeError, TypeError) as exc:
-            raise ConfigError(f"--imu-mapping: expected a JSON mapping (axes, euler, offsets_rad): {exc}") from None
+            raise ConfigError(f"--imu-mapping: expected a JSON mapping (axes, euler, offsets_rad): "
+                              f"{exc}") from None
     run_rig(can=can_url, serial=serial_url, baud=baud, plant=plant, plant_params=plant_params,
             faults=list(faults), log_path=log_path, esc_timeout_s=esc_timeout, duration_s=duration,
-            realtime=realtime, command_delay_s=command_delay, mapping=imu_mapping, liveness_fd=liveness_fd)
+            realtime=realtime, command_delay_s=command_delay, mapping=imu_mapping,
+            liveness_fd=liveness_fd)

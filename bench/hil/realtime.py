@@ -97,7 +97,8 @@ def try_realtime(priority: int = 50, cpu: int | None = None) -> list[str]:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         except (PermissionError, OSError) as exc:
             notes.append(f"real-time priority SCHED_FIFO {priority} not permitted ({exc.strerror or exc}); "
-                         "running at normal priority (grant CAP_SYS_NICE or an rtprio limit for better jitter)")
+                         "running at normal priority (grant CAP_SYS_NICE or an rtprio limit for "
+                         "better jitter)")
     else:
         notes.append("real-time scheduling not available on this OS")
     if cpu is not None:

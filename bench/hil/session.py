@@ -67,7 +67,6 @@ from bench.recording.background import BackgroundRecorder, BackgroundWriter
 from bench.recording.recorder import Recorder
 from bench.workspace import log_file
 
-
 #: the interpreter's thread switch interval during a session [s] (Python's default: 5 ms): a
 #: thread waiting for the GIL (the loop, woken at its deadline) gets it within this long from a
 #: thread in the middle of a long step (the writer encoding a chunk); 0.1 ms is a fifth of the
@@ -185,7 +184,8 @@ class RawFrames:
     def flush_rx(self) -> None:
         if self._rx:
             data, self._rx = bytes(self._rx), bytearray()
-            self.writer.submit(self._write, "/hil/serial", self._rx_t, {"dir": "rx"}, data, label="/hil/serial")
+            self.writer.submit(self._write, "/hil/serial", self._rx_t, {"dir": "rx"}, data,
+                               label="/hil/serial")
 
     def _write(self, topic, t_ns, msg, data):  # on the writer thread
         msg["data"] = base64.b64encode(data).decode()
@@ -268,7 +268,8 @@ class Session:
             self.out.rig_log = str(log_path)
             can_cfg.update(interface="slcan", channel=self.rig.info["can"]["channel"])
             imu_port = self.rig.info["serial"]
-            self.log(f"emulated rig pid {self.rig.info['pid']}: CAN slcan {can_cfg['channel']}, IMU {imu_port}")
+            self.log(f"emulated rig pid {self.rig.info['pid']}: CAN slcan {can_cfg['channel']}, "
+                     f"IMU {imu_port}")
         # from now on (after the rig process started: it must not inherit it) every thread of
         # the session holds a real-time priority (the loop raises this one to 50 while it runs):
         # a thread holding the GIL must not be preempted by other processes while the zero
@@ -382,7 +383,8 @@ class Session:
                 problems.append(f"IMU: tilt at rest expected below {pf.max_tilt_rad:g} rad, got "
                                 f"phi {sample.phi:.3f}, theta {sample.theta:.3f}")
             if abs(acc / g - 1) > pf.gravity_tolerance:
-                problems.append(f"IMU: |acc| at rest expected {g} m/s2 +- {pf.gravity_tolerance:.0%}, got {acc:.2f}")
+                problems.append(f"IMU: |acc| at rest expected {g} m/s2 +- {pf.gravity_tolerance:.0%}, "
+                                f"got {acc:.2f}")
         missing = sorted(set(escs) - io.esc_heard())
         if missing:
             problems.append(f"ESC: no Status from ESC index {missing} (expected {escs})")
@@ -433,9 +435,10 @@ class Session:
         dropped = {k: {"count": d["count"], "first_s": rel(d["first_ns"]), "last_s": rel(d["last_ns"])}
                    for k, d in w.drops.items()}
         if dropped:
-            self.out.notes.append(f"recording: {w.dropped} messages dropped (queue full, {w.capacity} items): "
-                                  + ", ".join(f"{k} {d['count']} in {d['first_s']:.3f}-{d['last_s']:.3f} s"
-                                              for k, d in dropped.items()))
+            where = ", ".join(f"{k} {d['count']} in {d['first_s']:.3f}-{d['last_s']:.3f} s"
+                              for k, d in dropped.items())
+            self.out.notes.append(f"recording: {w.dropped} messages dropped (queue full, "
+                                  f"{w.capacity} items): {where}")
         return {"dropped": w.dropped, "dropped_by_topic": dropped, "queue_high_water": w.high_water,
                 "queue_capacity": w.capacity}
 

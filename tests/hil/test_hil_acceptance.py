@@ -8,10 +8,9 @@ import json
 import subprocess
 
 import pytest
+from hil_helpers import PY, ROOT, retry_if_starved
 
 from bench.recording.reader import Log
-
-from hil_helpers import PY, ROOT, retry_if_starved
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -19,7 +18,8 @@ pytestmark = pytest.mark.timeout(180)
 @pytest.mark.slow
 def test_bench_hil_roll_case_meets_the_roll_spec(tmp_path):
     def run():
-        return subprocess.run([PY, "-m", "bench.cli", "hil", "testcases/hil_roll_emulated.yaml", "--arm", "--json"],
+        return subprocess.run([PY, "-m", "bench.cli", "hil", "testcases/hil_roll_emulated.yaml", "--arm",
+                               "--json"],
                               cwd=ROOT, capture_output=True, text=True, timeout=150)
 
     proc = retry_if_starved(run, tmp_path / "hil_roll_emulated_rig.jsonl",

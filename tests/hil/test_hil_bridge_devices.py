@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from bench.cosim.block import StopSimulation
+from bench.errors import ConfigError
 from bench.hil import bno055 as B
 from bench.hil.bridge import MIX, CommandRamp, Envelope, HILBridge
 from bench.hil.dronecan_esc import DroneCanCodec, EscStatus, command_value
 from bench.hil.emu_devices import EmulatedBno055, EmulatedEsc, Fault
 from bench.hil.serial_link import memory_serial_pair
-from bench.errors import ConfigError
 
 
 class FakeIO:

@@ -6,7 +6,6 @@ import json
 import subprocess
 
 import pytest
-
 from hil_helpers import PY, ROOT, read_rig_log, write_case
 
 pytestmark = pytest.mark.timeout(120)
@@ -39,7 +38,8 @@ def test_motor_test_needs_arm_and_a_valid_motor(tmp_path):
 
 
 def test_bad_hil_section_reports_every_problem_with_its_line(tmp_path):
-    case = write_case(tmp_path / "bad.yaml", {"rate_hz": 100, "emulatd": True, "esc": {"motors": [0, 1, 1, 3]},
+    case = write_case(tmp_path / "bad.yaml", {"rate_hz": 100, "emulatd": True,
+                                              "esc": {"motors": [0, 1, 1, 3]},
                                               "imu": {"baud": -1}})
     p = _bench("hil", str(case))
     assert p.returncode == 2 and "Traceback" not in p.stderr
@@ -55,7 +55,8 @@ def test_real_devices_need_their_paths(tmp_path):
 
 
 def test_missing_device_is_one_line(tmp_path):
-    case = write_case(tmp_path / "gone.yaml", {"rate_hz": 100, "can": {"interface": "slcan", "channel": "/dev/nonexistent"},
+    case = write_case(tmp_path / "gone.yaml", {"rate_hz": 100,
+                                               "can": {"interface": "slcan", "channel": "/dev/nonexistent"},
                                                "imu": {"port": "/dev/nonexistent2"}})
     p = _bench("hil", str(case))
     assert p.returncode == 2 and "Traceback" not in p.stderr
@@ -63,7 +64,8 @@ def test_missing_device_is_one_line(tmp_path):
 
 
 def test_emulate_rig_prints_its_devices_as_one_json_line(tmp_path):
-    p = _bench("emulate", "rig", "--duration", "0.5", "--fault", "imu_silent@1", "--log", str(tmp_path / "r.jsonl"))
+    p = _bench("emulate", "rig", "--duration", "0.5", "--fault", "imu_silent@1",
+               "--log", str(tmp_path / "r.jsonl"))
     assert p.returncode == 0
     lines = p.stdout.splitlines()
     assert len(lines) == 1

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import base64
 import math
-import re
 import os
+import re
 import signal
 import subprocess
 import threading
@@ -18,13 +18,21 @@ import time
 
 import numpy as np
 import pytest
+from hil_helpers import (
+    PY,
+    ROOT,
+    host_starved,
+    read_rig_log,
+    retry_if_starved,
+    start_rig,
+    wait_for,
+    write_case,
+)
 
 from bench.hil.dronecan_esc import DroneCanCodec, RawCommandMsg
 from bench.hil.loops import pd_roll_system
 from bench.hil.session import run_session
 from bench.recording.reader import Log
-
-from hil_helpers import PY, ROOT, host_starved, read_rig_log, retry_if_starved, start_rig, wait_for, write_case
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -181,7 +189,8 @@ def test_sigterm_is_an_operator_stop_with_a_clean_log(tmp_path):
     def terminate_once_flying():
         # SIGTERM only while the session's handler is installed and the motors spin
         flying = wait_for(lambda: done.is_set() or (
-            rig_log.exists() and any(e["event"] == "cmd" and any(e["cmd"]) for e in read_rig_log(rig_log))), 30)
+            rig_log.exists() and any(e["event"] == "cmd" and any(e["cmd"]) for e in read_rig_log(rig_log))),
+            30)
         time.sleep(0.5)
         if flying and not done.is_set() and signal.getsignal(signal.SIGTERM) not in (signal.SIG_DFL, None):
             os.kill(os.getpid(), signal.SIGTERM)
@@ -233,7 +242,8 @@ def test_sigkill_of_the_bench_stops_the_emulated_motor_within_its_timeout(tmp_pa
 
 
 @pytest.mark.parametrize("fault, problem", [("imu_silent@start", "IMU: BNO055 on "),
-                                            ("esc_status_stop@start", "ESC: no Status from ESC index [0, 1, 2, 3]")])
+                                            ("esc_status_stop@start",
+                                             "ESC: no Status from ESC index [0, 1, 2, 3]")])
 def test_failed_preflight_never_arms(tmp_path, fault, problem):
     from bench.errors import HardwareError
 

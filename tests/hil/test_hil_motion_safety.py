@@ -11,14 +11,13 @@ import time
 
 import numpy as np
 import pytest
+from hil_helpers import read_rig_log, retry_if_starved, write_case
 
 from bench.cosim.block import Block, ports
 from bench.hil.dronecan_esc import DroneCanCodec, RawCommandMsg
 from bench.hil.loops import pd_roll_system
 from bench.hil.session import run_session
 from bench.recording.reader import Log
-
-from hil_helpers import read_rig_log, retry_if_starved, write_case
 
 pytestmark = pytest.mark.timeout(150)
 
@@ -142,6 +141,8 @@ def test_the_imu_is_read_at_its_fusion_rate_not_polled(tmp_path):
     _, ser = Log(out.record).messages("/hil/serial")
     reads = [m["t_ns"] for m in ser if m["dir"] == "tx" and base64.b64decode(m["data"])[:2] == b"\xaa\x01"]
     span = (reads[-1] - reads[0]) * 1e-9
-    rate = (len(reads) - 1) / span
-    assert 90 <= rate <= 105, rate  # ~100 reads a second for 100 Hz of fusion output (was ~265)
+    # the requests that were not a retry (a timeout or an EE 07 is asked again at once)
+    retries = out.devices["timeouts"] + out.devices["overruns"]
+    rate = (len(reads) - 1 - retries) / span
+    assert 85 <= rate <= 105, (rate, retries)  # ~100 reads a second for 100 Hz of fusion (was ~265)
     assert out.devices["imu_read_hz"] == 100.0

@@ -4,7 +4,8 @@ import math
 import struct
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from bench.hil import bno055 as B
 from bench.hil.dbc_esc import DbcEscCodec
@@ -73,7 +74,8 @@ def test_slcan_encode_and_parse():
     line = encode_frame(0x1004060A, bytes.fromhex("e80f407a03ffdfc5"))
     assert line == b"T1004060A8E80F407A03FFDFC5\r"
     p = SlcanParser()
-    assert p.feed(b"S8\rO\r" + line) == ["S8", "O", SlcanFrame(0x1004060A, bytes.fromhex("e80f407a03ffdfc5"), True)]
+    frame = SlcanFrame(0x1004060A, bytes.fromhex("e80f407a03ffdfc5"), True)
+    assert p.feed(b"S8\rO\r" + line) == ["S8", "O", frame]
     assert p.errors == 0
 
 
@@ -228,8 +230,8 @@ def test_mapping_for_a_chip_turned_90_deg_swaps_the_tilts():
     assert got.acc == pytest.approx((1.0, -2.0, -9.0), abs=0.01)
     # the chip's x reads the body's y rate, its y the body's x; its pitch (about chip x) is the
     # body's pitch, its roll (about chip y) the body's roll
-    assert got.raw["gyr"][0] == pytest.approx(-0.4, abs=2e-3) and got.raw["gyr"][1] == pytest.approx(0.3, abs=2e-3)
-    assert got.raw["pitch"] == pytest.approx(-0.1, abs=2e-3) and got.raw["roll"] == pytest.approx(0.2, abs=2e-3)
+    assert got.raw["gyr"][:2] == pytest.approx([-0.4, 0.3], abs=2e-3)
+    assert (got.raw["pitch"], got.raw["roll"]) == pytest.approx((-0.1, 0.2), abs=2e-3)
 
 
 def test_a_repeated_raw_command_is_encoded_as_dronecan_encodes_it():

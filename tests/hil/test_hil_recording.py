@@ -80,8 +80,8 @@ def test_the_gate_holds_the_writer_while_the_loop_works():
 
 def test_a_background_recorder_records_every_tick_with_its_wall_time(tmp_path):
     from bench.cosim.master import Master
-    from bench.cosim.system import System
     from bench.cosim.registry import make_block
+    from bench.cosim.system import System
 
     s = System(step_s=0.01)
     s.add(make_block("step", "ref", {"time_s": 0.05, "final": 1.0}))
@@ -98,10 +98,10 @@ def test_a_background_recorder_records_every_tick_with_its_wall_time(tmp_path):
 
 
 def test_a_session_whose_recording_queue_overflows_reports_the_drops(tmp_path, monkeypatch):
+    from hil_helpers import write_case
+
     import bench.hil.session as session
     from bench.hil.loops import pd_roll_system
-
-    from hil_helpers import write_case
 
     # a slow disk: every raw message takes the writer 5 ms, and its queue holds 40 of them
     slow_write = Recorder.write

@@ -11,19 +11,19 @@ import subprocess
 import time
 
 import pytest
+from hil_helpers import PY, ROOT, process_gone, read_rig_log, wait_for, write_case
 
 from bench.errors import ConfigError
 from bench.hil.config import format_bound, safety_bounds
 from bench.hil.loops import pd_roll_system
 from bench.hil.session import Session, run_session
 
-from hil_helpers import PY, ROOT, process_gone, read_rig_log, wait_for, write_case
-
 pytestmark = pytest.mark.timeout(120)
 
 
 def _bench(*args):
-    return subprocess.run([PY, "-m", "bench.cli", *args], cwd=ROOT, capture_output=True, text=True, timeout=100)
+    return subprocess.run([PY, "-m", "bench.cli", *args], cwd=ROOT, capture_output=True, text=True,
+                          timeout=100)
 
 
 def _line_of(case, text: str) -> int:
@@ -33,22 +33,27 @@ def _line_of(case, text: str) -> int:
 #: the settings issue 14 found could switch the safety layer off, and what they were set to
 DISABLING = [
     ({"imu": {"stale_periods": 1e9}}, "hil.imu.stale_periods", "stale_periods", ">= 1 and <= 10 IMU periods"),
-    ({"esc": {"status_timeout_s": 1e12}}, "hil.esc.status_timeout_s", "status_timeout_s", ">= 0.05 and <= 1 s"),
+    ({"esc": {"status_timeout_s": 1e12}}, "hil.esc.status_timeout_s", "status_timeout_s",
+     ">= 0.05 and <= 1 s"),
     ({"failsafe_s": 1e-9}, "hil.failsafe_s", "failsafe_s", ">= 0.2 and <= 10 s"),
     ({"limits": {"ramp_per_s": 1e9}}, "hil.limits.ramp_per_s", "ramp_per_s", ">= 0.5 and <= 50 M*/s"),
-    ({"preflight": {"max_tilt_rad": 3.0}}, "hil.preflight.max_tilt_rad", "max_tilt_rad", ">= 0.01 and <= 0.5 rad"),
+    ({"preflight": {"max_tilt_rad": 3.0}}, "hil.preflight.max_tilt_rad", "max_tilt_rad",
+     ">= 0.01 and <= 0.5 rad"),
     ({"preflight": {"gravity_tolerance": 1e9}}, "hil.preflight.gravity_tolerance", "gravity_tolerance",
      ">= 0.01 and <= 0.3 of g"),
     ({"preflight": {"timeout_s": 1e9}}, "hil.preflight.timeout_s", "timeout_s", ">= 0.5 and <= 30 s"),
     ({"imu": {"fusion_rate_hz": 1e-9}}, "hil.imu.fusion_rate_hz", "fusion_rate_hz", ">= 50 and <= 200 Hz"),
-    ({"envelope": {"max_roll_rad": 7.0}}, "hil.envelope.max_roll_rad", "max_roll_rad", ">= 0.05 and <= 1.05 rad"),
-    ({"envelope": {"max_rate_rad_s": 1e9}}, "hil.envelope.max_rate_rad_s", "max_rate_rad_s", ">= 0.5 and <= 30 rad/s"),
+    ({"envelope": {"max_roll_rad": 7.0}}, "hil.envelope.max_roll_rad", "max_roll_rad",
+     ">= 0.05 and <= 1.05 rad"),
+    ({"envelope": {"max_rate_rad_s": 1e9}}, "hil.envelope.max_rate_rad_s", "max_rate_rad_s",
+     ">= 0.5 and <= 30 rad/s"),
     ({"can": {"send_timeout_s": 1e9}}, "hil.can.send_timeout_s", "send_timeout_s", ">= 0.001 and <= 0.1 s"),
 ]
 
 
 @pytest.mark.parametrize("hil, field, key, expected", DISABLING, ids=[d[1] for d in DISABLING])
-def test_a_setting_that_would_switch_a_safety_check_off_is_refused_at_load(tmp_path, hil, field, key, expected):
+def test_a_setting_that_would_switch_a_safety_check_off_is_refused_at_load(tmp_path, hil, field, key,
+                                                                           expected):
     case = write_case(tmp_path / "c.yaml", {"rate_hz": 100, "emulated": True, **hil})
     with pytest.raises(ConfigError) as exc:
         Session(case, arm=True, record=False)
@@ -66,11 +71,13 @@ def test_a_non_finite_safety_setting_is_refused_with_its_line(tmp_path, key, val
     case = write_case(tmp_path / "c.yaml", {"rate_hz": 100, "emulated": True, **hil})
     with pytest.raises(ConfigError) as exc:
         Session(case, arm=True, record=False)
-    assert str(exc.value).startswith(f"{case}:{_line_of(case, key)}: expected a finite number, got "), exc.value
+    expected = f"{case}:{_line_of(case, key)}: expected a finite number, got "
+    assert str(exc.value).startswith(expected), exc.value
 
 
 def test_the_watchdog_off_case_file_is_one_line_and_exit_2(tmp_path):
-    case = write_case(tmp_path / "off.yaml", {"rate_hz": 100, "emulated": True, "imu": {"stale_periods": 1e9}})
+    case = write_case(tmp_path / "off.yaml", {"rate_hz": 100, "emulated": True,
+                                              "imu": {"stale_periods": 1e9}})
     p = _bench("hil", str(case), "--arm")
     assert p.returncode == 2 and "Traceback" not in p.stderr
     line = _line_of(case, "stale_periods")
@@ -80,7 +87,8 @@ def test_the_watchdog_off_case_file_is_one_line_and_exit_2(tmp_path):
 
 
 def test_a_pre_flight_tilt_outside_the_envelope_is_refused(tmp_path):
-    case = write_case(tmp_path / "c.yaml", {"rate_hz": 100, "emulated": True, "preflight": {"max_tilt_rad": 0.4},
+    case = write_case(tmp_path / "c.yaml", {"rate_hz": 100, "emulated": True,
+                                            "preflight": {"max_tilt_rad": 0.4},
                                             "envelope": {"max_roll_rad": 0.3}})
     with pytest.raises(ConfigError, match=r"preflight.max_tilt_rad 0.4 rad must be below the envelope"):
         Session(case, arm=True, record=False)
@@ -103,8 +111,10 @@ def test_with_the_widest_legal_staleness_a_silent_imu_still_flies_into_the_fails
     rig_log = tmp_path / "rig.jsonl"
     case = write_case(tmp_path / "stale.yaml", {
         "rate_hz": 100, "imu": {"stale_periods": 10},
-        "emulated": {"faults": ["imu_silent@1.0"], "log": rig_log.name, "command_delay_s": 0.0}}, duration_s=4.0)
-    out = run_session(case, arm=True, log=lambda m: None, system_factory=lambda b: pd_roll_system(b, rate_hz=100.0))
+        "emulated": {"faults": ["imu_silent@1.0"], "log": rig_log.name, "command_delay_s": 0.0}},
+        duration_s=4.0)
+    out = run_session(case, arm=True, log=lambda m: None,
+                      system_factory=lambda b: pd_roll_system(b, rate_hz=100.0))
     assert out.exit_code == 1 and out.reason == "imu_stale", out.detail
     log = read_rig_log(rig_log)
     t_fault = next(e["t"] for e in log if e["event"] == "fault")
@@ -126,7 +136,8 @@ def test_fault_injection_on_a_real_port_needs_an_explicit_flag(tmp_path):
         # without faults a real port needs no flag; a port without a file descriptor is one line
         assert _bench("emulate", "rig", "--can", port, "--duration", "0.2").returncode == 0
         p = _bench("emulate", "rig", "--can", "loop://", "--duration", "0.2")
-        assert p.returncode == 2 and "loop:// has no file descriptor" in p.stderr and "Traceback" not in p.stderr
+        assert p.returncode == 2 and "loop:// has no file descriptor" in p.stderr
+        assert "Traceback" not in p.stderr
     finally:
         os.close(master)
         os.close(slave)
@@ -135,7 +146,8 @@ def test_fault_injection_on_a_real_port_needs_an_explicit_flag(tmp_path):
 def test_the_emulated_rig_dies_with_a_sigkilled_bench(tmp_path):
     rig_log = tmp_path / "rig.jsonl"
     case = write_case(tmp_path / "kill.yaml", {
-        "rate_hz": 100, "emulated": {"log": rig_log.name, "command_delay_s": 0.0}}, duration_s=30.0, name="hil_kill")
+        "rate_hz": 100, "emulated": {"log": rig_log.name, "command_delay_s": 0.0}},
+        duration_s=30.0, name="hil_kill")
     bench = subprocess.Popen([PY, str(ROOT / "tests" / "hil" / "hil_helpers.py"), str(case), "--arm"],
                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
