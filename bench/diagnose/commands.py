@@ -9,13 +9,8 @@ import json
 
 import click
 
-from bench.diagnose.case import card_from_case
-from bench.diagnose.core import diagnose as run
-from bench.diagnose.core import leftover_misfit
-from bench.diagnose.report import write_report
-from bench.errors import ConfigError
-from bench.plants.cards import load_card, write_card
-from bench.signals import load_signals
+# The diagnosis (scipy.signal, scipy.stats, the model cards) is imported when the command runs,
+# not with this module: ``bench diagnose --help`` must not pay for it (issue 18 item 5).
 
 
 @click.command("diagnose")
@@ -45,11 +40,18 @@ def diagnose(model_path, case_path, data_path, input_name, output_names, as_json
     bench diagnose --model roll.yaml --data flight.csv --json -o roll_aug.yaml --report rep/
     bench diagnose --case testcases/roll_lqg.yaml --data logs/roll_lqg.mcap
     """
+    from bench.diagnose.core import diagnose as run
+    from bench.errors import ConfigError
+    from bench.plants.cards import load_card, write_card
+    from bench.signals import load_signals
+
     if bool(model_path) == bool(case_path):
         raise ConfigError("bench diagnose: give exactly one of --model CARD.yaml or --case CASE.yaml")
     if window_s <= 0:
         raise ConfigError(f"--window-s: expected a positive number of seconds, got {window_s}")
     if case_path:
+        from bench.diagnose.case import card_from_case
+
         card, sig_in, sig_out = card_from_case(case_path)
     else:
         card = load_card(model_path)
@@ -75,6 +77,8 @@ def diagnose(model_path, case_path, data_path, input_name, output_names, as_json
     if out_card:
         write_card(d.augmented_card(), out_card)
     if report_dir:
+        from bench.diagnose.report import write_report
+
         write_report(d, report_dir)
     _table(doc)
     if as_json:
@@ -83,6 +87,8 @@ def diagnose(model_path, case_path, data_path, input_name, output_names, as_json
 
 def _table(doc: dict) -> None:
     """Human summary on stderr."""
+    from bench.diagnose.core import leftover_misfit
+
     e = click.echo
     e(f"verdict: {doc['verdict']}", err=True)
     for eff in doc["effects"]:
