@@ -210,8 +210,10 @@ class Recorder(Observer):
         from importlib.metadata import version
 
         self._w.start(profile=PROFILE, library=f"bench/{version('bench')} mcap-python/{version('mcap')}")
-        meta = {"bench_version": version("bench"), "git_revision": git_revision(Path.cwd()) or ""}
+        meta = {"bench_version": version("bench"), "git_revision": ""}
         meta.update(metadata or {})
+        if "git_revision" not in (metadata or {}):  # a case run brings its own: no second git
+            meta["git_revision"] = git_revision(Path.cwd()) or ""
         self._w.add_metadata("bench", _metadata_strings(meta))
         for name, content in (attachments or {}).items():
             self._attach(name, content)

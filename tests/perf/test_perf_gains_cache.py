@@ -228,15 +228,19 @@ def test_complex_and_empty_arrays_round_trip(cache):
     assert np.signbit(back[2])
 
 
-def test_a_warm_run_of_a_compensator_case_imports_no_python_control(tmp_path):
+def test_warm_runs_import_no_python_control_scipy_signal_or_matplotlib(tmp_path, monkeypatch):
+    """A run of an LQ case (synthesised by scipy) and of a compensator case designed before (its
+    discretisation in the cache) import none of the analysis libraries."""
+    monkeypatch.setenv("BENCH_CACHE_DIR", str(tmp_path / "cache"))
+    run_arrays(ROOT / "controllers" / "roll_leadlag.yaml")  # the first run: python-control, here
     code = ("import sys; from bench.cases.runner import run_case; "
-            f"run_case({str(ROOT / 'testcases' / 'roll_leadlag.yaml')!r}, record=False); "
-            "print('control' in sys.modules)")
-    env = {"BENCH_CACHE_DIR": str(tmp_path / "cache"), "PATH": "/usr/bin:/bin"}
-    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
-                           env=env, timeout=300) for _ in range(2)]
-    assert [r.returncode for r in runs] == [0, 0], runs[-1].stderr
-    assert [r.stdout.strip().splitlines()[-1] for r in runs] == ["True", "False"]
+            + "".join(f"run_case({str(ROOT / 'testcases' / c)!r}, record=False); "
+                      for c in ("roll_lqg.yaml", "roll_leadlag.yaml"))
+            + "print(sorted(m for m in ('control', 'scipy.signal', 'matplotlib') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "[]"
 
 
 def test_compensator_discretisation_is_python_controls(cache):

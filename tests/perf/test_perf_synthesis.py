@@ -1,12 +1,10 @@
-"""Run-time synthesis without python-control: the same gains as python-control, and no import of it.
+"""Run-time synthesis without python-control: the same gains as python-control.
 
 bench's LQR and Kalman gains come from scipy.linalg directly (python-control costs 1.5-1.9 s to
-import); these tests hold every shipped design to python-control's ``lqr``/``lqe`` and check that
-a run of an LQ case never imports python-control, scipy.signal or matplotlib.
+import); these tests hold every shipped design to python-control's ``lqr``/``lqe``.  That a run
+imports no python-control is checked in test_perf_gains_cache.py.
 """
 
-import subprocess
-import sys
 from pathlib import Path
 
 import control
@@ -67,13 +65,3 @@ def test_an_uncontrollable_model_is_still_refused():
     B = np.array([[1.0], [0.0]])  # the second mode is not reached
     with pytest.raises(Exception, match="not controllable"):
         d.lqr_gain(A, B, [1.0, 1.0], 1.0)
-
-
-def test_a_run_imports_no_python_control_scipy_signal_or_matplotlib(tmp_path):
-    code = ("import sys; from bench.cases.runner import run_case; "
-            f"run_case({str(ROOT / 'testcases' / 'roll_lqg.yaml')!r}, record=False); "
-            "print(sorted(m for m in ('control', 'scipy.signal', 'matplotlib') if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
-                         timeout=300)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip().splitlines()[-1] == "[]"

@@ -56,7 +56,8 @@ def reference(case_log):
 def _library_messages(path) -> Counter:
     """Every message of ``path`` as the mcap library's indexed reader returns it."""
     with open(path, "rb") as fh:
-        return Counter(_key(ch.topic, m) for _, ch, m in make_reader(fh).iter_messages())
+        # file order: a multiset needs no log-time merge (half of the reader's time)
+        return Counter(_key(ch.topic, m) for _, ch, m in make_reader(fh).iter_messages(log_time_order=False))
 
 
 def _expected(reference, lost: set[int]) -> Counter:
@@ -129,16 +130,17 @@ def test_inserted_garbage_loses_nothing(case_log, reference, tmp_path):
     assert loss["kind"] == "bytes" and loss["bytes"] == len(junk) and loss["messages"] is None
 
 
+@pytest.mark.slow  # 24 random flips; test_a_flipped_bit_loses_only_its_chunk covers each chunk
 def test_random_bit_flips_keep_every_untouched_chunk(case_log, reference, tmp_path):
     size = case_log.stat().st_size
     rng = np.random.default_rng(11)
+    everything = _expected(reference, set())
     for pos in rng.integers(8, size, 24).tolist():
         def flip(data, pos=pos):
             data[pos] ^= 1 << int(rng.integers(8))
         _, r = _damage(case_log, tmp_path, flip)
         got = _library_messages(tmp_path / "fixed.mcap")
         touched = {i for i, c in enumerate(reference) if c["start"] <= pos < c["end"]}
-        everything = _expected(reference, set())
         # nothing invented, and every chunk the flip did not touch is back whole
         assert not (got - everything), pos
         assert not (_expected(reference, touched) - got), pos
