@@ -64,9 +64,8 @@ BUDGETS = {
 
 # -- parts (run in the child process) ---------------------------------------------------------
 def part_fmu(quick: bool) -> dict:
-    from benchmarks.fmu_stepping import run_bare, run_bench, run_fmpy
-
     from bench.blocks.fmu_build import ensure_fmu
+    from benchmarks.fmu_stepping import run_bare, run_bench, run_fmpy
 
     path = ensure_fmu(ROOT / "fmus" / "quadrotor.fmu")
     stop, h, repeat = (2.0 if quick else 10.0), 1e-3, (1 if quick else 3)
@@ -115,9 +114,8 @@ def part_sweep(quick: bool) -> dict:
 
 
 def part_diagnose(quick: bool) -> dict:
-    from benchmarks.diagnose import CARD, score
-
     from bench.diagnose.core import diagnose
+    from benchmarks.diagnose import CARD, score
     from benchmarks.truthsim import simulate_signals
     from benchmarks.truthsim.concealed import SET
 
@@ -200,22 +198,31 @@ def _rows(res: dict) -> list[tuple[str, str, str, str]]:
         verdict = "" if ok is None else ("ok" if ok(v) else "MISS")
         rows.append((name, fmt.format(v), target or "", verdict))
 
-    add("FMU stepping: bench / fmpy.simulate_fmu", "fmu", ["bench_vs_fmpy"], "{:.3f}", "<= 0.5", lambda v: v <= 0.5)
+    add("FMU stepping: bench / fmpy.simulate_fmu", "fmu", ["bench_vs_fmpy"], "{:.3f}", "<= 0.5",
+        lambda v: v <= 0.5)
     add("FMU stepping: overhead vs bare ctypes [us/step]", "fmu", ["overhead_vs_bare_us"], "{:+.2f}")
     add("FMU stepping: bench [us/step]", "fmu", ["bench_us_per_step"], "{:.2f}")
-    add("roll_lqg unrecorded: real-time factor", "closed", ["rtf_unrecorded"], "{:.0f}x", ">= 200x", lambda v: v >= 200)
-    add("roll_lqg unrecorded / plant-only floor", "closed", ["ratio_to_plant_floor"], "{:.2f}", "<= 3", lambda v: v <= 3)
+    add("roll_lqg unrecorded: real-time factor", "closed", ["rtf_unrecorded"], "{:.0f}x", ">= 200x",
+        lambda v: v >= 200)
+    add("roll_lqg unrecorded / plant-only floor", "closed", ["ratio_to_plant_floor"], "{:.2f}", "<= 3",
+        lambda v: v <= 3)
     add("roll_lqg plant-only floor: real-time factor", "closed", ["rtf_plant_only"], "{:.0f}x")
-    add("roll_lqg recorded: real-time factor", "closed", ["rtf_recorded"], "{:.0f}x", ">= 30x", lambda v: v >= 30)
-    add("recording: CPU per message [us]", "recording", ["us_cpu_per_message"], "{:.2f}", "<= 6", lambda v: v <= 6)
-    add("scale-out: serial / 2 workers", "scale", ["speedup_workers2"], "{:.2f}x", ">= 1.6x", lambda v: v >= 1.6)
-    add("scale-out: Dask overhead over 2 local workers", "scale", ["dask_overhead"], "{:+.1%}", "<= 15 %", lambda v: v <= 0.15)
-    add("scale-out: identical metrics serial/local/Dask", "scale", ["identical_metrics"], "{}", "True", lambda v: v is True)
+    add("roll_lqg recorded: real-time factor", "closed", ["rtf_recorded"], "{:.0f}x", ">= 30x",
+        lambda v: v >= 30)
+    add("recording: CPU per message [us]", "recording", ["us_cpu_per_message"], "{:.2f}", "<= 6",
+        lambda v: v <= 6)
+    add("scale-out: serial / 2 workers", "scale", ["speedup_workers2"], "{:.2f}x", ">= 1.6x",
+        lambda v: v >= 1.6)
+    add("scale-out: Dask overhead over 2 local workers", "scale", ["dask_overhead"], "{:+.1%}", "<= 15 %",
+        lambda v: v <= 0.15)
+    add("scale-out: identical metrics serial/local/Dask", "scale", ["identical_metrics"], "{}", "True",
+        lambda v: v is True)
     add("Monte Carlo roll_lqg: samples/s (2 workers)", "sweep", ["samples_per_s"], "{:.2f}")
     add("Monte Carlo: per sample / one nominal run", "sweep", ["per_sample_vs_single"], "{:.2f}")
     add("Monte Carlo: pass probability", "sweep", ["pass_probability"], "{:.3f}")
     add("diagnose: CPU s per record (max)", "diagnose", ["cpu_s_max"], "{:.2f}")
-    add("diagnose: CPU s, 40 s / 200 Hz record", "diagnose", ["cpu_s_max_40s_record"], "{:.2f}", "<= 10", lambda v: v <= 10)
+    add("diagnose: CPU s, 40 s / 200 Hz record", "diagnose", ["cpu_s_max_40s_record"], "{:.2f}", "<= 10",
+        lambda v: v <= 10)
     add("diagnose: right effect set", "diagnose", ["right"], "{}")
     for i, r in enumerate((res.get("commands", {}).get("figures") or {}).get("rows", [])):
         if not r["name"].startswith("bench fmu run"):
@@ -305,8 +312,10 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="reduced version (under 2 minutes)")
     ap.add_argument("--only", nargs="+", choices=sorted(PARTS), help="run only these parts")
     ap.add_argument("--part", choices=sorted(PARTS), help=argparse.SUPPRESS)  # child process
-    ap.add_argument("--json", action="store_true", help="print results.json to stdout instead of the table")
-    ap.add_argument("-o", "--output", default=str(RESULTS), help="results file (default benchmarks/results.json)")
+    ap.add_argument("--json", action="store_true",
+                    help="print results.json to stdout instead of the table")
+    ap.add_argument("-o", "--output", default=str(RESULTS),
+                    help="results file (default benchmarks/results.json)")
     a = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     if a.part:

@@ -275,10 +275,9 @@ WINDOW_S = 0.4
 
 def diagnose_entry(tmp: Path) -> Entry:
     """``bench diagnose`` of a 1 s record (truth simulator, a 20 ms input delay) against the floor."""
-    from benchmarks.truthsim import TruthSpec, simulate, simulate_signals, write_csv
-
     from bench.diagnose.core import diagnose
     from bench.plants.cards import ModelCard, write_card
+    from benchmarks.truthsim import TruthSpec, simulate, simulate_signals, write_csv
 
     card = ModelCard(kind="transfer_function", name="roll_axis", input="u", output="roll",
                      num=[2687.0], den=[1.0, 15.36, 0.0, 0.0])

@@ -25,10 +25,10 @@ format, inconsistent shapes, non-finite numbers -- is a miss: the gains are synt
 the file rewritten.  JSON floats round-trip exactly, so a hit returns the very arrays ``compute``
 returned.
 
-*Where.*  ``$BENCH_CACHE_DIR/gains`` when set, else ``$XDG_CACHE_HOME/bench/gains``, else
-``~/.cache/bench/gains``: the user's cache, never beside the package.  A cache that cannot be
-written is skipped (it is a shortcut, not a result); writes go to a temporary file renamed into
-place, so parallel workers never read half an entry.
+*Where.*  ``bench.resources.cache_dir("gains")``: ``$BENCH_CACHE_DIR/gains`` when set, else the
+user's cache (``$XDG_CACHE_HOME/bench/gains`` or ``~/.cache/bench/gains``), never beside the
+package.  A cache that cannot be created or written is skipped (it is a shortcut, not a result);
+writes go to a temporary file renamed into place, so parallel workers never read half an entry.
 """
 
 from __future__ import annotations
@@ -44,19 +44,12 @@ from typing import Callable, Sequence
 import numpy as np
 import scipy
 
+from bench.resources import cache_dir
+
 #: format tag inside every entry; a change of layout changes it (and so every key)
 FORMAT = "bench-gains/1"
 #: an entry larger than this is not one of ours [bytes]
 MAX_BYTES = 1 << 20
-
-
-def cache_dir() -> Path:
-    """The folder of the gains entries (not created here)."""
-    root = os.environ.get("BENCH_CACHE_DIR")
-    if not root:
-        xdg = os.environ.get("XDG_CACHE_HOME")
-        root = str(Path(xdg) / "bench") if xdg else str(Path.home() / ".cache" / "bench")
-    return Path(root) / "gains"
 
 
 def cached(what: str, inputs: Sequence, compute: Callable[[], Sequence[np.ndarray]], *,
@@ -80,7 +73,10 @@ def cached(what: str, inputs: Sequence, compute: Callable[[], Sequence[np.ndarra
     tuple of ndarray
     """
     key = _key(what, inputs, compute.__code__.co_filename, tuple(libraries))
-    path = cache_dir() / f"{what}-{key[:32]}.json"
+    try:
+        path = cache_dir("gains") / f"{what}-{key[:32]}.json"
+    except OSError:  # no usable cache folder: synthesise every time
+        return tuple(np.asarray(a) for a in compute())
     hit = _read(path, key)
     if hit is not None:
         return hit
@@ -168,7 +164,6 @@ def _write(path: Path, key: str, what: str, arrays: tuple[np.ndarray, ...]) -> N
             entry["imag"] = np.imag(a).astype(float).ravel().tolist()
         doc["arrays"].append(entry)
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
         try:
             with os.fdopen(fd, "w", encoding="utf-8") as f:

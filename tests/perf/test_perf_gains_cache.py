@@ -196,10 +196,10 @@ def test_an_unwritable_cache_only_costs_time(tmp_path, monkeypatch):
 def test_the_cache_lives_in_the_user_cache(tmp_path, monkeypatch):
     monkeypatch.delenv("BENCH_CACHE_DIR", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    assert gains_cache.cache_dir() == tmp_path / "xdg" / "bench" / "gains"
-    monkeypatch.delenv("XDG_CACHE_HOME")
-    monkeypatch.setenv("HOME", str(tmp_path / "home"))
-    assert gains_cache.cache_dir() == tmp_path / "home" / ".cache" / "bench" / "gains"
+    run_arrays(ROOT / "controllers" / "roll_lqg.yaml")
+    assert list((tmp_path / "xdg" / "bench" / "gains").glob("lqr-*.json"))
+    package = Path(gains_cache.__file__).parents[1]
+    assert not list(package.rglob("lqr-*.json"))
 
 
 def test_keys_see_every_input_and_the_code(cache):
