@@ -9,8 +9,9 @@ Every file bench reads is untrusted, so the loader bounds what a document may co
 built: at most :data:`MAX_BYTES` of text and :data:`MAX_NODES` nodes counted with every alias
 expanded (a "billion laughs" file is refused after parsing, before any expansion), no recursive
 alias, every float finite, every integer within 64 bits, no NUL character in a string.  Field
-ranges are declared with :func:`bounded` / :func:`bounded_int` (pydantic types that also write
-the range into ``bench schema``) or checked with :func:`in_range` for values read outside pydantic.
+ranges are declared with :func:`bounded` / :func:`bounded_int`
+(pydantic types that also write the range into ``bench schema``) or checked with
+:func:`in_range` for values read outside pydantic.
 
 Decisions
 ---------
@@ -346,21 +347,6 @@ def bounded(low: float | None, high: float | None, unit: str = "", *, low_open: 
                                   json_schema_extra=_schema_range(low, high, unit, low_open,
                                                                   high_open)),
                      AfterValidator(_range_check(low, high, unit, low_open, high_open))]
-
-
-def bounded_magnitude(low: float, high: float, unit: str = ""):
-    """A pydantic float type that is 0 or has ``low <= |x| <= high`` (model coefficients: a
-    coefficient of 1e-300 or 1e300 overflows a model's normalisation, 0 is structural)."""
-    def check(v):
-        if v != 0 and not low <= abs(v) <= high:
-            raise ValueError(f"expected 0 or a magnitude from {low:g} to {high:g}"
-                             + (f" {unit}" if unit else ""))
-        return v
-
-    return Annotated[float, Field(allow_inf_nan=False,
-                                  json_schema_extra={"maximum": high, "minimum": -high,
-                                                     **({"unit": unit} if unit else {})}),
-                     AfterValidator(check)]
 
 
 def bounded_int(low: int | None, high: int | None, unit: str = ""):

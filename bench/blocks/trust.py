@@ -173,11 +173,11 @@ def resolve_plant(spec: str, trust: Trust | None = None) -> type:
     module, _, attr = spec.partition(":")
     if not _MODULE.match(module) or not all(_ATTR.match(a) for a in attr.split(".")):
         raise ConfigError(f"model: expected 'package.module:Class', got {shown!r}")
+    installed = next((ep for ep in eps.values() if ep.value.replace(" ", "") == spec), None)
     if module.split(".")[0] in SHIPPED:
         obj = _import_attr(module, attr, shown)
-    elif any(ep.value.replace(" ", "") == spec for ep in eps.values()):
-        ep = next(ep for ep in eps.values() if ep.value.replace(" ", "") == spec)
-        obj = _load_entry_point(ep, shown)
+    elif installed is not None:
+        obj = _load_entry_point(installed, shown)
     elif trust.trusts_module(module):
         obj = _import_workspace(module, attr, shown, Path(trust.workspace))
     else:

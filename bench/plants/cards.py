@@ -37,10 +37,11 @@ from bench.plants.effects import CATALOGUE, effect_keys
 from bench.plants.vehicle_block import VehicleBlock
 from bench.plants.vehicle_model import AXES, COMMAND_PORTS, MOTOR_PORTS, OUTPUTS
 from bench.vehicle import load_vehicle
-from bench.yamlio import bounded, bounded_magnitude, load_yaml, validate
+from bench.yamlio import bounded, load_yaml, validate
 
-#: a model coefficient: 0 or a magnitude in [1e-12, 1e12] (issue 14: range-checked at load)
-Coef = bounded_magnitude(1e-12, 1e12)
+#: a model coefficient: finite, |x| <= 1e12 (issue 14: range-checked at load; tiny values are
+#: round-off of a linearisation and stay)
+Coef = bounded(-1e12, 1e12)
 
 EffectName = Literal["input_delay", "actuator_lag", "saturation", "rate_limit", "deadzone",
                      "input_bias", "gain_error", "viscous_damping", "sensor_lag",
@@ -221,6 +222,10 @@ class ModelCard(BaseModel):
         if self.kind == "transfer_function":
             if not any(self.den):
                 raise ValueError("den must have a non-zero coefficient")
+            lead = next(c for c in self.den if c != 0)
+            if abs(lead) < 1e-12:  # the model is normalised by it: 1e-300 would overflow
+                raise ValueError(f"den: expected a leading coefficient of magnitude >= 1e-12, "
+                                 f"got {lead:g}")
             if isinstance(self.output, list) and len(self.output) != 1:
                 raise ValueError("a transfer function has one output")
         if self.kind == "state_space":
