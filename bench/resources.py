@@ -32,22 +32,20 @@ SHIPPED: dict[str, tuple[str, ...]] = {
     "controllers": ("roll_lqg.yaml", "pitch_lqg.yaml", "yaw_lqg.yaml", "altitude_lqg.yaml"),
 }
 
-#: inside the installed package
-PACKAGE_DIR = Path(str(files("bench")))
-SHIPPED_DIR = PACKAGE_DIR / "_shipped"
-#: the repository an editable install runs from (absent in a wheel install)
-CHECKOUT_DIR = PACKAGE_DIR.parent
 
 
 def shipped(relpath: str) -> Path:
     """Path of a shipped file or folder, e.g. ``"fmus/quadrotor/params.yaml"``.
 
-    The wheel's copy when bench is installed from a wheel, else the repository's own file.
+    The wheel's copy (``bench/_shipped/``) when bench is installed from a wheel, else the
+    repository's own file (an editable checkout, whose package folder sits in the repository).
     """
     top = relpath.split("/")[0]
     if not any(key.split("/")[0] == top for key in SHIPPED):
         raise KeyError(f"{relpath!r} is not among the files bench ships ({', '.join(SHIPPED)})")
-    return (SHIPPED_DIR if SHIPPED_DIR.is_dir() else CHECKOUT_DIR) / relpath
+    package = Path(str(files("bench")))
+    inside = package / "_shipped"
+    return (inside if inside.is_dir() else package.parent) / relpath
 
 
 def cache_dir(*parts: str) -> Path:

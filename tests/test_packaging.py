@@ -30,7 +30,24 @@ def _run(cmd, **kw) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture(scope="module")
-def wheel(tmp_path_factory) -> Path:
+def venv(tmp_path_factory) -> Path:
+    """A new venv that sees this environment's packages (setuptools, pip, the dependencies) but
+    not bench: a path entry's .pth files -- among them the editable checkout's finder -- are not
+    processed, so ``import bench`` fails there until the wheel is installed."""
+    env = tmp_path_factory.mktemp("venv")
+    assert _run([sys.executable, "-m", "venv", "--without-pip", str(env)]).returncode == 0
+    py = env / "bin" / "python"
+    site = _run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"]).stdout.strip()
+    Path(site, "_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    fresh = _run([str(py), "-c", "import bench"], cwd=tmp_path_factory.getbasetemp())
+    assert fresh.returncode != 0, "bench must not be importable before its wheel is installed"
+    return env
+
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory, venv) -> Path:
+    """The wheel, built as a fresh environment builds it: by the new venv, where bench is not
+    importable (a build hook that imports bench fails here as it does on a clean machine)."""
     src = tmp_path_factory.mktemp("src")
     listed = _run(["git", "-C", str(ROOT), "ls-files", "-z", "--cached", "--others", "--exclude-standard"])
     assert listed.returncode == 0, listed.stderr
@@ -39,25 +56,13 @@ def wheel(tmp_path_factory) -> Path:
             (src / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(ROOT / rel, src / rel)
     dist = tmp_path_factory.mktemp("dist")
-    built = _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
-                  "-w", str(dist), str(src)])
+    built = _run([str(venv / "bin" / "python"), "-m", "pip", "wheel", "-q", "--no-deps",
+                  "--no-build-isolation", "-w", str(dist), str(src)], cwd=dist)
     assert built.returncode == 0, built.stderr[-3000:]
     (whl,) = dist.glob("bench-*.whl")
-    return whl
-
-
-@pytest.fixture(scope="module")
-def venv(tmp_path_factory, wheel) -> Path:
-    env = tmp_path_factory.mktemp("venv")
-    assert _run([sys.executable, "-m", "venv", "--without-pip", str(env)]).returncode == 0
-    py = env / "bin" / "python"
-    site = _run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"]).stdout.strip()
-    # the dependencies come from this environment (a path entry: its .pth files, among them the
-    # editable checkout's finder, are not processed)
-    Path(site, "_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    inst = _run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q", "--no-deps", str(wheel)])
+    inst = _run([str(venv / "bin" / "python"), "-m", "pip", "install", "-q", "--no-deps", str(whl)], cwd=dist)
     assert inst.returncode == 0, inst.stderr[-3000:]
-    return env
+    return whl
 
 
 def test_wheel_carries_bench_only_with_its_shipped_files(wheel):
@@ -73,7 +78,7 @@ def test_wheel_carries_bench_only_with_its_shipped_files(wheel):
     assert not any("truthsim" in n or n.startswith("benchmarks/") for n in names)
 
 
-def test_installed_bench_inits_a_workspace_and_flies_its_roll_case(venv, tmp_path):
+def test_installed_bench_inits_a_workspace_and_flies_its_roll_case(venv, wheel, tmp_path):
     bench = venv / "bin" / "bench"
     env = {k: v for k, v in os.environ.items() if k != "BENCH_LOG_DIR"}  # the default: ./logs
     where = _run([str(venv / "bin" / "python"), "-c", "import bench; print(bench.__file__)"],
@@ -93,7 +98,7 @@ def test_installed_bench_inits_a_workspace_and_flies_its_roll_case(venv, tmp_pat
     assert again.returncode == 2 and "empty folder" in again.stderr and len(again.stderr.splitlines()) == 1
 
 
-def test_installed_bench_builds_a_users_fmu_with_the_shipped_framework(venv, tmp_path):
+def test_installed_bench_builds_a_users_fmu_with_the_shipped_framework(venv, wheel, tmp_path):
     """`bench fmu build` from a wheel: the FMI framework's C sources come from the package."""
     shutil.copytree(ROOT / "fmus" / "lag", tmp_path / "lag")
     built = _run([str(venv / "bin" / "bench"), "fmu", "build", "lag", "--json"], cwd=tmp_path)
