@@ -83,8 +83,7 @@ def frame_transforms(t_ns, phi, theta, psi, x=None, y=None, z=None) -> list[byte
         if v is not None:
             pos[:, i] = v
     out = []
-    for k, (t, (qx, qy, qz, qw), (px, py, pz)) in enumerate(zip(np.asarray(t_ns).tolist(), q.tolist(),
-                                                               pos.tolist())):
+    for t, (qx, qy, qz, qw), (px, py, pz) in zip(np.asarray(t_ns).tolist(), q.tolist(), pos.tolist()):
         out.append(FrameTransform(timestamp=_stamp(t), parent_frame_id=PARENT, child_frame_id=BODY,
                                   translation=Vector3(x=px, y=py, z=pz),
                                   rotation=Quaternion(x=qx, y=qy, z=qz, w=qw)).encode())

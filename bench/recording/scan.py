@@ -29,11 +29,11 @@ from __future__ import annotations
 
 import io
 import mmap
-import struct
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+import orjson
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile
 from mcap.opcode import Opcode
@@ -74,7 +74,8 @@ class Loss:
     ``kind``: ``"chunk"`` (a chunk whose data fails its CRC, decompression or sizes), ``"bytes"``
     (bytes that frame as no record, skipped up to the next record), ``"tail"`` (the file ends inside
     a record: a writer killed mid-write), ``"records"`` (the end of a chunk without a CRC whose
-    records run past it), ``"channel"`` (messages of a channel whose Channel record was lost).  ``messages``/``topics``/``start_s``/``end_s`` are filled when the file says them
+    records run past it), ``"record"`` (a record that parses but is damaged: a JSON Schema that is not
+JSON), ``"channel"`` (messages of a channel whose Channel record was lost).  ``messages``/``topics``/``start_s``/``end_s`` are filled when the file says them
     (chunk header, message indexes); ``None`` means unknown, not zero.
     """
 
@@ -272,6 +273,17 @@ def _ns_s(ns: int | None) -> float | None:
     return None if ns is None else ns / 1e9
 
 
+def _schema_ok(schema: Schema) -> bool:
+    """A ``jsonschema`` schema's data must be JSON (other encodings are taken as they are)."""
+    if schema.encoding != "jsonschema" or not schema.data:
+        return True
+    try:
+        orjson.loads(schema.data)
+    except orjson.JSONDecodeError:
+        return False
+    return True
+
+
 def _drop_orphans(sc: Scan) -> None:
     """Drop messages whose channel is unknown (its Channel record was lost), as one loss each."""
     known = np.fromiter(sc.channels, dtype=np.int64, count=len(sc.channels))
@@ -323,7 +335,7 @@ def _read_records(sc: Scan, fr: "_Framer", summary_schemas: dict, summary_channe
             indexed = loss
             if found is None:
                 break
-            pos, (_, op, length, rec) = nxt, found
+            pos, (_, _, length, rec) = nxt, found
             end = pos + RECORD_HEAD.size + length
         if isinstance(rec, Chunk):
             try:
@@ -352,7 +364,13 @@ def _read_records(sc: Scan, fr: "_Framer", summary_schemas: dict, summary_channe
                     indexed.add_index(rec)
             else:
                 indexed = None
-                if isinstance(rec, Schema):
+                if isinstance(rec, Schema) and not _schema_ok(rec):
+                    # framed and parsed, but its JSON Schema is not JSON: a damaged record (the
+                    # summary's copy, when intact, stands in for it)
+                    sc.good_bytes -= end - pos
+                    sc.losses.append(Loss("record", pos, end - pos,
+                                          f"schema record {rec.id} at byte {pos} is damaged"))
+                elif isinstance(rec, Schema):
                     (summary_schemas if in_summary else sc.schemas)[rec.id] = rec
                 elif isinstance(rec, Channel):
                     (summary_channels if in_summary else sc.channels)[rec.id] = rec
@@ -418,7 +436,8 @@ def loss_summary(sc: Scan, kept_messages: int) -> dict:
         "lost": [x.to_dict() for x in sc.losses],
         "lost_chunks": sum(x.kind == "chunk" for x in sc.losses),
         "lost_messages": sum(known),
-        "unknown_losses": sum(x.messages is None and x.kind != "records" for x in sc.losses),
+        "unknown_losses": sum(x.messages is None and x.kind not in ("records", "record")
+                              for x in sc.losses),
         "expected_messages": sc.statistics.message_count if sc.statistics else None,
         "kept_messages": kept_messages,
     }
@@ -448,6 +467,8 @@ def loss_line(sc: Scan, kept_messages: int) -> str:
             what = f"{x.messages} messages of a lost channel ({_span(x.start_s, x.end_s)})"
         elif x.kind == "records":
             what = f"the end of the chunk at byte {x.offset}"
+        elif x.kind == "record":
+            what = x.reason
         else:
             what = f"{x.bytes} unreadable bytes at byte {x.offset}" + (
                 f" ({x.messages} indexed messages, {_span(x.start_s, x.end_s)})" if x.messages else "")

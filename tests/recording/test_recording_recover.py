@@ -173,3 +173,21 @@ def test_info_reports_a_damaged_log(case_log, reference, tmp_path, capsys):
     code = main(["log", "info", str(bad)])
     _, err = capsys.readouterr()
     assert "DAMAGED" in err and "lost chunk at byte" in err
+
+
+def test_a_damaged_schema_record_is_replaced_by_its_summary_copy(case_log, tmp_path, capsys):
+    """Found by the MCAP fuzz suite: a schema whose JSON bytes were hit, in a file that still frames."""
+    data = bytearray(case_log.read_bytes())
+    at = data.index(b'"properties"')  # inside the first JSON Schema of the data section
+    data[at + 3] = 0xA2  # not UTF-8, not JSON
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    r = recover(bad, tmp_path / "fixed.mcap")
+    assert [x["kind"] for x in r.losses["lost"]] == ["record"] and r.losses["lost_messages"] == 0
+    assert r.messages == Log(case_log).info().messages
+    fixed = Log(tmp_path / "fixed.mcap")
+    assert fixed.complete and all(fixed.schema_of(t) == Log(case_log).schema_of(t)
+                                  for t in fixed.channels if fixed.channels[t].message_encoding == "json")
+    code = main(["log", "export", str(bad), "--csv", str(tmp_path / "csv")])
+    _, err = capsys.readouterr()
+    assert code == 2 and "damaged MCAP log" in err and len(err.strip().splitlines()) == 1

@@ -4,7 +4,6 @@ layouts and transforms, and reviews of a log cut short by a killed run."""
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
