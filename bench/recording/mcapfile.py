@@ -34,6 +34,7 @@ back (:mod:`bench.recording.scan`).  Nothing is ever rewritten in place.
 
 from __future__ import annotations
 
+import base64
 import errno
 import functools
 import io
@@ -43,15 +44,10 @@ import zlib
 from collections import defaultdict
 from pathlib import Path
 
-import base64
-
 import numpy as np
 import orjson
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.stream_reader import StreamReader
-
-from bench.errors import BenchError
 from mcap.records import (
     Attachment,
     AttachmentIndex,
@@ -67,6 +63,9 @@ from mcap.records import (
     Statistics,
     SummaryOffset,
 )
+from mcap.stream_reader import StreamReader
+
+from bench.errors import BenchError
 
 MAGIC = b"\x89MCAP0\r\n"
 #: opcode, record length: the head of every record (MCAP spec, "Records")
@@ -159,7 +158,9 @@ def _json_type(value) -> dict:
         kind = value.dtype.kind
         if getattr(value, "ndim", 0):
             return {"type": "array"}
-        return {"type": "integer"} if kind in "iu" else {"type": "boolean"} if kind == "b" else {"type": "number"}
+        if kind in "iu":
+            return {"type": "integer"}
+        return {"type": "boolean"} if kind == "b" else {"type": "number"}
     return {}
 
 

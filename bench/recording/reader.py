@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 import orjson
 
-from bench.errors import nearest
-from bench.errors import DataError
+from bench.errors import DataError, nearest
 from bench.recording import paths
 from bench.recording.mcapfile import EVENTS_TOPIC, METRICS_TOPIC, MSG_HEAD_SIZE, VEHICLE_TOPIC
 from bench.recording.scan import loss_line, loss_summary, scan
+
 
 @dataclass
 class TopicInfo:
@@ -165,9 +165,10 @@ class Log:
         self.topic(topic)
         enc = self.channels[topic].message_encoding
         if enc != "json":
-            raise DataError(f"{self.path}: topic {topic} is {enc}-encoded "
-                            f"({self.schema_record(topic).name if self.schema_record(topic) else 'no schema'}); "
-                            f"bench reads signals from JSON topics")
+            sch = self.schema_record(topic)
+            what = sch.name if sch else "no schema"
+            raise DataError(f"{self.path}: topic {topic} is {enc}-encoded ({what}); bench reads signals "
+                            f"from JSON topics")
         if topic not in self._cache:
             lts, msgs = [], []
             loads = orjson.loads

@@ -75,7 +75,8 @@ class Loss:
     (bytes that frame as no record, skipped up to the next record), ``"tail"`` (the file ends inside
     a record: a writer killed mid-write), ``"records"`` (the end of a chunk without a CRC whose
     records run past it), ``"record"`` (a record that parses but is damaged: a JSON Schema that is not
-JSON), ``"channel"`` (messages of a channel whose Channel record was lost).  ``messages``/``topics``/``start_s``/``end_s`` are filled when the file says them
+JSON), ``"channel"`` (messages of a channel whose Channel record was lost).
+    ``messages``/``topics``/``start_s``/``end_s`` are filled when the file says them
     (chunk header, message indexes); ``None`` means unknown, not zero.
     """
 

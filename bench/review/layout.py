@@ -80,14 +80,15 @@ def layout_for(log) -> dict:
                 if ch.metadata.get("block", "").startswith("ref") for f in log.signals_of(t)
                 if _unit(log, f"{t}:{f}") == _unit(log, resp)]
         unit = _unit(log, resp)
-        add_plot(f"step{i}", f"{resp.rpartition(':')[2]}: reference vs response" + (f" [{unit}]" if unit else ""),
-                 refs[:1] + [(resp, resp)])
+        title = f"{resp.rpartition(':')[2]}: reference vs response" + (f" [{unit}]" if unit else "")
+        add_plot(f"step{i}", title, refs[:1] + [(resp, resp)])
     eff = effort_addresses(log)
     by_unit: dict[str, list[str]] = {}
     for a in eff:
         by_unit.setdefault(_unit(log, a), []).append(a)
     for j, (unit, addrs) in enumerate(by_unit.items()):
-        add_plot(f"effort{j}", "controller commands" + (f" [{unit}]" if unit else ""), [(a, a) for a in addrs])
+        add_plot(f"effort{j}", "controller commands" + (f" [{unit}]" if unit else ""),
+                 [(a, a) for a in addrs])
     if kind == "flight":
         have = set(log.signals_of(VEHICLE_TOPIC))
         v = VEHICLE_TOPIC
@@ -102,7 +103,8 @@ def layout_for(log) -> dict:
     if kind == "hil":
         if "/hil/timing/period" in log.channels:
             add_plot("lateness", "loop period: lateness and execution time [us]",
-                     [("/hil/timing/period:lateness_us", "lateness"), ("/hil/timing/period:exec_us", "execution")])
+                     [("/hil/timing/period:lateness_us", "lateness"),
+                      ("/hil/timing/period:exec_us", "execution")])
     if not plots:  # nothing recognised: the first numeric signals, one plot per unit
         by: dict[str, list[str]] = {}
         for t in sorted(log.channels):
@@ -132,16 +134,12 @@ def layout_for(log) -> dict:
     if fx.LOG_TOPIC in log.channels:
         panels["RosOut!events"] = {"searchTerms": [], "minLogLevel": 1, "topicToRender": fx.LOG_TOPIC}
         side.append("RosOut!events")
-    if METRICS_TOPIC in log.channels:
-        panels["RawMessages!metrics"] = {"topicPath": METRICS_TOPIC, "diffTopicPath": "", "diffMethod": "custom",
-                                         "diffEnabled": False, "showFullMessageForDiff": False,
-                                         "expansion": "all"}
-        side.append("RawMessages!metrics")
-    if "/hil/timing" in log.channels:
-        panels["RawMessages!timing"] = {"topicPath": "/hil/timing", "diffTopicPath": "", "diffMethod": "custom",
-                                        "diffEnabled": False, "showFullMessageForDiff": False,
-                                        "expansion": "all"}
-        side.append("RawMessages!timing")
+    for key, topic in (("metrics", METRICS_TOPIC), ("timing", "/hil/timing")):
+        if topic in log.channels:
+            panels[f"RawMessages!{key}"] = {"topicPath": topic, "diffTopicPath": "", "diffMethod": "custom",
+                                            "diffEnabled": False, "showFullMessageForDiff": False,
+                                            "expansion": "all"}
+            side.append(f"RawMessages!{key}")
     mosaic = _split(plots) if not side else {"first": _split(plots), "second": _split(side),
                                              "direction": "row", "splitPercentage": 62}
     return {"configById": panels, "globalVariables": {}, "userNodes": {}, "linkedGlobalVariables": [],

@@ -382,6 +382,7 @@ def _truncation_note(fig, log) -> None:
         return
     info = log.info()
     tr = info.truncation or {}
-    fig.text(0.01, 0.995, f"{tr.get('state', 'truncated').upper()} log: reviewed up to t = "
-             f"{info.end_s if info.end_s is not None else 0:.3f} s ({tr.get('summary') or tr.get('reason', '')})"[:160],
-             color="tab:red", fontsize=8, va="top")
+    end = info.end_s if info.end_s is not None else 0.0
+    why = tr.get("summary") or tr.get("reason", "")
+    fig.text(0.01, 0.995, f"{tr.get('state', 'truncated').upper()} log: reviewed up to t = {end:.3f} s "
+             f"({why})"[:160], color="tab:red", fontsize=8, va="top")

@@ -18,12 +18,15 @@ from pathlib import Path
 from bench.errors import DataError
 
 _CSS = """
-body{font:14px/1.45 system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;max-width:70em;color:#222}
+body{font:14px/1.45 system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;max-width:70em;
+color:#222}
 h1{font-size:1.5em;margin-bottom:.2em} h2{font-size:1.15em;margin-top:1.6em;border-bottom:1px solid #ddd}
 table{border-collapse:collapse;margin:.5em 0} td,th{border:1px solid #ccc;padding:.25em .6em;text-align:left}
 th{background:#f4f4f4} td.num{text-align:right;font-variant-numeric:tabular-nums}
-.pass{color:#11751e;font-weight:600} .fail{color:#b00020;font-weight:600} .warn{background:#fff4d6;padding:.6em;border:1px solid #e8c15a}
-.badge{display:inline-block;padding:.1em .6em;border-radius:.3em;color:#fff} .badge.pass{background:#11751e} .badge.fail{background:#b00020}
+.pass{color:#11751e;font-weight:600} .fail{color:#b00020;font-weight:600}
+.warn{background:#fff4d6;padding:.6em;border:1px solid #e8c15a}
+.badge{display:inline-block;padding:.1em .6em;border-radius:.3em;color:#fff} .badge.pass{background:#11751e}
+.badge.fail{background:#b00020}
 pre{background:#f7f7f7;padding:.6em;overflow:auto;max-height:30em} img{max-width:100%}
 """
 
@@ -71,7 +74,8 @@ def build_report(log, *, figure_png: bytes | None = None) -> str:
     bench_md = meta.get("bench", {})
     case = m.get("case") or bench_md.get("case") or log.path.stem
     verdict = m.get("verdict")
-    parts = [f"<!doctype html><html lang=en><head><meta charset=utf-8><title>{_e(case)} — bench report</title>",
+    parts = [f"<!doctype html><html lang=en><head><meta charset=utf-8>"
+             f"<title>{_e(case)} — bench report</title>",
              f"<style>{_CSS}</style></head><body>"]
     badge = f' <span class="badge {_e(verdict)}">{_e(verdict).upper()}</span>' if verdict else ""
     parts.append(f"<h1>{_e(case)}{badge}</h1>")
@@ -111,7 +115,8 @@ def build_report(log, *, figure_png: bytes | None = None) -> str:
             parts.append(f"<p>Metric definition version {_e(events[0]['version'])}.</p>")
     if figure_png:
         b64 = base64.b64encode(figure_png).decode("ascii")
-        parts.append(f'<h2>Plots</h2><img alt="step responses, effort and events" src="data:image/png;base64,{b64}">')
+        parts.append(f'<h2>Plots</h2><img alt="step responses, effort and events" '
+                     f'src="data:image/png;base64,{b64}">')
     run = meta.get("run", {})
     parts.append("<h2>Timing</h2>")
     timing = [["simulated time [s]", run.get("stop_time_s", info.duration_s)],
@@ -172,7 +177,8 @@ def build_report(log, *, figure_png: bytes | None = None) -> str:
             except UnicodeDecodeError:
                 parts.append(f"<p>{_e(name)} ({len(data)} bytes, binary)</p>")
                 continue
-            parts.append(f"<details><summary>{_e(name)} ({len(data)} bytes)</summary><pre>{_e(text)}</pre></details>")
+            parts.append(f"<details><summary>{_e(name)} ({len(data)} bytes)</summary>"
+                         f"<pre>{_e(text)}</pre></details>")
     parts.append("</body></html>\n")
     return "\n".join(parts)
 

@@ -198,7 +198,8 @@ def write_ros2_bag(folder: Path, orientations) -> Path:
         status = w.add_connection("/status", String.__msgtype__, typestore=ts)
         for k, (qw, qx, qy, qz) in enumerate(orientations):
             stamp = 1_700_000_000_000_000_000 + k * 10_000_000
-            msg = Imu(header=Header(stamp=Time(sec=stamp // 10**9, nanosec=stamp % 10**9), frame_id="base_link"),
+            head = Header(stamp=Time(sec=stamp // 10**9, nanosec=stamp % 10**9), frame_id="base_link")
+            msg = Imu(header=head,
                       orientation=Quat(x=qx, y=qy, z=qz, w=qw),
                       orientation_covariance=np.arange(9, dtype=np.float64) * 0.01,
                       angular_velocity=Vec(x=0.1 * k, y=-0.2, z=0.3),

@@ -83,7 +83,8 @@ def test_ulog_every_topic_and_field_round_trips(ulog_file, tmp_path, capsys):
     assert {k: json.loads(v) for k, v in md["parameters"].items()} == \
         {"MC_ROLLRATE_P": pytest.approx(0.15), "SYS_AUTOSTART": 4001}
     assert md["ulog_info"]["ver_hw"] == "SITL"
-    assert md["log_messages"]["list"] == [{"t_s": 0.5, "level": "warning", "text": "Low battery warning test"}]
+    assert md["log_messages"]["list"] == [{"t_s": 0.5, "level": "warning",
+                                           "text": "Low battery warning test"}]
     assert md["dropouts"]["list"] == [{"t_s": pytest.approx(0.5005), "duration_s": 0.03}]
     # a signal name with a nested path is accepted where signals are named
     t, rpm = log.series("/px4/esc_status:esc[1].esc_rpm")
@@ -93,7 +94,8 @@ def test_ulog_every_topic_and_field_round_trips(ulog_file, tmp_path, capsys):
 def test_px4_mapping_gives_the_vehicle_record(ulog_file, tmp_path):
     out = tmp_path / "flight.mcap"
     r = import_log(ulog_file, out)
-    assert {"phi", "theta", "psi", "p", "tau_x_cmd", "f_t_cmd", "m1_cmd", "battery_v"} <= set(r.vehicle_signals)
+    wanted = {"phi", "theta", "psi", "p", "tau_x_cmd", "f_t_cmd", "m1_cmd", "battery_v"}
+    assert wanted <= set(r.vehicle_signals)
     sig = load_signals(out, None)  # no names: the whole vehicle record, by bare names
     t, phi = sig["phi"]
     tt, ph, th, ps = flight()
@@ -183,7 +185,8 @@ def test_dataflash_every_message_round_trips_with_units(tmp_path):
     for topic, rows in seen.items():
         got = [msg for _, msg in _messages(out, topic)]
         assert got == rows, topic
-    assert log.units_of("/ardupilot/IMU/0")["GyrX"] == "rad/s" and log.units_of("/ardupilot/ATT")["Roll"] == "deg"
+    assert log.units_of("/ardupilot/IMU/0")["GyrX"] == "rad/s"
+    assert log.units_of("/ardupilot/ATT")["Roll"] == "deg"
     assert json.loads(log.metadata["parameters"]["ATC_RAT_RLL_P"]) == pytest.approx(0.135)
     assert log.metadata["log_messages"]["list"][0]["text"] == "Mission: 1 WP"
     # the ArduPilot mapping: degrees to rad, PWM to [0, 1], instance 0 of the IMU
@@ -234,7 +237,8 @@ def test_ros2_bag_every_field_and_an_enu_mapping(tmp_path):
         + "".join(f"  {n}:\n    unit: rad\n    from:\n      - {{topic: imu/data, quaternion: "
                   f"[orientation.w, orientation.x, orientation.y, orientation.z], angle: {a}, "
                   f"frame: enu_flu}}\n" for n, a in (("phi", "roll"), ("theta", "pitch"), ("psi", "yaw")))
-        + "  q:\n    unit: rad/s\n    from:\n      - {topic: imu/data, field: angular_velocity.y, scale: -1.0}\n")
+        + "  q:\n    unit: rad/s\n    from:\n"
+        + "      - {topic: imu/data, field: angular_velocity.y, scale: -1.0}\n")
     out = tmp_path / "bag.mcap"
     import_log(bag, out, mapping=str(mapping))
     with AnyReader([bag]) as reader:
@@ -245,7 +249,8 @@ def test_ros2_bag_every_field_and_an_enu_mapping(tmp_path):
     m = got[7][1]
     assert m["orientation_covariance"] == pytest.approx((np.arange(9) * 0.01).tolist())
     assert m["header"]["frame_id"] == "base_link" and m["angular_velocity"]["x"] == pytest.approx(0.7)
-    assert [x["data"] for _, x in _messages(out, "/ros2/status")] == ["step 0", "step 50", "step 100", "step 150"]
+    status = [x["data"] for _, x in _messages(out, "/ros2/status")]
+    assert status == ["step 0", "step 50", "step 100", "step 150"]
     sig = load_signals(out, ["phi", "theta", "psi", "q"])
     assert np.allclose(sig.values("phi"), ph) and np.allclose(sig.values("theta"), th)
     assert np.allclose(sig.values("psi"), ps) and np.allclose(sig.values("q"), 0.2)

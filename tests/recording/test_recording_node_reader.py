@@ -117,7 +117,8 @@ def test_node_reader_reads_a_log_recovered_from_a_damaged_chunk(node_reader, loo
     r = recover(bad, tmp_path / "fixed.mcap")
     js = node_reader(tmp_path / "fixed.mcap")
     assert r.state == "damaged" and r.losses["lost_chunks"] == 1
-    assert sum(js["counts"].values()) == r.messages == Log(loop_log).info().messages - r.losses["lost_messages"]
+    kept = Log(loop_log).info().messages - r.losses["lost_messages"]
+    assert sum(js["counts"].values()) == r.messages == kept
     assert js["stream"]["done"] is True and js["counts"]["/bench/metrics"] == 1
 
 

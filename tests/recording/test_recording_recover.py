@@ -81,7 +81,8 @@ def test_a_flipped_bit_loses_only_its_chunk(case_log, reference, tmp_path, capsy
         data[pos] ^= 0x10
     bad, r = _damage(case_log, tmp_path, flip)
     assert _library_messages(tmp_path / "fixed.mcap") == _expected(reference, {which})
-    assert r.state == "damaged" and r.messages == sum(len(x["messages"]) for x in reference) - len(c["messages"])
+    total = sum(len(x["messages"]) for x in reference)
+    assert r.state == "damaged" and r.messages == total - len(c["messages"])
     (loss,) = r.losses["lost"]
     assert loss["kind"] == "chunk" and loss["offset"] == c["start"] 
     assert any(w in loss["reason"].lower() for w in ("crc", "decompress"))

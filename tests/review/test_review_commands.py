@@ -136,7 +136,8 @@ def test_compare_reports_nrmse_and_writes_overlay(tmp_path, capsys):
     rows = {r["signal"]: r for r in json.loads(stdout)["signals"]}
     assert set(rows) >= {"/plant/attitude:phi", "/plant/rates:p", "/controller/roll:tau_x"}
     assert all(r["max_abs_diff"] == 0 for r in rows.values())
-    code, stdout, err = _cli(["log", "compare", a, c, "-o", out, "--json", "--signal", "/plant/attitude:theta",
+    code, stdout, err = _cli(["log", "compare", a, c, "-o", out, "--json",
+                              "--signal", "/plant/attitude:theta",
                               "--signal", "/plant/attitude:phi"], capsys)
     rows = {r["signal"]: r for r in json.loads(stdout)["signals"]}
     # theta is pure sensor noise of another seed: residual about sqrt(2) sigma over a 6-sigma range

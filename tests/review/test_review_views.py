@@ -80,8 +80,8 @@ def test_compare_puts_differences_first_and_says_what_it_left_out(tmp_path, caps
     doc = json.loads(out)
     assert len(doc["shown"]) == 2 and doc["shown"] == [r["signal"] for r in doc["signals"][:2]]
     assert set(doc["left_out"]) == {r["signal"] for r in doc["signals"][2:]}
-    code, out, err = _cli(["log", "compare", a, c, "--signals", "/plant/attitude:phi,/plant/rates:p", "--json"],
-                          capsys)
+    code, out, err = _cli(["log", "compare", a, c, "--signals", "/plant/attitude:phi,/plant/rates:p",
+                           "--json"], capsys)
     assert {r["signal"] for r in json.loads(out)["signals"]} == {"/plant/attitude:phi", "/plant/rates:p"}
     code, out, err = _cli(["log", "compare", a, c], capsys)
     assert code == 2 and "give -o FIGURE, --json, or both" in err
@@ -116,7 +116,8 @@ def test_spectra_amplitude_of_a_known_sinusoid(tmp_path):
 
     fs, f0, amp = 250.0, 12.0, 0.3
     t = np.arange(0, 20, 1 / fs)
-    f, a = amplitude_spectrum(amp * np.sin(2 * np.pi * f0 * t) + 0.01 * np.random.default_rng(1).standard_normal(t.size), fs)
+    noise = 0.01 * np.random.default_rng(1).standard_normal(t.size)
+    f, a = amplitude_spectrum(amp * np.sin(2 * np.pi * f0 * t) + noise, fs)
     k = int(np.argmax(a))
     assert abs(f[k] - f0) <= 0.5 and a[k] == pytest.approx(amp, rel=0.1)
 
@@ -151,7 +152,8 @@ def test_layout_paths_exist_in_the_log(which, kind, request, tmp_path, capsys):
     log = Log(path)
     assert doc["bench"]["kind"] == kind and "3D!vehicle" in doc["configById"]
     for p in layout_paths(doc):
-        topic = next(t for t in sorted(log.channels, key=len, reverse=True) if p == t or p.startswith(t + "."))
+        topic = next(t for t in sorted(log.channels, key=len, reverse=True)
+                     if p == t or p.startswith(t + "."))
         field = p[len(topic) + 1:]
         assert not field or field in log.signals_of(topic), p
     assert doc["configById"]["3D!vehicle"]["followTf"] == "base_link"
@@ -196,9 +198,9 @@ KILLED = textwrap.dedent("""
 
 def test_a_killed_run_still_reviews_and_says_it_is_truncated(tmp_path, capsys):
     log_path = tmp_path / "killed.mcap"
-    child = subprocess.run([sys.executable, "-c", KILLED.format(case=str(ROOT / "testcases" / "roll_lqg.yaml"),
-                                                                name=log_path.name, folder=str(tmp_path))],
-                           capture_output=True, text=True, timeout=300)
+    script = KILLED.format(case=str(ROOT / "testcases" / "roll_lqg.yaml"), name=log_path.name,
+                           folder=str(tmp_path))
+    child = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert child.returncode == -signal.SIGKILL
     log = Log(log_path)
     kinds = [e["kind"] for e in log.events()]

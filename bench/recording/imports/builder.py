@@ -206,8 +206,8 @@ class ImportBuilder:
             if not payloads:
                 continue
             sample = orjson.loads(payloads[0])
-            sid = w.add_schema(f"{self.prefix.strip('/')}.{st.name}" if st is not vehicle else "bench.vehicle",
-                               SCHEMA_ENCODING, dumps_schema(inferred_schema(st.topic, sample)))
+            name = f"{self.prefix.strip('/')}.{st.name}" if st is not vehicle else "bench.vehicle"
+            sid = w.add_schema(name, SCHEMA_ENCODING, dumps_schema(inferred_schema(st.topic, sample)))
             md = {"source_name": st.name, "instance": str(st.instance), **st.metadata}
             if st.units:
                 md["units"] = orjson.dumps(st.units).decode()
