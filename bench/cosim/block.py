@@ -26,8 +26,9 @@ may also settle :attr:`feedthrough` (a zero delay is feedthrough, a positive one
 
 ``u`` and ``y`` are float64 arrays owned by the master once the system is built (``y`` is a
 view into the master's signal buffer, or, for a block without feedthrough and ``period_ticks``
-> 1, a private array the master publishes when the block is next due): write ``y`` in place (``self.y[0] = ...``), never rebind
-either during a run, never write ``u``, and allocate nothing per step.  ``bind`` may still
+> 1, a private array the master publishes when the block is next due): write ``y`` in place
+(``self.y[0] = ...``), never rebind either during a run, never write ``u``, and allocate nothing
+per step.  ``bind`` may still
 replace ``u`` (the master reads ``block.u`` after validation).  A block that sets
 :attr:`input_views` lets the master make ``u`` a view into the signal buffer.  Unconnected
 inputs hold their port default from the first output pass on (they are not copied every tick).

@@ -36,7 +36,6 @@ from bench.cosim.block import Block, StopSimulation
 from bench.cosim.system import System
 from bench.errors import BenchError, NonFiniteError, SimulationError
 
-
 #: longest hyperperiod [ticks] tabulated in advance (beyond it, due blocks are found per tick)
 _MAX_SCHEDULE = 100_000
 #: up to this many driven inputs are copied one by one (cheaper than ndarray.take below ~5)

@@ -2,14 +2,13 @@
 
 import numpy as np
 import pytest
+from blocks_support import run
 
 from bench.blocks.delay import Delay
 from bench.blocks.math import Gain, Sum
 from bench.blocks.sources import Ramp, Sine, Step
 from bench.cosim.system import System
 from bench.errors import ValidationErrors
-
-from blocks_support import run
 
 
 def test_60_ms_delay_is_exactly_60_ticks():

@@ -5,13 +5,12 @@ import math
 import control
 import numpy as np
 import pytest
+from blocks_support import run
 
 from bench.blocks.lti import LTI
 from bench.blocks.sources import Sine, Step
 from bench.cosim.system import System
 from bench.errors import ConfigError, ValidationErrors
-
-from blocks_support import run
 
 
 def test_first_order_lag_matches_the_exponential_exactly():

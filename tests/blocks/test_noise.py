@@ -2,14 +2,13 @@
 
 import numpy as np
 import pytest
+from blocks_support import run
 
 from bench.blocks.noise import Noise
 from bench.blocks.sources import Constant
 from bench.cosim.master import Master
 from bench.cosim.system import System
 from bench.errors import ConfigError
-
-from blocks_support import run
 
 
 def test_variance_is_a_variance_and_adds_to_the_input():

@@ -2,12 +2,11 @@
 
 import numpy as np
 import pytest
+from blocks_support import run
 
 from bench.blocks.nonlinear import RateLimiter, Saturation
 from bench.blocks.sources import Sine, Step
 from bench.errors import ConfigError
-
-from blocks_support import run
 
 
 def test_saturation_clamps_and_flags():

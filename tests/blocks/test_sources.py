@@ -6,8 +6,18 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from bench.blocks.sources import (PRBS, Chirp, Constant, Ramp, Sine, SquareChirp, Step, Table,
-                                  chirp, square_chirp)
+from bench.blocks.sources import (
+    PRBS,
+    Chirp,
+    Constant,
+    Ramp,
+    Sine,
+    SquareChirp,
+    Step,
+    Table,
+    chirp,
+    square_chirp,
+)
 from bench.cosim.master import Master
 from bench.cosim.system import System
 from bench.errors import ConfigError, DataError

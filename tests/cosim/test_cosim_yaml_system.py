@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from bench.blocks.trust import Trust, trusting
-
 from bench.cosim.master import Master
 from bench.cosim.yaml_system import SystemFile, load_system, system_from_dict
 from bench.errors import ConfigError, ValidationErrors

@@ -15,7 +15,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-from bench.plants.quadrotor import OUTPUT_NAMES, QuadrotorBlock, RIGS, INPUT_MODES
+from bench.plants.quadrotor import INPUT_MODES, OUTPUT_NAMES, RIGS, QuadrotorBlock
 
 H = 1e-3
 RTOL = 1e-6

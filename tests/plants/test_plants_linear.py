@@ -6,12 +6,12 @@ import control
 import numpy as np
 import pytest
 
-from bench.cosim.registry import make_block
 from bench.cosim.block import Block, Port
 from bench.cosim.master import simulate
+from bench.cosim.registry import make_block
 from bench.cosim.system import System
 from bench.errors import ConfigError, ValidationErrors
-from bench.plants.linear import (PAPER_GAINS, LinearAxisBlock, axis_discrete, axis_ss, axis_tf)
+from bench.plants.linear import PAPER_GAINS, LinearAxisBlock, axis_discrete, axis_ss, axis_tf
 from bench.plants.quadrotor import QuadrotorBlock
 from bench.vehicle import load_vehicle
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from plants_support import FMUPlant, PyPlant
 
-from bench.cosim.registry import make_block
 from bench.cosim.block import Block, Port
 from bench.cosim.master import simulate
+from bench.cosim.registry import make_block
 from bench.cosim.system import System
 from bench.errors import ConfigError
 from bench.plants.quadrotor import OUTPUT_GROUPS, OUTPUT_NAMES, QuadrotorBlock
