@@ -262,6 +262,17 @@ def describe(value: Any) -> str:
 
 
 # -- ranges -----------------------------------------------------------------------------------
+def as_float(name: str, value, *, expected: str = "a number") -> float:
+    """``value`` as a float (a bool is not a number), else :class:`ConfigError`
+    ``"name: expected <expected>, got <value>"``; NaN and infinities pass (the caller bounds them)."""
+    if isinstance(value, bool):
+        raise ConfigError(f"{name}: expected {expected}, got {describe(value)}")
+    try:
+        return float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ConfigError(f"{name}: expected {expected}, got {describe(value)}") from None
+
+
 def _range_text(low, high, unit: str, low_open: bool, high_open: bool) -> str:
     lo = "" if low is None else f"{'>' if low_open else '>='} {low:g}"
     hi = "" if high is None else f"{'<' if high_open else '<='} {high:g}"
@@ -288,12 +299,7 @@ def in_range(name: str, value, low: float | None = None, high: float | None = No
         Unit written after the bounds.
     """
     expected = _range_text(low, high, unit, low_open, high_open)
-    if isinstance(value, bool):
-        raise ConfigError(f"{name}: expected {expected}, got {describe(value)}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise ConfigError(f"{name}: expected {expected}, got {describe(value)}") from None
+    v = as_float(name, value, expected=expected)
     if not math.isfinite(v) or (low is not None and (v <= low if low_open else v < low)) \
             or (high is not None and (v >= high if high_open else v > high)):
         raise ConfigError(f"{name}: expected {expected}, got {describe(value)}")

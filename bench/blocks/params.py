@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from bench.errors import ConfigError
-from bench.yamlio import describe
+from bench.yamlio import as_float, describe
 
 
 def number(name: str, value, *, positive: bool = False, nonneg: bool = False,
@@ -18,12 +18,7 @@ def number(name: str, value, *, positive: bool = False, nonneg: bool = False,
 
     ``high``: the largest value accepted (a documented physical range, e.g. 3600 s for a delay).
     """
-    if isinstance(value, bool):
-        raise ConfigError(f"{name}: expected a number, got {describe(value)}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise ConfigError(f"{name}: expected a number, got {describe(value)}") from None
+    v = as_float(name, value)
     if math.isnan(v) or (math.isinf(v) and not allow_inf):
         raise ConfigError(f"{name}: expected a finite number, got {describe(value)}")
     if positive and not v > 0:

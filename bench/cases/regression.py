@@ -121,19 +121,19 @@ def keyword_filter(expr: str):
         word = take().lower()
         return lambda name: word in name
 
-    def conjunction():
-        terms = [primary()]
-        while peek() == "and":
+    def joined(term, word, combine):
+        """``term (word term)*``: ``combine`` (all / any) of the terms' verdicts."""
+        terms = [term()]
+        while peek() == word:
             take()
-            terms.append(primary())
-        return lambda name: all(t(name) for t in terms)
+            terms.append(term())
+        return lambda name: combine(t(name) for t in terms)
+
+    def conjunction():
+        return joined(primary, "and", all)
 
     def disjunction():
-        terms = [conjunction()]
-        while peek() == "or":
-            take()
-            terms.append(conjunction())
-        return lambda name: any(t(name) for t in terms)
+        return joined(conjunction, "or", any)
 
     pred = disjunction()
     if peek() is not None:

@@ -31,13 +31,10 @@ import numpy as np
 
 from bench.errors import DataError
 from bench.sysid.fit import (
-    as_series,
     fit_percent,
     free_response_basis,
     lag_response,
-    require_varying,
-    same_length,
-    uniform_step,
+    response_record,
 )
 from bench.sysid.motor import cutoff_grid
 
@@ -98,13 +95,7 @@ def estimate_delay(t, u, y, *, integrators: int = 0, max_delay_s: float = 0.5,
     """
     from scipy.optimize import minimize
 
-    t = as_series(t, "time", min_points=20, source=source)
-    u = as_series(u, "input", min_points=20, source=source)
-    y = as_series(y, "output", min_points=20, source=source)
-    same_length(("time", t), ("input", u), ("output", y), source=source)
-    require_varying(u, "input", source=source)
-    require_varying(y, "output", source=source)
-    h = uniform_step(t, source=source)
+    t, u, y, h = response_record(t, u, y, source=source)
     if integrators not in (0, 1, 2):
         raise DataError(f"integrators: expected 0, 1 or 2, got {integrators!r}")
     if not 0 < max_delay_s < t[-1] - t[0]:

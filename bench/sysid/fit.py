@@ -1,6 +1,6 @@
 """Shared pieces of every identification: input checks, goodness of fit, LTI simulation.
 
-Goodness of fit (issue 8):
+Goodness of fit:
 
 * ``r2`` — coefficient of determination, 1 − SS_res / SS_tot (SS_tot about the mean).
 * ``fit_percent`` — 100 · (1 − ‖y − ŷ‖ / ‖y − ȳ‖), the NRMSE fit MATLAB ``compare`` prints. The
@@ -48,6 +48,26 @@ def same_length(*pairs: tuple[str, np.ndarray], source: str = "") -> None:
         where = f"{source}: " if source else ""
         raise DataError(f"{where}expected series of equal length, got "
                         + ", ".join(f"{k}={v}" for k, v in n.items()))
+
+
+def response_record(t, u, y, *, source: str = "") -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Check a command/response record: ``(t, u, y, h)`` with ``h`` its sample period [s].
+
+    ``t`` [s], ``u`` and ``y`` (any units) must be finite 1-D series of at least 20 equal-length
+    samples, uniformly sampled, with a command and a response that vary.
+
+    Raises
+    ------
+    DataError
+        The first of those checks that fails, naming the series.
+    """
+    t = as_series(t, "time", min_points=20, source=source)
+    u = as_series(u, "input", min_points=20, source=source)
+    y = as_series(y, "output", min_points=20, source=source)
+    same_length(("time", t), ("input", u), ("output", y), source=source)
+    require_varying(u, "input", source=source)
+    require_varying(y, "output", source=source)
+    return t, u, y, uniform_step(t, source=source)
 
 
 def r2_score(y: np.ndarray, yhat: np.ndarray) -> float:

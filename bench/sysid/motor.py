@@ -22,14 +22,11 @@ import numpy as np
 
 from bench.errors import DataError
 from bench.sysid.fit import (
-    as_series,
     fit_percent,
     free_response_basis,
     lag_response,
     r2_score,
-    require_varying,
-    same_length,
-    uniform_step,
+    response_record,
 )
 
 
@@ -65,16 +62,6 @@ class Comparison:
     simulated: np.ndarray
 
 
-def _record(t, u, y, source):
-    t = as_series(t, "time", min_points=20, source=source)
-    u = as_series(u, "input", min_points=20, source=source)
-    y = as_series(y, "output", min_points=20, source=source)
-    same_length(("time", t), ("input", u), ("output", y), source=source)
-    require_varying(u, "input", source=source)
-    require_varying(y, "output", source=source)
-    return t, u, y, uniform_step(t, source=source)
-
-
 def _linear(u, t, h, w, y, integrators=0):
     """Best gain and nuisance terms for a fixed ω: the model is linear in them."""
     A = np.column_stack([lag_response(u, h, w, integrators=integrators),
@@ -107,7 +94,7 @@ def fit_motor(t, u, y, *, source: str = "") -> MotorFit:
     """
     from scipy.optimize import least_squares
 
-    t, u, y, h = _record(t, u, y, source)
+    t, u, y, h = response_record(t, u, y, source=source)
     # variable projection on a grid of ω gives a start that does not depend on a guess
     costs = [np.sum((y - _linear(u, t, h, w, y)[1]) ** 2) for w in cutoff_grid(h)]
     w0 = float(cutoff_grid(h)[int(np.argmin(costs))])
@@ -132,7 +119,7 @@ def compare(fit: MotorFit, t, u, y, *, source: str = "") -> Comparison:
 
     Only the offset and the initial state are re-estimated; b and ω_m are the identified ones.
     """
-    t, u, y, h = _record(t, u, y, source)
+    t, u, y, h = response_record(t, u, y, source=source)
     w = fit.cutoff_rad_s
     free = free_response_basis(t, w)
     forced = fit.gain * lag_response(u, h, w)

@@ -80,3 +80,11 @@ def delayed_step(t, *, t_step, u0, du, gain, cutoff, delay, sigma, rng):
     s = np.clip(t - t_step - delay, 0.0, None)
     y = gain * u0 + gain * du * (1 - np.exp(-cutoff * s))
     return u, y + rng.normal(0.0, sigma, t.shape)
+
+
+def write_csv(path, **cols) -> str:
+    """Write the columns ``cols`` (name -> samples) as a CSV with one header row; its path."""
+    names = list(cols)
+    np.savetxt(path, np.column_stack([cols[n] for n in names]), delimiter=",",
+               header=",".join(names), comments="", fmt="%.10g")
+    return str(path)

@@ -4,17 +4,10 @@ import json
 
 import numpy as np
 import pytest
-from sysid_records import PAPER, chirp, delayed_step, lag_record, pendulum_periods, stand_points
+from sysid_records import PAPER, chirp, delayed_step, lag_record, pendulum_periods, stand_points, write_csv
 
 from bench.cli import main
 from bench.vehicle import load_vehicle
-
-
-def _csv(path, **cols):
-    names = list(cols)
-    np.savetxt(path, np.column_stack([cols[n] for n in names]), delimiter=",",
-               header=",".join(names), comments="", fmt="%.10g")
-    return str(path)
 
 
 def _run(capsys, *argv):
@@ -25,7 +18,7 @@ def _run(capsys, *argv):
 
 def test_pendulum_json_and_params_file(tmp_path, capsys):
     L = np.arange(1, 9) * 0.025
-    data = _csv(tmp_path / "pend.csv", length=L,
+    data = write_csv(tmp_path / "pend.csv", length=L,
                 period=pendulum_periods(PAPER, L, 0.001, np.random.default_rng(0)))
     out_yaml = tmp_path / "params.yaml"
     code, out, err = _run(capsys, "identify", "pendulum", "--data", data, "--json",
@@ -46,7 +39,7 @@ def test_pendulum_json_and_params_file(tmp_path, capsys):
 def test_bifilar_needs_spacing_and_uses_base_mass(tmp_path, capsys):
     L = np.linspace(0.3, 1.0, 6)
     T = 2 * np.pi * np.sqrt(0.05 * (L + 0.02) / (2.0 * 9.81 * 0.2 ** 2))
-    data = _csv(tmp_path / "bif.csv", dh=L, T=T)
+    data = write_csv(tmp_path / "bif.csv", dh=L, T=T)
     base = tmp_path / "base.yaml"
     base.write_text("mass_kg: 2.0\n")
     code, out, err = _run(capsys, "identify", "bifilar", "--data", data, "--length", "dh",
@@ -67,7 +60,7 @@ def test_bifilar_needs_spacing_and_uses_base_mass(tmp_path, capsys):
 def test_thrust_and_drag_json(tmp_path, capsys):
     c = np.linspace(0.3, 0.9, 13)
     w, f = stand_points(PAPER, c, rng=np.random.default_rng(1))
-    data = _csv(tmp_path / "stand.csv", command=c, speed=w, thrust=f, torque=f * 0.0147)
+    data = write_csv(tmp_path / "stand.csv", command=c, speed=w, thrust=f, torque=f * 0.0147)
     code, out, err = _run(capsys, "identify", "thrust", "--data", data, "--json",
                           "-o", str(tmp_path / "t.yaml"), "--plot", str(tmp_path / "t.png"))
     assert code == 0, err
@@ -85,7 +78,7 @@ def test_thrust_and_drag_json(tmp_path, capsys):
 
 def test_period_json(tmp_path, capsys):
     t = np.arange(2000) * 0.01
-    data = _csv(tmp_path / "imu.csv", time=t, roll=0.1 * np.sin(2 * np.pi * t / 0.9))
+    data = write_csv(tmp_path / "imu.csv", time=t, roll=0.1 * np.sin(2 * np.pi * t / 0.9))
     code, out, err = _run(capsys, "identify", "period", "--data", data, "--angle", "roll", "--json")
     assert code == 0, err
     assert json.loads(out)["period_s"] == pytest.approx(0.9, abs=1e-3)
@@ -99,8 +92,8 @@ def test_motor_with_validation_json(tmp_path, capsys):
     uv = chirp(t, 0.49, 0.0725, 10, 20, square=True)
     y = lag_record(u, 1e-3, gain=8.0, cutoff=20.0, y0=4.0, sigma=0.1, rng=rng)
     yv = lag_record(uv, 1e-3, gain=8.0, cutoff=20.0, y0=3.9, sigma=0.1, rng=rng)
-    data = _csv(tmp_path / "chirp.csv", time=t, m_cmd=u, thrust=y)
-    val = _csv(tmp_path / "square.csv", time=t, m_cmd=uv, thrust=yv)
+    data = write_csv(tmp_path / "chirp.csv", time=t, m_cmd=u, thrust=y)
+    val = write_csv(tmp_path / "square.csv", time=t, m_cmd=uv, thrust=yv)
     code, out, err = _run(capsys, "identify", "motor", "--data", data, "--validate", val, "--json",
                           "-o", str(tmp_path / "m.yaml"), "--plot", str(tmp_path / "m.png"))
     assert code == 0, err
@@ -126,7 +119,7 @@ def test_delay_json_and_axis(tmp_path, capsys):
     t = np.arange(3000) * 1e-3
     u, y = delayed_step(t, t_step=1.0, u0=0.5, du=0.1, gain=9.134, cutoff=15.36, delay=0.06,
                         sigma=0.03, rng=np.random.default_rng(3))
-    data = _csv(tmp_path / "step.csv", time=t, cmd=u, thrust=y)
+    data = write_csv(tmp_path / "step.csv", time=t, cmd=u, thrust=y)
     code, _, err = _run(capsys, "identify", "delay", "--data", data, "--input", "cmd", "--output",
                         "thrust", "-o", str(tmp_path / "d.yaml"))
     assert code == 2 and "--axis" in err
@@ -158,7 +151,7 @@ def test_bad_data_is_one_line_exit_2(tmp_path, capsys, rows, args, match):
     assert match in err and err.count("\n") == 1 and "Traceback" not in err
 
 
-def test_excite_csv(tmp_path, capsys):
+def test_excitewrite_csv(tmp_path, capsys):
     out = tmp_path / "exc.csv"
     code, _, err = _run(capsys, "excite", "square-chirp", "--duration", "5", "--rate", "200",
                         "-o", str(out))

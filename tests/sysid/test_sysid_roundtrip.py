@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sysid_records import write_csv
 
 from bench.blocks.delay import Delay
 from bench.blocks.fmu import FMUBlock
@@ -57,13 +58,6 @@ def fly(command_csv, stop_s, vehicle, *, fmu=None, delay_s=0.0):
     return res.time, res["cmd.y"], res["plant.thrust_1"]
 
 
-def _csv(path, **cols):
-    names = list(cols)
-    np.savetxt(path, np.column_stack([cols[n] for n in names]), delimiter=",",
-               header=",".join(names), comments="", fmt="%.10g")
-    return str(path)
-
-
 def _identify(capsys, *argv):
     assert main(["identify", *argv, "--json"]) == 0
     out, err = capsys.readouterr()
@@ -79,7 +73,7 @@ def test_plant_records_identify_and_reproduce(tmp_path, capsys, plant_fmu):
     assert main(["excite", "chirp", "--duration", "20", "-o", str(chirp_csv)]) == 0
     assert main(["excite", "square-chirp", "--duration", "20", "-o", str(square_csv)]) == 0
     t, step_u = np.arange(3001) * STEP, np.where(np.arange(3001) * STEP >= 1.0, 0.6, 0.5)
-    step_csv = _csv(tmp_path / "step_cmd.csv", time=t, m_cmd=step_u)
+    step_csv = write_csv(tmp_path / "step_cmd.csv", time=t, m_cmd=step_u)
     capsys.readouterr()
 
     # "measured" records: the true plant, no delay on the stand for the motor model (Sec. 3.1.4),
@@ -89,7 +83,7 @@ def test_plant_records_identify_and_reproduce(tmp_path, capsys, plant_fmu):
                                    ("step", step_csv, 3.0, TRUE["delay_s"]["altitude"])):
         tt, u, thrust = fly(csv, stop, truth, fmu=plant_fmu, delay_s=delay)
         y = thrust + rng.normal(0.0, SIGMA, thrust.shape)
-        records[name] = (tt, u, y, _csv(tmp_path / f"{name}_rec.csv", time=tt, m_cmd=u, thrust=y))
+        records[name] = (tt, u, y, write_csv(tmp_path / f"{name}_rec.csv", time=tt, m_cmd=u, thrust=y))
 
     p1, p2 = tmp_path / "motor.yaml", tmp_path / "vehicle.yaml"
     motor = _identify(capsys, "motor", "--data", records["chirp"][3], "--validate",
