@@ -1,4 +1,4 @@
-"""The user's folder is the workspace (issue 16) and logs stay inside the log folder (issue 14.3)."""
+"""The user's folder is the workspace, and logs stay inside the log folder."""
 
 from __future__ import annotations
 

@@ -3,7 +3,7 @@
 Each sample gets its own seed, ``base_seed * 1_000_003 + i`` — it draws the sample's parameters and
 seeds the sensor noise — so any sample is re-run alone with ``bench sweep CASE --replay SEED``.
 
-Default dispersions (ours, issue 10): uniform ±20 % on the inertias, b_T and ω_m, and the command
+Default dispersions (ours): uniform ±20 % on the inertias, b_T and ω_m, and the command
 delay uniform on the tick grid in 40–80 ms.  A case's ``dispersions:`` and ``--disperse`` replace
 them per parameter.
 """

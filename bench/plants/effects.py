@@ -1,7 +1,8 @@
 """The effect catalogue: physics a nominal model commonly leaves out.
 
-Each effect has one parameter (the issue's stable names and keys) and an *absent* value at
-which the augmented model equals the nominal one.  Effects act at one of three places:
+Each effect has one parameter and an *absent* value at which the augmented model equals the
+nominal one; names and keys are stable (the diagnosis output schema,
+``docs/schemas/diagnose_output.schema.json``, uses them).  Effects act at one of three places:
 
 * ``input``: on the recorded command before the plant (delay, lag, saturation, rate limit,
   deadzone, bias, gain, backlash, quantization), in the physical order of
@@ -29,7 +30,7 @@ class EffectKind:
     Attributes
     ----------
     name : str
-        Stable effect name (issue 9).
+        Stable effect name (as in the diagnosis output).
     key : str
         Its single parameter key.
     unit : str
@@ -77,7 +78,7 @@ CATALOGUE: dict[str, EffectKind] = {e.name: e for e in (
 
 @dataclass(frozen=True)
 class VehicleEffectKind:
-    """One vehicle-level catalogue entry (issue 15; names and keys of the vehicle contract).
+    """One vehicle-level catalogue entry (names and keys as vehicle cards write them).
 
     Attributes
     ----------

@@ -162,7 +162,7 @@ def test_cell_formats_match_reference_csvs():
     assert format_value(19 * 0.1, "Float64") == "1.9000000000000001"
 
 
-# -- bench fmu as an FMPy alternative (issue 17 item 2) ----------------------------------------
+# -- bench fmu as an FMPy alternative -----------------------------------------------------------
 INPUTS = "time,u\n0,0\n0.2,1\n0.2,-1\n0.5,2\n0.55,2\n0.9,-0.5\n"
 
 

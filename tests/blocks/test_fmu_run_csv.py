@@ -1,6 +1,6 @@
-"""``bench fmu run``'s fast path writes the CSV the per-value path wrote (issue 18 item 2).
+"""``bench fmu run``'s fast path writes the CSV the per-value path wrote.
 
-The "before" writer is kept here as it was: the master runs the FMU block, an observer reads
+The per-value writer is kept here as the reference: the master runs the FMU block, an observer reads
 every output in its own FMI type each tick (one get call per variable) and formats each value
 on its own.  The command's CSV (batches of ticks in one foreign call, rows formatted a block at a
 time in C or in one join) must be the same text, cell for cell, on the bench's FMUs, FMI 2 and 3,
@@ -27,24 +27,24 @@ FMUS = Path(__file__).resolve().parents[2] / "fmus"
 SUFFIX = {2: ".fmu", 3: ".fmi3.fmu"}
 
 
-def before_float(x: float) -> str:
+def per_value_float(x: float) -> str:
     if math.isfinite(x) and x.is_integer() and abs(x) < 1e15:
         return str(int(x))
     return repr(x)
 
 
 class PerValueRows(Observer):
-    """The writer before issue 18: every output read natively, every value formatted alone."""
+    """The per-value writer: every output read natively, every value formatted alone."""
 
     def __init__(self, block, names):
         self.block, self.names, self.rows = block, names, []
 
     def tick(self, k, t, Y):
         values = self.block.read_native(self.names)
-        self.rows.append(",".join([before_float(t)] + [before_float(float(v)) for v in values]))
+        self.rows.append(",".join([per_value_float(t)] + [per_value_float(float(v)) for v in values]))
 
 
-def before(path, start, h, stop) -> str:
+def per_value_csv(path, start, h, stop) -> str:
     block = FMUBlock("fmu", path, start=start)
     names = [v.name for v in block.archive.md.modelVariables if v.causality == "output"]
     rows = PerValueRows(block, names)
@@ -65,7 +65,7 @@ def test_fast_csv_is_the_per_value_csv(tmp_path, monkeypatch, name, start, h, st
     monkeypatch.setattr(FMUBlock, "use_stepper", stepper)
     monkeypatch.setattr(fmu_run, "BLOCK_ROWS", 7)  # many small batches: their seams are covered
     path = ensure_fmu(FMUS / f"{name}{SUFFIX[version]}")
-    expected = before(path, start, h, stop)
+    expected = per_value_csv(path, start, h, stop)
     out = tmp_path / "out.csv"
     summary = run_fmu(path, step_size=h, stop_time=stop, start=start, output=out)
     text = out.read_text()

@@ -1,10 +1,11 @@
-"""Issue 14 item 1: no code runs from a file unless it is trusted.
+"""No code runs from a file unless it is trusted.
 
-Before: ``python_plant``'s ``model: subprocess:Popen`` with ``model_params: {args: [...]}`` ran a
-command from a system file (``bench sim``), from a model card named by a case (even under ``bench
-run --check``), on a Dask worker under ``bench regress --scheduler``, and from ``hil.emulated`` in
-a HIL dry run.  Each test here writes such a file, runs the command as a user would, and checks
-that the command was not run (its marker file does not exist) and the refusal is one line.
+The holes this closes: ``python_plant``'s ``model: subprocess:Popen`` with ``model_params: {args:
+[...]}`` ran a command from a system file (``bench sim``), from a model card named by a case (even
+under ``bench run --check``), on a Dask worker under ``bench regress --scheduler``, and from
+``hil.emulated`` in a HIL dry run.  Each test here writes such a file, runs the command as a user
+would, and checks that the command was not run (its marker file does not exist) and the refusal is
+one line.
 """
 
 import os

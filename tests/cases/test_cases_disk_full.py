@@ -1,10 +1,10 @@
-"""Issue 14 item 6 (result side): a run whose log cannot be written leaves no result beside it.
+"""A run whose log cannot be written leaves no result beside it.
 
-Before: a full disk while recording gave a traceback, exit 1, and the previous run's ``.json``
-next to the truncated MCAP as if it were this run's.  Here the kernel refuses the writes for real:
-``bench run`` runs in a child process whose file-size limit (``RLIMIT_FSIZE``) is far below the
-log's size, with SIGXFSZ ignored, so every write past the limit fails with EFBIG as it would on a
-full disk (ENOSPC takes the same path through the recorder).
+Guards against what a full disk while recording once gave: a traceback, exit 1, and the previous
+run's ``.json`` next to the truncated MCAP as if it were this run's.  Here the kernel refuses the
+writes for real: ``bench run`` runs in a child process whose file-size limit (``RLIMIT_FSIZE``) is
+far below the log's size, with SIGXFSZ ignored, so every write past the limit fails with EFBIG as it
+would on a full disk (ENOSPC takes the same path through the recorder).
 """
 
 import json

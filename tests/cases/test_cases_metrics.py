@@ -47,7 +47,7 @@ def test_not_settled_when_band_violated_at_window_end():
 
 
 def test_diverging_oscillation_that_ends_inside_the_band_is_unsettled():
-    # issue 14: a growing oscillation whose last sample happens to be inside the band was reported
+    # a growing oscillation whose last sample happens to be inside the band was once reported
     # "settled: true, settling_time_s: 5.0" (roll_lqr, pitch_lqr)
     t = np.round(np.arange(0, 6.0001, 0.01), 9)
     y = np.where(t < 1, 0.0, 1.0 + 0.1 * np.exp(t - 1) * np.sin(2 * np.pi * (t - 1)))

@@ -72,7 +72,7 @@ def test_suite_through_real_dask_scheduler(mini_suite, dask_cluster, capsys):
         assert remote[r.case]["verdict"] != "error"
 
 
-# -- issue 14 item 10: selecting, stopping, timing out, and only case files ---------------------
+# -- selecting, stopping, timing out, and only case files -----------------------------------------
 def _ran(capsys) -> list[str]:
     return [line.split()[3] for line in capsys.readouterr().err.splitlines() if line.startswith("[")]
 

@@ -1,8 +1,9 @@
-"""Issue 14 item 8: ``--scheduler`` over TLS with certificates, and malformed addresses refused.
+"""``--scheduler`` over TLS with certificates, and malformed addresses refused.
 
-Before: no TLS (``tls://`` failed with "TLS expects a ssl_context"), bad addresses gave ValueError
-tracebacks (exit 1), and ``--scheduler ""`` quietly ran locally.  The TLS tests start a real Dask
-scheduler and worker that require certificates the test generates with the ``openssl`` CLI.
+What it guards against: no TLS (``tls://`` once failed with "TLS expects a ssl_context"), bad
+addresses gave ValueError tracebacks (exit 1), and ``--scheduler ""`` quietly ran locally.  The TLS
+tests start a real Dask scheduler and worker that require certificates the test generates with the
+``openssl`` CLI.
 """
 
 import shutil

@@ -56,7 +56,7 @@ def test_same_seed_same_samples_and_failing_dispersion_in_worst(mini_suite):
 
 
 def test_sweep_exit_code_follows_the_pass_probability(mini_suite, capsys):
-    """Issue 14: ``bench sweep`` and ``--replay`` always exited 0."""
+    """``bench sweep`` and ``--replay`` exit 1 when samples fail (they once always exited 0)."""
     case = str(mini_suite / "roll_lqg.yaml")
     bad = ["--disperse", "delay_s=uniform:0.15:0.2"]  # destabilises every sample
     code = main(["sweep", case, "--samples", "3", *bad, "--json"])

@@ -1,6 +1,6 @@
-"""Issue 14 item 7: FMU extraction is bounded, and a killed run's folders are reaped safely.
+"""FMU extraction is bounded, and a killed run's folders are reaped safely.
 
-Reproduces both findings: a 3 MB FMU that unpacks to 3 GiB (now refused before anything is
+Reproduces both failures: a 3 MB FMU that unpacks to 3 GiB (now refused before anything is
 written), and a SIGKILLed run leaving its ``bench-fmu-*`` folder behind (now removed by the next
 bench process, while a live run's folder stays).
 """

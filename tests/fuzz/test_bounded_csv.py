@@ -1,7 +1,8 @@
-"""Issue 14 item 5 (CSV side): a ``1e308`` cell never gives a traceback, a hang or a made-up delay.
+"""CSV cells out of range: a ``1e308`` cell never gives a traceback, a hang or a made-up delay.
 
-Before: a ``1e308`` cell gave 4 tracebacks across the identify commands, ``bench identify delay``
-hung past 25 s (LAPACK on overflowed columns), and once reported a delay of 0 with exit 0.
+What it guards against: a ``1e308`` cell once gave 4 tracebacks across the identify commands,
+``bench identify delay`` hung past 25 s (LAPACK on overflowed columns), and once reported a delay of
+0 with exit 0.
 """
 
 import pytest

@@ -1,8 +1,8 @@
-"""Issue 14 item 5 (YAML side): every finding reproduced, each now one line and exit 2.
+"""Hostile YAML: every finding reproduced, each now one line and exit 2.
 
-Before: a billion-laughs case hung ``bench run --check`` (the error formatter repr()'d the
-expanded value; 1.9 GB after 25 s); ``lq.Q`` with inf, ``delay_s: 1e308`` and a NUL byte in
-``controller:`` gave tracebacks.
+What it guards against: a billion-laughs case once hung ``bench run --check`` (the error formatter
+repr()'d the expanded value; 1.9 GB after 25 s); ``lq.Q`` with inf, ``delay_s: 1e308`` and a NUL
+byte in ``controller:`` gave tracebacks.
 """
 
 import pytest

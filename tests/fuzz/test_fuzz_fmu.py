@@ -1,4 +1,4 @@
-"""Mutated FMU zips (issue 14 acceptance, FMU part): never a traceback, never a hang.
+"""Mutated FMU zips: never a traceback, never a hang.
 
 Every hostile archive -- a zip bomb, too many entries, entries escaping the folder, a broken or
 hostile model description, a missing or garbage binary, a truncated or bit-flipped zip, random

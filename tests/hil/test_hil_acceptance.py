@@ -1,4 +1,4 @@
-"""Issue 7 acceptance: `bench hil testcases/hil_roll_emulated.yaml --arm` flies the roll LQG against
+"""HIL acceptance: `bench hil testcases/hil_roll_emulated.yaml --arm` flies the roll LQG against
 the emulated rig in its own process (slcan + BNO055 over pty pairs) at 100 Hz for 10 s, meets the
 roll spec, and the MCAP holds the session with timing statistics and raw frames."""
 
@@ -43,7 +43,7 @@ def test_bench_hil_roll_case_meets_the_roll_spec(tmp_path):
     assert phi.max() > 0.17  # the 10 deg step was flown
     cmds = [e for e in map(json.loads, open(out["rig_log"])) if e["event"] == "cmd"]
     assert any(any(e["cmd"]) for e in cmds) and not any(cmds[-1]["cmd"])  # spun, then left at zero
-    # issue 9: the HIL session's MCAP is a record `bench diagnose --case` reads (wall-clock time
+    # the HIL session's MCAP is a record `bench diagnose --case` reads (wall-clock time
     # base, /controller and /plant topics): the case's own model explains it to within a few %
     diag = subprocess.run([PY, "-m", "bench.cli", "diagnose", "--case", "testcases/hil_roll_emulated.yaml",
                            "--data", out["record"], "--json"], cwd=ROOT, capture_output=True, text=True,

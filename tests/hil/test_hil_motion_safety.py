@@ -1,4 +1,4 @@
-"""Issue 14.11 acceptance, against the emulated rig in its own process (slcan and BNO055 over real
+"""Motion safety against the emulated rig in its own process (slcan and BNO055 over real
 pty byte streams): the ramp holds across a late period, the ESCs never time out between arming
 and the end of the session, a rig driven past the envelope ends in ``attitude_limit``, and the IMU
 is read at its fusion rate."""

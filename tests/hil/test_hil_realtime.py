@@ -1,4 +1,4 @@
-"""The real-time pacer's accounting (issue 14.9: a late start is a miss), checked with a fake clock
+"""The real-time pacer's accounting (a late start is a miss), checked with a fake clock
 and a fake sleep (no timing asserted)."""
 
 import gc
@@ -31,7 +31,7 @@ def _pacer(period_s, clock, **kw):
 
 
 def test_a_period_that_overslept_is_a_miss_not_hidden_as_no_overrun():
-    # the issue's 10 ms loop: "max 40824 us, overruns 0" -- period 12 woke 40.8 ms late
+    # a reported 10 ms loop: "max 40824 us, overruns 0" -- period 12 woke 40.8 ms late
     clock = FakeClock(oversleep_ns={11: 40_824_000})
     pacer = _pacer(10e-3, clock, max_periods=50)
     for k in range(20):

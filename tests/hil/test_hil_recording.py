@@ -1,4 +1,4 @@
-"""Issue 14.9: recording off the loop thread.  The writer runs queued calls in order, never makes
+"""Recording off the loop thread.  The writer runs queued calls in order, never makes
 a producer wait, counts what it had to drop, and surfaces its own failure; a HIL session reports
 drops in its result and its MCAP."""
 

@@ -1,4 +1,4 @@
-"""Issue 14.2 and 14.7: safety settings a case file cannot switch off, fault injection that needs a
+"""Safety settings a case file cannot switch off, fault injection that needs a
 flag on real ports, and an emulated rig that dies with the bench that spawned it."""
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ def _line_of(case, text: str) -> int:
     return next(i for i, line in enumerate(case.read_text().splitlines(), 1) if text in line)
 
 
-#: the settings issue 14 found could switch the safety layer off, and what they were set to
+#: settings that once could switch the safety layer off, and what they were set to
 DISABLING = [
     ({"imu": {"stale_periods": 1e9}}, "hil.imu.stale_periods", "stale_periods", ">= 1 and <= 10 IMU periods"),
     ({"esc": {"status_timeout_s": 1e12}}, "hil.esc.status_timeout_s", "status_timeout_s",

@@ -1,5 +1,5 @@
 """Acceptance: the C FMU and the Python plant agree on every output within 1e-6 relative with a
-1e-9 absolute floor (issue 3), for FMI 2 and FMI 3."""
+1e-9 absolute floor, for FMI 2 and FMI 3."""
 
 from __future__ import annotations
 
