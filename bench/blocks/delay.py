@@ -1,5 +1,8 @@
 """Transport delay on the tick grid: ``y(t) = u(t - delay_s)``.
 
+Usage: ``Delay("delay", delay_s=0.06)`` (a 60 ms delay; at a 1 ms period, 60 ticks), or in a
+system file ``delay: {kind: delay, params: {delay_s: 0.06}}``.
+
 docs/design.md: a delay is a whole number ``n`` of the block's periods (within 1e-9 of one),
 otherwise a validation error — unless ``interpolate: true``, which splits a fractional delay
 ``n + a`` periods into ``(1 - a) * u[k - n] + a * u[k - n - 1]`` (linear interpolation between the

@@ -252,6 +252,7 @@ class FMUBlock(Block):
     # -- checkpoints ---------------------------------------------------------------------
     @property
     def can_get_state(self) -> bool:
+        """The FMU declares ``canGetAndSetFMUState`` (checkpoints with :meth:`get_state`)."""
         return bool(self.archive.md.coSimulation.canGetAndSetFMUstate)
 
     def get_state(self):

@@ -1,5 +1,10 @@
 """Build the bench's C FMUs (``fmus/<name>/``) into FMI 2.0 / FMI 3.0 Co-Simulation archives.
 
+Usage::
+
+    build_fmu("fmus/quadrotor", fmi_version=3)          # -> fmus/quadrotor.fmi3.fmu
+    ensure_fmu("bench:quadrotor.fmu")                   # the shipped model, built on first use
+
 Convention (see ``fmus/README.md``):
 
 - ``fmus/<name>/`` holds the model's C sources (``*.c``, implementing ``fmus/common/model.h``),

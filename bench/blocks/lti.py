@@ -1,5 +1,8 @@
 """Linear time-invariant block: transfer function or state space, continuous or discrete.
 
+Usage: ``LTI("plant", num=[2687], den=[1, 15.36, 0, 0])`` (the paper's roll axis, eq. 28), or
+in a system file ``plant: {kind: lti, params: {num: [2687], den: [1, 15.36, 0, 0]}}``.
+
 Given as ``num``/``den`` (SISO transfer function, coefficients in descending powers of s or z)
 or ``A``, ``B``, ``C``, ``D`` (state space), both through python-control.  A *continuous* model
 (``dt_s`` unset) is discretised at the block's own period ``h`` (``period_ticks * step_s``) when

@@ -1,5 +1,8 @@
 """Static math blocks: gain and sum (direct feedthrough, unit-agnostic ports).
 
+Usage: ``Gain("k", k=2.0)``, ``Sum("err", signs="+-")`` (``err.y = err.u1 - err.u2``); in a
+system file ``{kind: gain, params: {k: 2.0}}``, ``{kind: sum, params: {signs: "+-"}}``.
+
 Hot path: plain float math on the scalar ports (``self.u[0]``) — for one or two scalars numpy
 ufunc call overhead would dominate.
 """

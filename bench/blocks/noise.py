@@ -1,5 +1,8 @@
 """Seeded Gaussian noise added to a signal: ``y = u + mean + sigma * n_k``.
 
+Usage: ``Noise("sensor", variance=2.2e-5, seed=1)`` (a variance, in the signal's unit squared),
+or ``{kind: noise, params: {sigma: 0.005}}`` in a system file.
+
 The noise level is given as ``variance`` (the paper's measurement-noise R values in Tables 3-4
 are variances) or ``sigma`` (standard deviation), exactly one of them (docs/design.md).  One sample
 ``n_k ~ N(0, 1)`` is drawn per block update from ``numpy.random.default_rng(seed)``, in chunks

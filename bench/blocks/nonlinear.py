@@ -1,4 +1,9 @@
-"""Static and rate nonlinearities: saturation and rate limiter (unit-agnostic ports)."""
+"""Static and rate nonlinearities: saturation and rate limiter (unit-agnostic ports).
+
+Usage: ``Saturation("limit", lower=-0.5, upper=0.5)`` (the controller's ±0.5 cap, Sec. 3.3.1),
+``RateLimiter("ramp", rate_per_s=2.0)``; in a system file ``{kind: saturation, params: {lower:
+-0.5, upper: 0.5}}``.
+"""
 
 from __future__ import annotations
 

@@ -1,5 +1,10 @@
 """Checking block parameters: one clear line naming the parameter, what was expected and got.
 
+Usage::
+
+    delay_s = number("delay_s", value, nonneg=True, high=3600.0)    # [s]
+    n = whole("substeps", value, low=1, high=1000)
+
 The system YAML loader points a message that starts with ``<parameter>:`` at that parameter's
 line, so every check here starts its message with the parameter name.
 """

@@ -1,5 +1,9 @@
 """Signal sources: constant, step, ramp, sine, chirp, square-wave chirp, PRBS, table from CSV.
 
+Usage: ``Step("ref", time_s=0.5, final=0.1745, unit="rad")`` (a 10 degree step at 0.5 s),
+``Chirp("cmd", mean=0.5, amplitude=0.05, f1_hz=10.0, duration_s=60.0)``; in a system file
+``{kind: step, params: {time_s: 0.5, final: 0.1745}}``.
+
 Every source has no inputs and one output ``y`` whose unit is the ``unit`` parameter (``"*"``,
 unchecked, by default).  The value at ``t`` is a pure function of ``t`` (computed in the output
 pass with plain float math), so a source is exact on the tick grid, restartable and cheap.

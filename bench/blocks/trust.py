@@ -1,5 +1,11 @@
 """Which Python code a bench file may name: the one trust check every path goes through.
 
+Usage::
+
+    plant_class = resolve_plant("my_plants.lag:Lag")     # ConfigError unless trusted
+    with trusting(Trust.from_environment(["my_plants"])):  # what ``bench --trust my_plants`` does
+        ...
+
 A file bench reads (a system, a case, a model card, a ``hil: emulated:`` section, a task on a Dask
 worker) can name Python code only as a ``python_plant`` model, ``"package.module:Class"`` or an
 entry-point name.  :func:`resolve_plant` decides, *before importing anything*, whether that code is

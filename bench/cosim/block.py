@@ -1,7 +1,18 @@
 """The Block contract: the one abstraction every simulated or real component implements.
 
-Modelled on FMI co-simulation (``doStep`` advances from t to t+h with inputs held) and on
-python-can's ``BusABC`` (a small set of hooks a subclass must or may implement).
+Usage::
+
+    class Doubler(Block):
+        inputs = ports(("u", "*"))
+        outputs = ports(("y", "*"))
+        feedthrough = True                   # y at t depends on u at t
+        stateless = True                     # nothing to step
+
+        def output(self, t):
+            self.y[0] = 2.0 * self.u[0]
+
+        def step(self, t, h):
+            pass
 
 Semantics of one master tick ``k`` at ``t = k*h`` (see :mod:`bench.cosim.master`):
 
@@ -34,6 +45,14 @@ replace ``u`` (the master reads ``block.u`` after validation).  A block that set
 inputs hold their port default from the first output pass on (they are not copied every tick).
 A block with nothing to refresh at ``t`` leaves :meth:`output` as the base no-op; the master then
 skips the call.
+
+Decisions
+---------
+The contract follows FMI co-simulation (``doStep`` advances from t to t+h with inputs held), so an
+FMU and a Python block are stepped alike, and python-can's ``BusABC`` (a base class with a few
+hooks a subclass must or may implement, and working defaults for the rest), so the master calls
+every hook unconditionally instead of probing blocks.  Hooks that a subclass overrides keep the
+docstrings here; an override documents only what it adds.
 """
 
 from __future__ import annotations

@@ -1,5 +1,12 @@
 """The co-simulation master: integer tick clock, multi-rate Gauss-Seidel stepping.
 
+Usage::
+
+    from bench.cosim.master import Master, simulate
+    result = Master(system).run(5.0)              # 5 s of simulated time, from t = 0
+    result["lag.y"]                               # one output at every tick (its port's unit)
+    result.write_csv("run.csv")                   # or simulate(system, 5.0)
+
 Time is ``t = k * h`` for integer ``k`` (never accumulated: summing floats drifts and breaks FMUs
 that check ``currentCommunicationPoint``).  Every block output lives in one float64 buffer ``Y``;
 ``block.y`` is a view into it.  A block's inputs are copied in from precomputed buffer indices
@@ -142,6 +149,7 @@ class RunResult:
 
     @property
     def realtime_factor(self) -> float:
+        """Simulated time per wall-clock time of the stepping loop (``inf`` for an instant run)."""
         return self.stop_time / self.wall_s if self.wall_s > 0 else math.inf
 
 

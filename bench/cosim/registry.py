@@ -1,5 +1,10 @@
 """Registry of block kinds: YAML ``kind:`` name -> (module, class), imported on first use.
 
+Usage::
+
+    from bench.cosim.registry import make_block
+    lag = make_block("lti", "lag", {"num": [1], "den": [0.2, 1]}, where="sys.yaml:7")
+
 A new block kind is one module in ``bench/blocks/`` (or its area's folder), one line here and one
 test file.  Blocks are built as ``cls(name, **params)``; the constructor's keyword arguments *are*
 the YAML parameters, so an unknown parameter is reported with the nearest valid one.

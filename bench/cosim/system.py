@@ -1,9 +1,15 @@
 """A system: named blocks, connections between their ports, and a base communication step.
 
-Built in Python (``System(step_s=1e-3).add(block).connect("a.y", "b.u")``) or from YAML through
-:mod:`bench.cosim.yaml_system`.  :meth:`System.validate` reports *every* problem at once
-(duplicate names, unknown ports, unconnected inputs, unit mismatches, periods that are not whole
-ticks, algebraic loops) before anything runs.
+Usage::
+
+    system = System(step_s=1e-3)                       # master step h = 1 ms
+    system.add(Step("ref", time_s=0.5)).add(LTI("lag", num=[1], den=[0.2, 1]), rate_hz=100)
+    system.connect("ref.y", "lag.u")
+    order = system.validate()                          # every problem at once, else the order
+
+A system is also read from YAML (:mod:`bench.cosim.yaml_system`).  :meth:`System.validate` reports
+*every* problem at once (duplicate names, unknown ports, unconnected inputs, unit mismatches,
+periods that are not whole ticks, algebraic loops) before anything runs.
 """
 
 from __future__ import annotations
@@ -26,10 +32,12 @@ class Connection:
 
     @property
     def src(self) -> str:
+        """The driving output, ``"block.port"``."""
         return f"{self.src_block}.{self.src_port}"
 
     @property
     def dst(self) -> str:
+        """The driven input, ``"block.port"``."""
         return f"{self.dst_block}.{self.dst_port}"
 
 

@@ -1,5 +1,7 @@
 """A system written in YAML: blocks, their parameters and rates, connections, base step.
 
+Usage: ``system = load_system("testcases/systems/example.yaml")`` (``bench sim`` runs it).
+
 Format (see the annotated ``testcases/systems/example.yaml``)::
 
     description: first-order lag under a step          # optional
