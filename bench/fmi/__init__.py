@@ -1,5 +1,11 @@
 """The bench's one FMI layer: every FMU the bench opens, loads or steps goes through here.
 
+Usage::
+
+    from bench.fmi import instantiate, open_fmu
+    archive = open_fmu("fmus/lag.fmu")         # bounded, contained extraction
+    fmu = instantiate(archive, "lag")          # Fmi2Instance or Fmi3Instance, same methods
+
 - :mod:`bench.fmi.archive`: bounded, contained extraction; model description; output
   dependencies (``open_fmu``, ``Limits``, ``describe_fmu``);
 - :mod:`bench.fmi.instance`: ``Fmi2Instance`` / ``Fmi3Instance``, the same methods for both

@@ -383,9 +383,11 @@ class Instance:
 
     # -- life cycle ------------------------------------------------------------------------------
     def exit_initialization_mode(self) -> None:
+        """Leave initialisation mode: the FMU is ready for its first ``do_step``."""
         self._call(f"{self.PREFIX}ExitInitializationMode")
 
     def terminate(self) -> None:
+        """End the simulation (the instance may still be read, then :meth:`free`-d)."""
         self._call(f"{self.PREFIX}Terminate")
 
     def reset(self) -> None:

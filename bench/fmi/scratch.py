@@ -97,6 +97,7 @@ class Scratch:
 
     @property
     def alive(self) -> bool:
+        """The folder has not been removed yet."""
         return self._finalizer.alive
 
 
