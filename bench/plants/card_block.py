@@ -1,5 +1,8 @@
 """A model card as a bench Block: nominal linear model plus its effects, stepped at the master step.
 
+Usage: ``CardBlock("plant", load_card("cards/roll.yaml"))``, or in a case ``plant: {card:
+cards/roll.yaml}`` (:mod:`bench.cases.build` builds the block).
+
 Per step (ZOH input over ``h``): the sample-level input effects in physical order (bias,
 gain, quantisation, deadzone, backlash, saturation, rate limit), then the fractional input
 delay, actuator lag, plant (with viscous damping), sensor lag -- all exact ZOH -- and Coulomb
@@ -110,6 +113,7 @@ class CardBlock(Block):
         self.y[:] = y
 
     def describe(self) -> dict:
+        """The Block's listing plus the card's name and its effects (``{effect: {key: value}}``)."""
         d = super().describe()
         d["card"] = self.card.name
         d["effects"] = {k: {CATALOGUE[k].key: v} for k, v in self.eff.items()}

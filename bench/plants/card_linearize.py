@@ -1,5 +1,8 @@
 """fmu / python model cards for the diagnosis: replayed through their linearisation.
 
+Usage: ``model, fixed, info = linearize_card(card)`` (the linear model, the effects fixed by
+the plant such as ``input_delay`` [s], and ``info`` with ``linearize_s`` [s]).
+
 The fast replay needs a linear model (exact ZOH, per-window free response), so a nonlinear plant
 card is linearised first (ours): the quadrotor (Python plant or FMU) numerically around hover by
 :func:`bench.plants.linearize.linearize` (central differences of one communication step, then

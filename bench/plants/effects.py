@@ -1,5 +1,8 @@
 """The effect catalogue: physics a nominal model commonly leaves out.
 
+Usage: ``apply_static("saturation", 0.3, u, h=0.005)`` (an input record clipped at ±0.3 in
+its own unit); ``CATALOGUE["input_delay"].key`` is ``"delay_s"``.
+
 Each effect has one parameter and an *absent* value at which the augmented model equals the
 nominal one; names and keys are stable (the diagnosis output schema,
 ``docs/schemas/diagnose_output.schema.json``, uses them).  Effects act at one of three places:
@@ -279,6 +282,7 @@ class InputChain:
         self.rl = None
 
     def step(self, v: float, h: float) -> float:
+        """The effects' output for the input ``v`` held over the next ``h`` [s]."""
         e = self.e
         if "input_bias" in e:
             v = v + e["input_bias"]

@@ -1,5 +1,8 @@
 """The quadrotor FMU's variable table, and the generator of its model descriptions and C header.
 
+Usage: ``FMUBlock("plant", "bench:quadrotor.fmu", start=fmu_start("my_vehicle.yaml",
+rig="roll"))`` (the FMU flown as the Python plant ``QuadrotorBlock(params=..., rig="roll")``).
+
 One table (:func:`variables`) is the single source of the FMU's interface: it writes
 ``fmus/quadrotor/modelDescription.xml`` (FMI 2.0), ``modelDescription3.xml`` (FMI 3.0) and
 ``variables.h`` (value references and start values for ``model.c``), so names, value references
@@ -103,6 +106,7 @@ def variables(vehicle=None) -> list[Var]:
 
 
 def guid(vars_: list[Var]) -> str:
+    """The FMU's GUID: a UUID5 of every variable's name, causality, unit and start value."""
     key = "|".join(f"{v.name}:{v.causality}:{v.unit}:{v.start!r}" for v in vars_)
     return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "bench/quadrotor/" + key)) + "}"
 
@@ -232,6 +236,7 @@ def generated_files() -> dict[Path, str]:
 
 
 def main() -> None:
+    """Write every generated file (``python -m bench.plants.fmu_description``)."""
     for path, text in generated_files().items():
         path.write_text(text, encoding="utf-8")
         print(path)

@@ -1,5 +1,8 @@
 """Coulomb friction with sticking (Karnopp), as the card Block and the diagnosis replay use it.
 
+Usage: ``f = friction_sim(accel, level=0.4, c=0.1, h=0.005)`` (the mean friction acceleration
+[rad/s^2] of each sample of a record).
+
 :func:`friction_sample` steps one record sample; :func:`friction_sim` runs a whole record
 (``friction.c``, its compiled bit-identical twin, when a C compiler is available).
 """
@@ -21,8 +24,9 @@ def friction_sample(p: float, a: float, level: float, c: float, h: float,
                     sub: int = FRICTION_SUB) -> tuple[float, float]:
     """One record sample of Coulomb friction with sticking (Karnopp), as an acceleration.
 
-    ``p`` is the body's rate at the sample start, ``a`` the mean acceleration the input applies
-    over the sample, ``c`` viscous damping.  The rate ``p' = a - c p + f`` is stepped ``sub``
+    ``p`` is the body's rate at the sample start [rad/s], ``a`` the mean acceleration the input
+    applies over the sample [rad/s^2], ``level`` the friction level [rad/s^2], ``c`` viscous
+    damping [1/s], ``h`` the sample period [s].  The rate ``p' = a - c p + f`` is stepped ``sub``
     times: stuck (``p == 0`` and ``|a| <= level``), friction holds the applied acceleration;
     slipping, ``-level sign(p)`` (the sign of ``a`` when breaking loose); a body that would
     reverse within a step stops and sticks.  Returns (mean friction over the sample, rate at

@@ -1,5 +1,11 @@
 """Linear single-axis models of the paper, eq. (14)-(17) and (28)-(31), as design models and plants.
 
+Usage::
+
+    G = axis_tf(axis="roll")                       # 2687 / (s^2 (s + 15.36)), eq. (28)
+    sysd = axis_discrete(axis="roll", dt_s=0.01, delay=True)   # ZOH, 60 ms as 6 sample delays
+    LinearAxisBlock("plant", axis="roll", delay=True)          # kind ``linear_axis``
+
 Around hover (eq. 12-13) each axis decouples into
 
     y / u = K / (s^2 (s + omega_m))          (with the motor lag, eq. 28-31)

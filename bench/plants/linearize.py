@@ -1,5 +1,8 @@
 """Numerical linearisation of the quadrotor (Python plant or FMU) around hover, eq. (12)-(13).
 
+Usage: ``print(format_table(linearize("fmu")))`` (``bench linearize``): per axis the gain and
+poles, against eq. (28)-(31).
+
 Both plants are treated as black boxes the same way, through their public interface only: the
 initial-state parameters (``x0`` .. ``r0``, ``thrust0_i``) and one communication step.  With the
 coordinates xi = (x, y, z, vx, vy, vz, phi, theta, psi, p, q, r, T1..T4) -- all of them outputs --
@@ -52,9 +55,11 @@ class AxisResult:
 
     @property
     def paper_error_pct(self) -> float:
+        """``|gain - paper_gain| / |paper_gain|`` [%]."""
         return 100.0 * abs(self.gain - self.paper_gain) / abs(self.paper_gain)
 
     def to_dict(self) -> dict:
+        """Plain JSON types (poles as ``{re, im}``), with :attr:`paper_error_pct`."""
         d = asdict(self)
         d["poles"] = [{"re": p.real, "im": p.imag} for p in self.poles]
         d["paper_error_pct"] = self.paper_error_pct
@@ -73,9 +78,11 @@ class Linearization:
     axes: list[AxisResult] = field(default_factory=list)
 
     def axis(self, name: str) -> AxisResult:
+        """The result of axis ``name`` (``roll``, ``pitch``, ``yaw``, ``altitude``)."""
         return next(a for a in self.axes if a.axis == name)
 
     def to_dict(self) -> dict:
+        """Plain JSON types (``bench linearize --json``)."""
         return {"source": self.source, "states": list(self.states), "inputs": list(self.inputs),
                 "A": self.A.tolist(), "B": self.B.tolist(),
                 "axes": [a.to_dict() for a in self.axes]}
@@ -152,6 +159,7 @@ class FMUStepper:
         return self._get(COORDS)
 
     def parameter(self, name: str) -> float:
+        """The FMU's current value of the Float64 variable ``name`` (in its declared unit)."""
         return float(self._get([name])[0])
 
     def close(self) -> None:

@@ -1,6 +1,15 @@
-"""Linear models for fast replay: continuous (A, B, C, D) plus the linear effects, discretised
-with a zero-order hold and an exact *fractional* input delay.
+"""Linear models for fast replay, discretised with a zero-order hold and an exact fractional delay.
 
+Usage::
+
+    model = with_actuator_lag(from_tf([2687.0], [1.0, 15.36, 0.0, 0.0]), cutoff=40.0)  # [rad/s]
+    y = discrete_tf(model, h=0.005, delay_s=0.0612).simulate(u)   # (outputs, samples)
+
+A model is continuous (A, B, C, D) plus the linear effects (actuator and sensor lags, damping,
+a pole moved); :func:`discretize` makes it discrete for a record's sample period.
+
+Decisions
+---------
 Why not a generic ODE solver: a 40 s record at 200 Hz is 8000 samples, and the catalogue needs
 a few thousand re-simulations; ``scipy.signal.lfilter`` on the exact ZOH discretisation costs
 ~0.1 ms per simulation.  Why not ``control.c2d``: it has no fractional delay, and its object
@@ -46,10 +55,12 @@ class LinearModel:
 
     @property
     def n_outputs(self) -> int:
+        """Number of outputs (rows of ``C``)."""
         return self.C.shape[0]
 
     @property
     def n_states(self) -> int:
+        """Number of states (size of ``A``)."""
         return self.A.shape[0]
 
 

@@ -1,5 +1,8 @@
 """The paper's nonlinear 6-DOF quadrotor as a Python plant block (Hong et al. 2023, eq. 1-11).
 
+Usage: ``QuadrotorBlock("plant", rig="roll", phi0=0.05)`` (the paper's vehicle on the roll rig,
+0.05 rad off level), or in a system file ``plant: {kind: quadrotor, params: {rig: roll}}``.
+
 The same physics, state order, parameter names and integration scheme are implemented in C in
 ``fmus/quadrotor/quadrotor.c``; the two agree to rounding (tests/plants).  Anything changed here
 must be changed there.
