@@ -1,5 +1,8 @@
 """Turn a validated :class:`~bench.cases.schema.Case` into a :class:`~bench.cosim.system.System`.
 
+Usage: ``built = build_case(load_case(path), path)``; ``Master(built.system).run(case.duration_s)``
+(what :func:`bench.cases.runner.run_case` does).
+
 One attitude/altitude loop (paper Fig. 7 and 8)::
 
     ref ─▶ controller ─cmd─▶ delay ─▶ plant.<cmd port>

@@ -1,5 +1,8 @@
 """Step-response metrics: one definition, versioned (docs/design.md "Step-response metrics").
 
+Usage: ``m = step_metrics(t, phi, t0=1.0, r0=0.0, r1=0.1745, u=tau_x, u_limit=0.5)``, then
+``m.settling_time_s`` [s], ``m.overshoot_pct`` [%] (times in s, the response in its own unit).
+
 MATLAB ``stepinfo`` semantics, written out because python-control's ``step_info`` differs when the
 initial value is not zero:
 
@@ -67,6 +70,7 @@ class StepMetrics:
     version: str = DEFINITION_VERSION
 
     def as_dict(self) -> dict:
+        """Plain JSON types; a non-finite value (an unmeasurable time) is ``None``."""
         d = asdict(self)
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
 

@@ -1,5 +1,12 @@
 """The nightly regression: every case, in parallel, against its expectation and a baseline.
 
+Usage::
+
+    paths = find_cases("testcases/")
+    results = run_suite(paths, workers=2)                  # or scheduler="tcp://host:8786"
+    drifts = compare_baseline(results, load_baseline("baseline.json"), load_spec_table().drift)
+    Path("junit.xml").write_text(junit_xml(results, drifts=drifts))
+
 Cases run in local worker processes (``workers``) or on an existing Dask distributed cluster
 (``scheduler``: its address).  Each case is independent (its own master, plant and seed), so the
 suite parallelises perfectly; the cost that remains is process start-up and FMU loading.
@@ -356,6 +363,9 @@ def baseline_of(results: list[CaseResult]) -> dict[str, dict[str, float]]:
 
 @dataclass
 class Drift:
+    """A metric of a case that moved from its baseline value beyond its tolerance (``value``
+    ``None``: no longer measured)."""
+
     case: str
     metric: str
     baseline: float
@@ -363,6 +373,7 @@ class Drift:
     tolerance: str
 
     def text(self) -> str:
+        """One line for the report."""
         v = "missing" if self.value is None else f"{self.value:.6g}"
         return (f"{self.case}: {self.metric} moved from {self.baseline:.6g} to {v} "
                 f"(tolerance {self.tolerance})")
@@ -396,6 +407,13 @@ def _tol_text(tol) -> str:
 
 
 def load_baseline(path: str | Path) -> dict:
+    """The baseline JSON ``{case: {metric: value}}`` (:func:`baseline_of` of an earlier run).
+
+    Raises
+    ------
+    ConfigError
+        A missing file, invalid JSON (with its line) or another shape.
+    """
     p = Path(path)
     try:
         data = json.loads(p.read_text())
@@ -487,6 +505,9 @@ td,th{{border:1px solid #999;padding:4px 8px;vertical-align:top;font-size:13px}}
 # -- the paper's comparisons (Fig. 44-46) ------------------------------------------------------
 @dataclass
 class Comparison:
+    """One claim of the paper, what the runs measured, and whether they agree (``None``: the
+    runs needed were not in the suite)."""
+
     claim: str
     measured: dict = field(default_factory=dict)
     agrees: bool | None = None

@@ -1,4 +1,8 @@
-"""The outcome of one case run, as written to ``logs/<case>.json`` and collected by the regression."""
+"""The outcome of one case run, as written to ``logs/<case>.json`` and collected by the regression.
+
+Usage: ``result = run_case("cases/roll_lqg.yaml")``; ``result.write(path)``,
+``CaseResult.from_dict(json.loads(text))``, ``sys.exit(result.exit_code)``.
+"""
 
 from __future__ import annotations
 
@@ -51,10 +55,12 @@ class CaseResult:
     stopped_by: str | None = None
 
     def as_dict(self) -> dict:
+        """Plain JSON types, the fields of the result file."""
         return asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict) -> "CaseResult":
+        """The result of a result file's mapping (unknown keys of other versions ignored)."""
         return cls(**{k: v for k, v in d.items() if k in cls.__dataclass_fields__})
 
     def write(self, path: str | Path) -> Path:
@@ -85,6 +91,7 @@ class CaseResult:
 
     @property
     def exit_code(self) -> int:
+        """0 as expected, 1 a spec or expectation failed, 2 an error (docs/design.md)."""
         if self.verdict == "error":
             return 2
         return 0 if self.ok else 1

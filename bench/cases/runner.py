@@ -1,6 +1,11 @@
 """Run one test case: build, simulate, measure every step event, check the specs, record.
 
-``run_case`` is what ``bench run`` calls; the regression calls it in worker processes.
+Usage::
+
+    result = run_case("cases/roll_lqg.yaml")          # what ``bench run`` calls
+    master = check_case("cases/roll_lqg.yaml")        # ``bench run --check``: built, not run
+
+The regression calls :func:`run_case` in worker processes.
 """
 
 from __future__ import annotations
@@ -99,6 +104,7 @@ class Deadline(Observer):
         self.deadline, self.timeout_s = deadline, timeout_s
 
     def check(self, where: str = "") -> None:
+        """Raise :class:`CaseTimeout` (``where`` appended to its message) once past the deadline."""
         if time.monotonic() > self.deadline:
             raise CaseTimeout(f"timed out: longer than the {self.timeout_s:g} s per case "
                               f"(--timeout){where}")
@@ -135,13 +141,13 @@ def run_case(case_file: str | Path, *, record: bool = True, progress: bool = Fal
     timeout_s : float, optional
         Wall-clock budget [s] from the call (building included); past it the run stops with
         :class:`CaseTimeout`.
+    log_dir : path, optional
+        The log folder (default: :func:`bench.workspace.log_dir`).
 
     Raises
     ------
     CaseTimeout
         The run took longer than ``timeout_s``.
-    log_dir : path, optional
-        The log folder (default: :func:`bench.workspace.log_dir`).
     """
     deadline = Deadline(time.monotonic() + timeout_s, timeout_s) if timeout_s else None
     case = case if case is not None else load_case(case_file)

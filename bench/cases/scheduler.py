@@ -11,8 +11,8 @@ certificate signed by that CA can submit work::
 
 Decisions
 ---------
-* A malformed or empty address is an error, never a silent local run: ``--scheduler ""`` used to
-  run everything in this process.
+* A malformed or empty address is an error, never a silent local run (``--scheduler ""`` runs
+  nothing).
 * TLS options with a ``tcp://`` address are refused rather than ignored (the user asked for
   encryption and would not get it).
 * What a worker trusts: a Dask worker runs whatever its scheduler sends, so the scheduler's

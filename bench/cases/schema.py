@@ -1,5 +1,7 @@
 """The test-case file: what to fly, against which controller, with which specs.
 
+Usage: ``case = load_case("cases/roll_lqg.yaml")`` (every problem at once, with file:line).
+
 ``bench schema case`` writes the JSON Schema of :class:`Case` so editors can complete and check case
 files.  Paths inside a case are relative to the case file's folder (:mod:`bench.workspace`).
 Units: SI (angles in rad; ``amplitude_deg`` is accepted for humans).
@@ -76,6 +78,7 @@ class Noise(_Strict):
 
     @property
     def std(self) -> float:
+        """Standard deviation [unit of the signal], from ``sigma`` or ``variance``."""
         return self.sigma if self.sigma is not None else math.sqrt(self.variance)
 
 
@@ -114,6 +117,7 @@ class Stimulus(_Strict):
 
     @property
     def amplitude_si(self) -> float:
+        """The step's size in SI: rad (from ``amplitude_deg`` too) or m."""
         if self.amplitude_deg is not None:
             return math.radians(self.amplitude_deg)
         return self.amplitude if self.amplitude is not None else self.side_m

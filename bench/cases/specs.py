@@ -1,5 +1,8 @@
 """The spec table (``testcases/specs.yaml``) and checking metrics against it.
 
+Usage: ``row = load_spec_table().rows["roll_lqg"]``; ``check(row, metrics.as_dict())`` gives one
+:class:`SpecResult` per bound.
+
 A spec is a bound on one metric of :class:`bench.cases.metrics.StepMetrics`.  A range
 ``{min, max}`` passes when the value is <= ``max``; a value below ``min`` passes with a note
 (docs/design.md: Table 5's settling "0.7~1 s" is an upper bound the design must meet, the lower bound
@@ -63,6 +66,7 @@ class SpecRow(BaseModel):
                                                 "band [unit of the response]")
 
     def bounds(self) -> dict[str, Bound]:
+        """The metrics this row bounds, and their bounds."""
         return {m: getattr(self, m) for m in METRICS if getattr(self, m) is not None}
 
 
@@ -74,10 +78,13 @@ class Tolerance(BaseModel):
     rel: bounded(0.0, 1e3) = 0.0
 
     def allows(self, baseline: float, value: float) -> bool:
+        """``value`` is within the tolerance of ``baseline`` (1e-12 slack for rounding)."""
         return abs(value - baseline) <= max(self.abs, self.rel * abs(baseline)) + 1e-12
 
 
 class SpecTable(BaseModel):
+    """The spec table file: rows by name, and the drift tolerance of each metric."""
+
     model_config = ConfigDict(extra="forbid")
     version: int = 1
     rows: dict[str, SpecRow]
@@ -105,6 +112,7 @@ class SpecResult:
     note: str = ""
 
     def as_dict(self) -> dict:
+        """Plain JSON types, as the result file lists specs."""
         return dict(self.__dict__)
 
 

@@ -1,5 +1,8 @@
 """References, faults and disturbances of a case as source blocks, plus the step events to measure.
 
+Usage: ``changes, events = reference_changes(case.stimulus, case.duration_s)``; each
+``Schedule(name, changes=changes[signal])`` plays one reference, and each event is measured.
+
 Piecewise-constant signals (steps, doublets, the 1 m square, fault and disturbance schedules) use one
 small block, :class:`Schedule`; the chirp uses the registry's ``chirp`` source (paper Table 2).
 """

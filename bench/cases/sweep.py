@@ -1,5 +1,8 @@
 """Monte Carlo sweeps of a case (``bench sweep``): dispersed plants, pass probability, worst cases.
 
+Usage: ``result = sweep("cases/roll_lqg.yaml", samples=200, workers=2)``; ``result.probability``
+and its 95 % ``result.interval``; ``replay("cases/roll_lqg.yaml", result.worst[0]["seed"])``.
+
 Each sample gets its own seed, ``base_seed * 1_000_003 + i`` — it draws the sample's parameters and
 seeds the sensor noise — so any sample is re-run alone with ``bench sweep CASE --replay SEED``.
 
@@ -122,6 +125,9 @@ def _margin(spec: dict) -> float:
 
 @dataclass
 class SweepResult:
+    """A sweep's summary: pass count and probability (Wilson interval), the worst samples, the
+    dispersions used, the base seed and the wall-clock time [s]."""
+
     case: str
     samples: int
     passed: int
@@ -133,10 +139,12 @@ class SweepResult:
     wall_s: float = 0.0
 
     def as_dict(self) -> dict:
+        """Plain JSON types (``bench sweep --json``)."""
         return dict(self.__dict__)
 
 
 def nominal_values(case: Case, case_file) -> dict[str, float]:
+    """The case's vehicle parameters by name (SI, as in the vehicle file) and its ``delay_s`` [s]."""
     from bench.cases.schema import resolve
     from bench.vehicle import load_vehicle
 
