@@ -1,5 +1,12 @@
-"""Bosch BNO055 over UART: frames, an incremental response parser, a host driver and the
-mapping from the chip's axes to the bench's NED body frame.
+"""Bosch BNO055 over UART: frames, a response parser, a host driver and the chip-to-body mapping.
+
+Usage::
+
+    imu = Bno055(SerialLink.open("/dev/ttyUSB0"), ImuMapping())   # chip flat, x forward
+    imu.configure()                       # CHIP_ID, SI units, NDOF fusion
+    s = imu.read_sample()                 # ImuSample: phi [rad], p [rad/s], acc_x [m/s^2] ...
+
+The mapping takes the chip's axes to the bench's NED body frame.
 
 Protocol (datasheet BST-BNO055-DS000 §4.7, PS1=1 PS0=0, 115200 8N1, at most 128 bytes a transfer):
 
@@ -88,6 +95,7 @@ class Response:
 
     @property
     def ok_write(self) -> bool:
+        """The device acknowledged a write (``EE 01``)."""
         return self.status == WRITE_SUCCESS
 
 
@@ -175,6 +183,7 @@ class RequestParser:
         self.errors = 0
 
     def feed(self, data: bytes) -> list[Request]:
+        """Consume ``data``; return the host requests completed by it (garbage is skipped and counted)."""
         self._buf.extend(data)
         out: list[Request] = []
         buf = self._buf
@@ -257,6 +266,7 @@ class ImuMapping:
 
     @property
     def matrix(self) -> np.ndarray:
+        """The 3x3 matrix taking a chip-frame vector to the body frame."""
         return self._R
 
     def euler_to_body(self, heading: float, roll: float, pitch: float) -> tuple[float, float, float]:
@@ -275,6 +285,8 @@ class ImuMapping:
 
     @classmethod
     def from_config(cls, cfg: dict | None) -> "ImuMapping":
+        """The mapping of a case's ``hil.imu.mapping`` (``axes``, ``euler``, ``offsets_rad``);
+        without one, the chip flat with x forward."""
         if not cfg:
             return cls()
         kw = dict(cfg)
@@ -379,6 +391,7 @@ class Bno055:
 
     @property
     def parse_errors(self) -> int:
+        """Bytes the response parser skipped or rejected so far."""
         return self.parser.errors
 
     def _once(self, request: bytes, expected_len: int | None) -> Response | None:
@@ -461,5 +474,6 @@ class Bno055:
         return decode_burst(data, self.mapping, unit_sel=self.unit_sel, t_ns=time.monotonic_ns())
 
     def stats(self) -> dict:
+        """Counters for the session summary: requests, timeouts, overruns, device and parse errors."""
         return {"requests": self.requests, "timeouts": self.timeouts, "overruns": self.overruns,
                 "device_errors": self.device_errors, "parse_errors": self.parse_errors}

@@ -1,8 +1,8 @@
-"""The HIL bridge: a block with the plant's ports whose commands go out over CAN and whose
-outputs come in from the IMU over serial.  Registry kind ``hil_bridge``.
+"""The HIL bridge: a block with the plant's ports, commands out over CAN, outputs in from the IMU.
 
-A HIL session builds the case's system with the plant replaced by :class:`HILBridge` (same port
-names, so every connection of the case still fits) and paces the master at the loop rate::
+Registry kind ``hil_bridge``.  A HIL session builds the case's system with the plant replaced by
+:class:`HILBridge` (same port names, so every connection of the case still fits) and paces the
+master at the loop rate::
 
     io = HilIO(can_link, DroneCanCodec(), Bno055(serial_link), rate_hz=100, ramp_per_s=20)
     io.start_zero_stream()          # zero commands at the loop rate from now on
@@ -185,6 +185,7 @@ class HilIO:
         self._threads.append(t)
 
     def stop(self) -> None:
+        """Stop the I/O and zero-stream threads (waits up to 1 s for each)."""
         self._stop.set()
         self._stream_on.set()  # wake the zero stream so it sees the stop
         for t in self._threads:
@@ -319,10 +320,12 @@ class HilIO:
 
     # -- loop-thread API ---------------------------------------------------------------------
     def latest(self) -> tuple[ImuSample | None, int]:
+        """The latest IMU sample (``None`` before the first) and the number of samples so far."""
         with self._lock:
             return self.sample, self.samples
 
     def esc_heard(self) -> set[int]:
+        """Indices of the ESCs whose Status has been heard."""
         with self._lock:
             return set(self.status_t)
 
@@ -334,6 +337,7 @@ class HilIO:
         return max(ages) if ages else math.inf
 
     def stats(self) -> dict:
+        """Counters for the session summary: IMU, ESC Status, CAN link, protocol errors, zero-stream sends."""
         return {"imu_samples": self.samples, "imu_errors": self.imu_errors, **self.imu.stats(),
                 "imu_read_hz": 1e9 / self.read_period_ns, "esc_status": self.status_count,
                 "can": self.can.stats(), "protocol_errors": self.codec.errors,

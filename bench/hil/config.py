@@ -110,6 +110,8 @@ class CanConfig(_Strict):
 
 
 class EscConfig(_Strict):
+    """ESC protocol, node id and priority, motor mapping, status and command timeouts [s]."""
+
     protocol: Literal["dronecan", "dbc"] = "dronecan"
     node_id: int = Field(100, ge=1, le=127, description="the bench's DroneCAN node id (ours)")
     priority: int = Field(16, ge=0, le=31)
@@ -146,6 +148,8 @@ class MappingConfig(_Strict):
 
 
 class ImuConfig(_Strict):
+    """BNO055 port and baud, fusion mode and rate [Hz], staleness window, request timeout [s]."""
+
     port: str | None = Field(None, description="serial device or pyserial URL")
     baud: bounded(115200, 9600, 4_000_000, "bit/s", "UART rate (the BNO055 talks 115200)", integer=True)
     mode: Literal["ndof", "imu"] = "ndof"
@@ -159,12 +163,16 @@ class ImuConfig(_Strict):
 
 
 class Limits(_Strict):
+    """Command cap and ramp on M* (the ESC command after the square root, eq. 7-8)."""
+
     max_command: bounded(1.0, 0.01, 1.0, "M*", "cap on the ESC command M* (after sqrt)")
     ramp_per_s: bounded(20.0, 0.5, 50.0, "M*/s", "largest change of M* per second per motor, over "
                         "the time since the last send (50/s: 0 to full in 20 ms, ours)")
 
 
 class EnvelopeConfig(_Strict):
+    """The rig's attitude [rad] and rate [rad/s] envelope (``attitude_limit`` beyond it)."""
+
     max_roll_rad: bounded(math.radians(45), 0.05, 1.05, "rad", "attitude_limit beyond this |phi| "
                           "(default 45 deg, at most 60 deg; ours)")
     max_pitch_rad: bounded(math.radians(45), 0.05, 1.05, "rad", "attitude_limit beyond this |theta| "
@@ -174,6 +182,8 @@ class EnvelopeConfig(_Strict):
 
 
 class Preflight(_Strict):
+    """Pre-flight checks: time allowed [s], IMU samples, tilt at rest [rad], gravity tolerance."""
+
     timeout_s: bounded(3.0, 0.5, 30.0, "s", "time allowed for the checks")
     imu_samples: bounded(10, 3, 1000, "samples", "IMU samples that must arrive", integer=True)
     max_tilt_rad: bounded(0.35, 0.01, 0.5, "rad", "|phi|, |theta| at rest below this (inside the envelope)")
@@ -181,11 +191,15 @@ class Preflight(_Strict):
 
 
 class MotorTest(_Strict):
+    """``bench hil motor-test``: the command M* and how long [s]."""
+
     command: bounded(0.15, 0.01, 0.3, "M*", "M* during a motor test (low)")
     duration_s: bounded(3.0, 0.5, 10.0, "s", "how long the motor spins")
 
 
 class HilConfig(_Strict):
+    """The ``hil:`` section of a case (see the module docstring)."""
+
     rate_hz: bounded(100.0, 50.0, 2000.0, "Hz", "loop rate (default: the BNO055 fusion rate)")
     duration_s: bounded(None, 0.001, 3600.0, "s", "session length; null: the case's duration_s",
                         optional=True)
@@ -204,6 +218,7 @@ class HilConfig(_Strict):
 
     @property
     def emulator(self) -> EmulatedConfig | None:
+        """The emulated rig's settings (``emulated: true``: the defaults), ``None`` for real devices."""
         if self.emulated is True:
             return EmulatedConfig()
         return self.emulated or None

@@ -1,5 +1,8 @@
 """DBC-defined ESC protocol through cantools, for ESCs that are not DroneCAN.
 
+Usage: ``codec = DbcEscCodec()`` (the bench's reference layout) or ``DbcEscCodec("my_esc.dbc",
+command_message="CMD")``; then ``codec.raw_command([4000] * 4)`` and ``codec.feed(can_id, data)``.
+
 Many CAN ESCs (and the bench's own frames) are described by a DBC file: byte-aligned signals with
 a scale and offset.  DroneCAN cannot be described this way (bit-streamed fields, node id in the
 CAN id), hence two implementations of :class:`bench.hil.esc_codec.EscCodec`:

@@ -1,5 +1,11 @@
 """DroneCAN (UAVCAN v0) ESC protocol, encoded and decoded with the ``dronecan`` package.
 
+Usage::
+
+    codec = DroneCanCodec(node_id=100)
+    frames = codec.raw_command([command_value(0.5)] * 4)     # M* = 0.5 on every motor
+    status = codec.feed(can_id, data, t_ns)                  # EscStatus when a transfer completes
+
 Out: ``uavcan.equipment.esc.RawCommand`` (data type 1030, ``int14[<=20] cmd``) and the bench's own
 ``uavcan.protocol.NodeStatus`` (341) at 1 Hz.  In: ``uavcan.equipment.esc.Status`` (1034, three
 frames with a transfer CRC) and other nodes' NodeStatus.

@@ -1,5 +1,13 @@
 """Emulated devices of the rig: a DroneCAN ESC set, a BNO055 and fault injection (no I/O here).
 
+Usage::
+
+    esc = EmulatedEsc(n=4, timeout_s=0.1)
+    esc.on_frame(can_id, data, now)        # a RawCommand from the bench; now [s]
+    esc.m_cmd()                            # the plant's motor commands M_cmd
+    imu = EmulatedBno055()
+    reply = imu.handle(request, now)       # the bytes the chip answers
+
 The rig process (:mod:`bench.hil.emulator`) feeds them bytes and frames and asks them what to send;
 keeping them free of I/O makes them testable on their own and reusable in front of a real flight
 controller.
@@ -49,6 +57,7 @@ class Fault:
 
     @classmethod
     def parse(cls, text: str) -> "Fault":
+        """A fault from its command-line form ``kind@T[:param]`` (ConfigError naming it when malformed)."""
         kind, _, rest = text.partition("@")
         at, _, param = rest.partition(":")
         if kind not in FAULT_KINDS:
@@ -67,6 +76,7 @@ class Fault:
         return cls(kind, at_s, param or None, active=at_s is None)
 
     def number(self, default: float) -> float:
+        """The fault's numeric parameter, or ``default`` when it has none."""
         return float(self.param) if self.param else default
 
 
@@ -84,6 +94,7 @@ class Faults:
         self.log = log
 
     def update(self, now: float) -> None:
+        """Activate the faults whose time has come (``now`` [s] on the rig's clock)."""
         if self.flight_t0 is None:
             return
         for f in self.faults:
@@ -93,12 +104,14 @@ class Faults:
                     self.log("fault", kind=f.kind, param=f.param)
 
     def get(self, kind: str) -> Fault | None:
+        """The active fault of ``kind``, or ``None``."""
         for f in self.faults:
             if f.active and f.kind == kind:
                 return f
         return None
 
     def drop_can(self) -> bool:
+        """Whether to drop the next CAN frame (an active ``can_drop`` with its probability)."""
         f = self.get("can_drop")
         return f is not None and self.rng.random() < f.number(1.0)
 
@@ -137,6 +150,7 @@ class EmulatedEsc:
         self.log = log
 
     def on_frame(self, can_id: int, data: bytes, now: float) -> None:
+        """Take a received frame at ``now`` [s]: a RawCommand sets the motors' commands."""
         msg = self.rx.feed(can_id, data, int(now * 1e9))
         if not isinstance(msg, RawCommandMsg):
             return
@@ -155,6 +169,7 @@ class EmulatedEsc:
         self.timed_out = False
 
     def check_timeout(self, now: float) -> None:
+        """Stop every motor once no command has arrived for ``timeout_s`` (logged once)."""
         if self.last_cmd_t is not None and not self.timed_out and now - self.last_cmd_t > self.timeout_s:
             self.timed_out = True
             was = list(self.raw)
@@ -214,6 +229,7 @@ class EmulatedBno055:
 
     @property
     def mode(self) -> int:
+        """The operating mode (``OPR_MODE`` register, low nibble)."""
         return self.regs[B.OPR_MODE] & 0x0F
 
     def update(self, now: float, state: dict) -> None:
@@ -268,6 +284,7 @@ class JsonLog:
         self._f.write(json.dumps(rec) + "\n")
 
     def close(self) -> None:
+        """Close the log file (idempotent)."""
         if self._f is not None:
             self._f.close()
             self._f = None

@@ -1,6 +1,8 @@
 """The emulated rig: a plant stepped in real time behind an emulated ESC (CAN) and BNO055 (serial).
 
-``bench emulate rig --can pty --serial pty`` runs it in its own process.  ``pty`` creates a
+Usage: ``bench emulate rig --can pty --serial pty`` (or ``run_rig(can="pty", serial="pty")``).
+
+The rig runs in its own process.  ``pty`` creates a
 pseudo-terminal pair per link and prints the device paths as one JSON line on stdout, e.g.
 ``{"can": {"interface": "slcan", "channel": "/dev/pts/5"}, "serial": "/dev/pts/6", ...}``: on the
 CAN pty the rig plays a Lawicel (slcan) USB-CAN adapter, on the serial pty a BNO055 in UART mode.
@@ -59,6 +61,7 @@ class FdPort:
 
     @classmethod
     def pty(cls) -> "FdPort":
+        """A new pseudo-terminal pair in raw mode: the rig keeps the master, the bench opens ``path``."""
         master, slave = os.openpty()
         # raw mode before the bench opens it: no echo, no line editing, no CR/LF translation
         tty.setraw(slave)
@@ -67,6 +70,7 @@ class FdPort:
 
     @classmethod
     def device(cls, path: str, baud: int) -> "FdPort":
+        """A real port (device path or pyserial URL) at ``baud``, non-blocking."""
         import serial
 
         try:
@@ -84,6 +88,7 @@ class FdPort:
         return p
 
     def read(self) -> bytes:
+        """The bytes waiting (``b""`` when none, or when the other end is closed)."""
         if self.closed:
             return b""
         try:
@@ -94,12 +99,14 @@ class FdPort:
             return b""
 
     def write(self, data: bytes) -> None:
+        """Queue ``data`` and send what the port takes now (the rest on :meth:`flush`)."""
         if self.closed:
             return
         self._out += data
         self.flush()
 
     def flush(self) -> None:
+        """Send queued bytes until the port would block; lost if the other end has gone."""
         while self._out and not self.closed:
             try:
                 n = os.write(self.fd, self._out)
@@ -111,6 +118,7 @@ class FdPort:
             del self._out[:n]
 
     def close(self) -> None:
+        """Close the port and the kept slave end (idempotent)."""
         if not self.closed:
             self.closed = True
             for fd in (self.fd, self._keep):
@@ -333,6 +341,7 @@ class Rig:
         return not data
 
     def close(self) -> None:
+        """Log ``rig_stop`` with the counters, close the log, the ports and the plant."""
         self.log("rig_stop", reason=self.stop_reason, commands=self.esc.commands,
                  nonzero_commands=self.esc.nonzero_commands,
                  slcan_errors=self.slcan.errors, bno_errors=self.bno_parser.errors)

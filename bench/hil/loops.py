@@ -1,5 +1,7 @@
 """A minimal roll loop around a bridge, for rig checks, tests and the timing benchmark.
 
+Usage: ``system = pd_roll_system(bridge, rate_hz=1000)`` (a 10 deg roll step at 1 s).
+
 ``bench hil CASE.yaml`` flies the case's own controller; this PD loop (ours, not from the paper)
 exists so the HIL machinery (links, protocols, real-time loop, watchdog) can be exercised at any
 loop rate without the case and controller stack:

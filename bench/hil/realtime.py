@@ -72,14 +72,17 @@ class TimingStats:
     notes: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict:
+        """Plain JSON types (the ``/hil/timing`` message and ``--json``)."""
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
 
     @property
     def miss_pct(self) -> float:
+        """Misses as a percentage of the periods after the grace periods [%]."""
         counted = self.periods - min(self.grace, self.periods)
         return 100.0 * self.misses / counted if counted else 0.0
 
     def line(self) -> str:
+        """The one-line summary ``bench hil`` prints."""
         return (f"{self.rate_hz:g} Hz, {self.periods} periods: misses {self.misses} ({self.miss_pct:.2f} %, "
                 f"start > {self.miss_tolerance_us:.0f} us late), "
                 f"lateness p50 {self.lateness_p50_us:.0f} us, p99 {self.lateness_p99_us:.0f} us, "
@@ -118,6 +121,7 @@ def current_scheduling():
 
 
 def restore_scheduling(saved) -> None:
+    """Restore what :func:`current_scheduling` saved (quietly when not permitted)."""
     if saved is None:
         return
     policy, prio, cpus = saved
@@ -143,6 +147,7 @@ class GcHold:
         self._was_enabled = False
 
     def hold(self) -> None:
+        """Collect once, freeze what exists and disable the collector (idempotent)."""
         if self.active:
             return
         self.active = True
@@ -152,6 +157,7 @@ class GcHold:
         gc.disable()
 
     def release(self) -> None:
+        """Unfreeze and re-enable the collector if it was enabled (idempotent)."""
         if not self.active:
             return
         self.active = False
@@ -286,6 +292,7 @@ class RealtimePacer:
 
     # -- results -----------------------------------------------------------------------------
     def stats(self, rate_hz: float | None = None) -> TimingStats:
+        """The :class:`TimingStats` of the periods run so far (``rate_hz`` for the summary line)."""
         n = min(self.n, self.lateness.size)
         late = self.lateness[:n] / 1e3
         # the last period's execution time is not closed by a following tick

@@ -1,5 +1,7 @@
-"""Serial link: pyserial by device path or URL (``/dev/ttyUSB0``, ``socket://host:port``, ``loop://``),
-with counters and a raw-byte hook, plus an in-memory twin (:func:`memory_serial_pair`).
+"""Serial link: pyserial by device path or URL, with counters, a raw-byte hook and an in-memory twin.
+
+Usage: ``link = SerialLink.open("/dev/ttyUSB0", baudrate=115200)`` (any pyserial URL works:
+``socket://host:port``, ``loop://``); in tests ``host, device = memory_serial_pair()``.
 
 The protocol drivers (:mod:`bench.hil.bno055`) only use ``write``, ``read(n)``, ``in_waiting``
 and ``reset_input_buffer``, the subset pyserial and the twin share.
@@ -55,6 +57,7 @@ class SerialLink:
 
     @property
     def timeout(self) -> float | None:
+        """The port's read timeout [s] (``None``: blocking)."""
         return self.port.timeout
 
     @timeout.setter
@@ -62,6 +65,12 @@ class SerialLink:
         self.port.timeout = value
 
     def write(self, data: bytes) -> int:
+        """Write ``data``; the bytes written.
+
+        Raises
+        ------
+        HardwareError
+            The port failed (one line, with the device)."""
         try:
             n = self.port.write(data)
         except OSError as exc:
@@ -85,12 +94,15 @@ class SerialLink:
 
     @property
     def in_waiting(self) -> int:
+        """Bytes received and not read yet."""
         return self.port.in_waiting
 
     def reset_input_buffer(self) -> None:
+        """Drop the bytes received and not read yet."""
         self.port.reset_input_buffer()
 
     def close(self) -> None:
+        """Close the port (idempotent; errors of a dead device are ignored)."""
         port, self.port = self.port, None
         if port is not None:
             try:
@@ -99,6 +111,7 @@ class SerialLink:
                 pass
 
     def stats(self) -> dict:
+        """Counters for the session summary: bytes out and in."""
         return {"link": self.description, "bytes_out": self.bytes_out, "bytes_in": self.bytes_in}
 
 

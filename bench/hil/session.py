@@ -96,6 +96,7 @@ class SessionResult:
     notes: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict:
+        """Plain JSON types (``bench hil --json``)."""
         return asdict(self)
 
 
@@ -141,6 +142,7 @@ class RigProcess:
             raise HardwareError("emulated rig did not start: " + (err[-1] if err else "no output")) from None
 
     def stop(self) -> None:
+        """Close the liveness pipe (the rig stops by itself), then terminate, then kill after 3 s."""
         if self._live_w is not None:
             os.close(self._live_w)  # the rig sees end-of-file and stops by itself
             self._live_w = None
@@ -168,11 +170,13 @@ class RawFrames:
         self._rx_t = 0
 
     def can_hook(self, direction, t_ns, can_id, data):
+        """The CAN link's frame hook: queue the frame for ``/hil/can``."""
         self.writer.submit(self._write, "/hil/can", t_ns, {"dir": direction, "id": can_id}, data,
                            label="/hil/can")
 
     def serial_hook(self, direction, t_ns, data):
         # called from the I/O thread only (the BNO055 driver's requests and reads)
+        """The serial link's byte hook: join received bytes, queue each request for ``/hil/serial``."""
         if direction == "rx":
             if not self._rx:
                 self._rx_t = t_ns
@@ -182,6 +186,7 @@ class RawFrames:
         self.writer.submit(self._write, "/hil/serial", t_ns, {"dir": "tx"}, data, label="/hil/serial")
 
     def flush_rx(self) -> None:
+        """Queue the received bytes joined so far as one ``/hil/serial`` message."""
         if self._rx:
             data, self._rx = bytes(self._rx), bytearray()
             self.writer.submit(self._write, "/hil/serial", self._rx_t, {"dir": "rx"}, data,
@@ -228,6 +233,7 @@ class Session:
 
     # -- events ------------------------------------------------------------------------------
     def t_rel(self) -> float:
+        """Seconds since the session started (the log's time base)."""
         return (time.monotonic_ns() - self.mono0_ns) * 1e-9
 
     def event(self, kind: str, **fields) -> None:
@@ -560,6 +566,7 @@ class Session:
             self.out.reason, self.out.detail = bridge.failsafe_reason, bridge.failsafe_detail
 
     def timing(self) -> None:
+        """Put the pacer's timing summary in the result, its notes and the log (``/hil/timing``)."""
         p = self.pacer
         if p is None:
             return

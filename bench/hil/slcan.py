@@ -1,4 +1,7 @@
-"""Lawicel (slcan) ASCII codec for the *adapter* side of a serial-line CAN link.
+r"""Lawicel (slcan) ASCII codec for the *adapter* side of a serial-line CAN link.
+
+Usage: ``SlcanParser().feed(b"O\rT1004060A2C0C8\r")`` gives ``["O", SlcanFrame(...)]``;
+``encode_frame(0x1004060A, b"\xc0\xc8")`` is the line of a frame the adapter received.
 
 The bench's CAN link uses python-can's ``slcan`` interface, which speaks to a USB-CAN adapter in
 Lawicel ASCII.  The emulated rig plays that adapter on the other end of a pty pair, so it needs the
