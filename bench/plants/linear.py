@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.linalg import expm
 
 from bench.cosim.block import Block, Port
 from bench.errors import ConfigError
@@ -76,6 +77,15 @@ def axis_ss(vehicle=None, axis: str = "roll", *, motor: bool = True):
     """
     import control
 
+    A, B, C = axis_matrices(vehicle, axis, motor=motor)
+    names = AXIS_OUTPUTS[axis]
+    states = [names[0], names[1]] + (["motor"] if motor else [])
+    return control.ss(A, B, C, [[0.0]], inputs=[AXIS_INPUT[axis]], outputs=[names[0]],
+                      states=states, name=f"{axis}_axis")
+
+
+def axis_matrices(vehicle=None, axis: str = "roll", *, motor: bool = True):
+    """(A, B, C) of :func:`axis_ss` as arrays (no python-control: what a run needs)."""
     _check_axis(axis)
     v = _vehicle(vehicle)
     k = v.axis_gain(axis)
@@ -88,10 +98,7 @@ def axis_ss(vehicle=None, axis: str = "roll", *, motor: bool = True):
         A = [[0.0, 1.0], [0.0, 0.0]]
         B = [[0.0], [k / w]]
         C = [[1.0, 0.0]]
-    names = AXIS_OUTPUTS[axis]
-    states = [names[0], names[1]] + (["motor"] if motor else [])
-    return control.ss(A, B, C, [[0.0]], inputs=[AXIS_INPUT[axis]], outputs=[names[0]],
-                      states=states, name=f"{axis}_axis")
+    return np.array(A), np.array(B), np.array(C)
 
 
 def axis_tf(vehicle=None, axis: str = "roll", *, motor: bool = True, delay: bool | float = False,
@@ -227,9 +234,9 @@ class LinearAxisBlock(Block):
         self.outputs = tuple(outs)
         super().__init__(name, period_ticks=period_ticks)
         self.u[0] = self.offset
-        self.continuous = axis_ss(self.vehicle, axis, motor=motor)
+        self._A, self._B, _ = axis_matrices(self.vehicle, axis, motor=motor)
         self.delay_s = _delay_s(self.vehicle, axis, delay)
-        n = self.continuous.nstates
+        n = self._A.shape[0]
         self.x0 = np.zeros(n)
         self.x0[0], self.x0[1] = float(position0), float(rate0)
         self.x = self.x0.copy()
@@ -246,11 +253,12 @@ class LinearAxisBlock(Block):
         return problems
 
     def _discretise(self, h: float) -> None:
-        import control
-
         n = delay_steps(self.delay_s, h)
-        d = control.c2d(self.continuous, h, method="zoh")
-        self._Ad, self._Bd = np.asarray(d.A), np.asarray(d.B)[:, 0]
+        # ZOH as python-control's c2d computes it (scipy's cont2discrete): expm of h [[A, B], [0, 0]]
+        nx, nu = self._B.shape
+        em = np.vstack((np.hstack((self._A, self._B)), np.zeros((nu, nx + nu))))
+        ms = expm(h * em)[:nx, :]
+        self._Ad, self._Bd = ms[:, :nx], ms[:, nx:][:, 0]
         self._buf = [0.0] * n
         self._i = 0
         self._h = h

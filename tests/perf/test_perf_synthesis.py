@@ -65,3 +65,14 @@ def test_an_uncontrollable_model_is_still_refused():
     B = np.array([[1.0], [0.0]])  # the second mode is not reached
     with pytest.raises(Exception, match="not controllable"):
         d.lqr_gain(A, B, [1.0, 1.0], 1.0)
+
+
+@pytest.mark.parametrize("axis,motor,h", [("roll", True, 0.001), ("roll", False, 0.001),
+                                          ("altitude", True, 0.01), ("yaw", False, 0.002)])
+def test_linear_axis_plant_discretisation_is_python_controls(axis, motor, h):
+    from bench.plants.linear import LinearAxisBlock, axis_ss
+
+    blk = LinearAxisBlock("p", axis=axis, motor=motor)
+    blk._discretise(h)
+    ref = control.c2d(axis_ss(axis=axis, motor=motor), h, method="zoh")
+    assert np.array_equal(blk._Ad, ref.A) and np.array_equal(blk._Bd, np.asarray(ref.B)[:, 0])
