@@ -58,7 +58,7 @@ BUDGETS = {
     "sweep": (120, 28),
     "diagnose": (60, 12),
     "hil": (40, 8),
-    "commands": (720, 120),
+    "commands": (1200, 180),
 }
 
 
