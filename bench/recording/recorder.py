@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import operator
 import time
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -110,6 +111,13 @@ def _resolved_units(master) -> dict[tuple[str, str], str]:
         return unit(*src, depth + 1) if src else u
 
     return {(b.name, p.name): unit(b.name, p.name) for b in master.order for p in b.outputs}
+
+
+@lru_cache(maxsize=None)  # each reads the installed metadata (~1.5 ms): once per process
+def _version(distribution: str) -> str:
+    from importlib.metadata import version
+
+    return version(distribution)
 
 
 def _metadata_strings(data: dict) -> dict[str, str]:
@@ -207,10 +215,8 @@ class Recorder(Observer):
 
     # -- setup ---------------------------------------------------------------------------------
     def _begin(self, metadata, attachments) -> None:
-        from importlib.metadata import version
-
-        self._w.start(profile=PROFILE, library=f"bench/{version('bench')} mcap-python/{version('mcap')}")
-        meta = {"bench_version": version("bench"), "git_revision": ""}
+        self._w.start(profile=PROFILE, library=f"bench/{_version('bench')} mcap-python/{_version('mcap')}")
+        meta = {"bench_version": _version("bench"), "git_revision": ""}
         meta.update(metadata or {})
         if "git_revision" not in (metadata or {}):  # a case run brings its own: no second git
             meta["git_revision"] = git_revision(Path.cwd()) or ""
