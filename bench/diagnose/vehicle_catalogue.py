@@ -75,12 +75,14 @@ class Entry:
     grid_n: int = 0
     #: z -> reported value per key ("inv": 1/z cutoff from a time constant; "lin": z)
     transform: str = "lin"
+    #: a known quantity of the nominal model re-fitted with every set within its stated
+    #: accuracy (a datasheet's sensor lag), never reported as an effect
+    nuisance: bool = False
 
     @property
     def label(self) -> str:
-        if self.selector is None:
-            return self.name
-        return f"{self.name}[{self.selector[0]}={self.selector[1]}]"
+        where = "" if self.selector is None else f"[{self.selector[0]}={self.selector[1]}]"
+        return f"{self.name}{where}" + ("~nominal" if self.nuisance else "")
 
     @property
     def k(self) -> int:
@@ -162,6 +164,10 @@ def _apply_one(fx: vm.Effects, e: Entry, z: np.ndarray) -> vm.Effects:
         return replace(fx, accel_bias=tuple(float(v) for v in z))
     if e.name == "input_delay":
         return fx.with_value("delay", vm.AXES.index(sel[1]), float(max(z[0], 0.0)))
+    if e.name in ("viscous_damping", "coulomb_friction"):
+        i = ("roll", "pitch", "yaw").index(sel[1])
+        return fx.with_value("damping" if e.name == "viscous_damping" else "friction", i,
+                             float(max(z[0], 0.0)))
     if e.name == "sensor_lag":
         if z[0] <= 0:
             return fx
@@ -208,10 +214,18 @@ def vehicle_entries(r) -> list[Entry]:
         E.append(Entry("cg_offset", None, ("x_m", "y_m"), (-0.05, -0.05), (0.05, 0.05), (S, S),
                        tuple(r.base.cg), (0.002, 0.002)))
     for i, ax in enumerate(("roll", "pitch", "yaw")):
-        if ax in axes:
+        if ax not in axes:
+            continue
+        if rig == "free":
             E.append(Entry("rotational_drag", ("axis", ax), ("linear", "quadratic"), (0.0, 0.0),
-                           (0.3, 0.1), ((True, False), (True, False)),
+                           (0.3, 0.2), ((True, False), (True, False)),
                            (r.base.drag_lin[i], r.base.drag_quad[i]), (0.002, 0.0005)))
+        else:  # a stand's bearing (per unit inertia, the single-axis catalogue's meaning); its
+            # viscous damping is the linear drag, which is therefore not searched twice
+            E.append(Entry("viscous_damping", ("axis", ax), ("coefficient",), (0.0,), (20.0,),
+                           ((True, False),), (r.base.damping[i],), (0.05,)))
+            E.append(Entry("coulomb_friction", ("axis", ax), ("level",), (0.0,), (20.0,),
+                           ((True, False),), (r.base.friction[i],), (0.02,)))
     imu_outs = outs & {"phi", "theta", "psi", "p", "q", "r", "acc_x", "acc_y", "acc_z"}
     if imu_outs:
         E.append(Entry("imu_rotation", None, ("roll_rad", "pitch_rad", "yaw_rad"), (-0.2,) * 3,

@@ -19,12 +19,13 @@ the signal, the axis and the time windows where the residual stands out.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from bench.diagnose import locate
 from bench.diagnose.select import RELEVANCE_MIN, THRESHOLD, TIE
+from bench.diagnose.vehicle_catalogue import vehicle_entries
 from bench.diagnose.vehicle_replay import VehicleReplay, prepare_vehicle_record
 from bench.diagnose.vehicle_select import (
     SHORT_WINDOW_S,
@@ -62,6 +63,8 @@ class VehicleDiagnosis:
     runtime_s: float
     cpu_s: float
     trends: dict = field(default_factory=dict)
+    #: known quantities re-fitted within their stated accuracy (see :func:`refine_nominal`)
+    refined: dict = field(default_factory=dict)
     #: predictions for the report: {"windowed": (before, after), "free_run": (before, after)},
     #: each (p, n_used)
     predictions: dict = field(default_factory=dict)
@@ -78,9 +81,11 @@ class VehicleDiagnosis:
         out = []
         base = self.replay.base
         for e, z in zip(c.entries, c.z):
+            if e.nuisance:
+                continue
             params = e.values(z)
             params = {k: (_round(v, 9) if isinstance(v, float) else v) for k, v in params.items()}
-            modelled = _modelled(e, base, self.replay.vehicle)
+            modelled = _modelled(e, base, self.replay.vehicle, self.card)
             summary = _summary(e, params, modelled, c.member_delta_bic.get(e.label, c.delta_bic))
             ev = {"summary": summary,
                   "ci95": None,
@@ -109,7 +114,7 @@ class VehicleDiagnosis:
                     for o, d in r.detected.items() if d}
         return {
             "verdict": self.verdict,
-            "effects": self.effect_dicts(best) if best.entries else [],
+            "effects": self.effect_dicts(best) if best.effects else [],
             "alternatives": alts,
             "nrmse_before": _round(self.nrmse_before, 6),
             "nrmse_after": _round(self.nrmse_after, 6),
@@ -123,7 +128,8 @@ class VehicleDiagnosis:
             "unexplained": self.structure if self.structure.get("unexplained") else None,
             "residual_structure": self.structure,
             "candidates": [{"effects": list(c.labels),
-                            "parameters": {e.label: e.values(z) for e, z in zip(c.entries, c.z)},
+                            "parameters": {e.label: e.values(z) for e, z in zip(c.entries, c.z)
+                                           if not e.nuisance},
                             "delta_bic": _round(c.delta_bic), "valid": c.valid,
                             "status": c.status,
                             "relevance": {k: _round(v, 6) for k, v in c.relevance.items()}}
@@ -133,7 +139,7 @@ class VehicleDiagnosis:
             "negligible": {k: _round(v, 6) for k, v in ex.negligible.items()},
             "model": {"name": self.card.name, "kind": "vehicle", "rig": r.rig,
                       "inputs": self.card.inputs, "outputs": r.names,
-                      "vehicle": self.card.vehicle or "paper"},
+                      "vehicle": self.card.vehicle or "paper", "nominal_refined": self.refined},
             "record": {"samples": int(r.rec.n), "step_s": r.h,
                        "duration_s": float(r.rec.t[-1] - r.rec.t[0] + r.h),
                        "noise_sigma": [float(x) for x in r.floor],
@@ -156,8 +162,12 @@ class VehicleDiagnosis:
         best = self.explanation.best
         overrides = {k: (dict(v) if isinstance(v, dict) else v) for k, v in card.overrides.items()}
         effects = list(card.effects)
+        sensors = {k: v.model_copy() for k, v in card.sensors.items()}
         for e, z in zip(best.entries, best.z):
             params = e.values(z)
+            if e.nuisance:  # the stated sensor lag as the record has it
+                sensors[e.selector[1]].cutoff_rad_s = float(params["cutoff_rad_s"])
+                continue
             if e.name == "input_delay":
                 key = vm.DELAY_KEYS[params["axis"]]
                 overrides.setdefault("delay_s", {})[key] = float(params["delay_s"])
@@ -173,13 +183,18 @@ class VehicleDiagnosis:
                                           parameters={"output": o, "step": float(d["quantization"])}))
         card.effects = effects
         card.overrides = overrides
+        card.sensors = sensors
         card.source = (f"bench diagnose: {self.verdict} on {self.replay.rec.n} samples "
                        f"({', '.join(self.replay.names)})")
         return card
 
 
-def _modelled(e, base: vm.Effects, vehicle):
+def _modelled(e, base: vm.Effects, vehicle, card=None):
     """The card's value of a re-fitted entry (delays, and effects the card already had)."""
+    if e.name == "sensor_lag" and card is not None:
+        known = card.sensors.get(e.selector[1])
+        if known is not None and known.cutoff_rad_s:
+            return float(known.cutoff_rad_s)
     if e.name == "input_delay":
         return float(base.delays(vehicle)[vm.AXES.index(e.selector[1])])
     if e.name == "motor_lag":
@@ -305,6 +320,24 @@ def _fit_percent(y: np.ndarray, yhat: np.ndarray) -> float | None:
     return round(float(max(100.0 * (1.0 - np.linalg.norm(y[ok] - yhat[ok]) / d), -999.0)), 2)
 
 
+#: how well a user knows a sensor lag they state (ours): the fit may move its time constant within
+#: this factor either way as part of the nominal model, not as missing physics
+KNOWN_LAG_FACTOR = 2.0
+
+
+def nominal_nuisance(r: VehicleReplay) -> tuple:
+    """The sensor lags the card states (the BNO055's fusion lag) as nuisance entries, searched
+    within :data:`KNOWN_LAG_FACTOR` of their value with every set of effects: a stated lag is a
+    datasheet figure, known to tens of percent, so its exact value is a nominal parameter (like
+    the inertia) fitted jointly with the effects, not missing physics.  A lag beyond that band
+    is found by the ordinary ``sensor_lag`` entry."""
+    lags = {o for o, s in r.card.sensors.items() if s.cutoff_rad_s and o in r.names}
+    return tuple(replace(e, lo=(e.absent[0] / KNOWN_LAG_FACTOR,),
+                         hi=(e.absent[0] * KNOWN_LAG_FACTOR,), physical=((True, True),),
+                         nuisance=True)
+                 for e in vehicle_entries(r) if e.name == "sensor_lag" and e.selector[1] in lags)
+
+
 def diagnose_vehicle(card: ModelCard, signals, *, window_s: float = 1.0,
                      effects: list[str] | None = None) -> VehicleDiagnosis:
     """Diagnose a vehicle card against a whole-vehicle record.
@@ -323,18 +356,25 @@ def diagnose_vehicle(card: ModelCard, signals, *, window_s: float = 1.0,
     c0 = time.process_time()
     rec = prepare_vehicle_record(signals, card)
     r = VehicleReplay(card, rec, window_s=window_s)
-    short = VehicleReplay(card, rec, window_s=SHORT_WINDOW_S) if window_s > SHORT_WINDOW_S else None
-    ex = explain_vehicle(r, short=short, names=effects)
+    nuisance = nominal_nuisance(r)
+    short = None
+    if window_s > SHORT_WINDOW_S:
+        short = VehicleReplay(card, rec, window_s=SHORT_WINDOW_S)
+    ex = explain_vehicle(r, short=short, names=effects, nuisance=nuisance)
+    refined = {e.selector[1]: {"stated": float(card.sensors[e.selector[1]].cutoff_rad_s),
+                               "fitted": round(float(1.0 / z[0]), 3)}
+               for e, z in zip(ex.best.entries, ex.best.z) if e.nuisance}
     best = ex.best
     fx_best = best.fx(r.base)
-    R0, R1 = r.residuals([r.base, fx_best])
+    fx_nom = ex.nominal.fx(r.base)
+    R0, R1 = r.residuals([fx_nom, fx_best])
     structure = residual_structure(r, R1, fx_best)
     # fit per output: windowed (each 1 s window its own state) and free run (one per segment)
     y = rec.Y[:, r.used]
     win0 = y - r.series(R0)
     win1 = y - r.series(R1)
-    free0 = r.free_run(r.base, FREE_RUN_S)
-    free1 = r.free_run(fx_best, FREE_RUN_S) if best.entries else free0
+    free0 = r.free_run(fx_nom, FREE_RUN_S)
+    free1 = r.free_run(fx_best, FREE_RUN_S) if best.effects else free0
     fit = {"segment_s": FREE_RUN_S, "outputs": {}}
     for i, o in enumerate(r.names):
         fit["outputs"][o] = {
@@ -355,7 +395,8 @@ def diagnose_vehicle(card: ModelCard, signals, *, window_s: float = 1.0,
     nr0 = float(np.sqrt(np.sum(ho["sse_before"] / r.sigma ** 2) / denom))
     nr1 = float(np.sqrt(np.sum(ho["sse_after"] / r.sigma ** 2) / denom))
     d = VehicleDiagnosis(card, r, ex, wins, fit, structure, nr0, nr1, 0.0, 0.0,
-                         predictions={"windowed": (win0, win1), "free_run": (free0, free1)})
+                         predictions={"windowed": (win0, win1), "free_run": (free0, free1)},
+                         refined=refined)
     d.runtime_s = time.perf_counter() - t0
     d.cpu_s = time.process_time() - c0
     return d

@@ -115,9 +115,14 @@ def prepare_vehicle_record(signals, card) -> VehicleRecord:
         return np.interp(t, ti, yi)
 
     ports = card.inputs
-    raw = np.vstack([on_base(card.column(p), True) for p in ports])
     motors = ports == list(vm.MOTOR_PORTS)
-    U = vm.axis_commands(raw, motors=motors)
+    if motors:
+        U = vm.axis_commands(np.vstack([on_base(card.column(p), True) for p in ports]), motors=True)
+    else:  # unlogged axis commands (a test stand's other axes): hover collective, zero torque
+        veh = card.vehicle_params()
+        U = np.vstack([on_base(card.column(p), True) if p in ports else
+                       np.full(t.size, veh.hover_command if p == "f_t_cmd" else 0.0)
+                       for p in vm.COMMAND_PORTS])
     Y = np.vstack([on_base(c, False) for c in cols])
     for i, o in enumerate(outs):
         if o == "psi":
@@ -232,9 +237,8 @@ class VehicleReplay:
                 d["hold"] = hold
             self.detected[o] = d
             step = (known.get(o) or {}).get("quantization") or q or 0.0
-            # a rounded output's floor is its rounding error (third differences of a staircase
-            # say nothing about the noise under it)
-            s = step / np.sqrt(12.0) if step else noise_sigma(y[::hold[0]] if hold else y)
+            # noise (third differences of the device's own updates) and the rounding error
+            s = float(np.hypot(noise_sigma(y[::hold[0]] if hold else y), step / np.sqrt(12.0)))
             self.floor[i] = max(s, 1e-9 * (np.std(y) + 1e-12))
         self._sensor_rates = self._sensor_rate_specs(known)
         self._thrust_cache: dict = {}
@@ -445,7 +449,7 @@ class VehicleReplay:
         owner = []
         for fx, a in zip(fxs, anchors):
             k = _input_key(fx)
-            dk = (k, fx.cg, fx.drag_lin, fx.drag_quad, id(a))
+            dk = (k, fx.cg, fx.drag_lin, fx.drag_quad, fx.damping, fx.friction, id(a))
             if dk not in dyn:
                 dyn[dk] = (len(dyn), fx, a, k)
             owner.append(dyn[dk][0])
@@ -460,9 +464,10 @@ class VehicleReplay:
             thr = [self._thrusts(d[1], d[3]) for d in part]
             T = np.concatenate([t[0] for t in thr], axis=2)
             Th = np.concatenate([t[1] for t in thr], axis=2)
-            rows = vm.Rows(np.repeat(np.array([d[1].cg for d in part], float), nw, axis=0),
-                           np.repeat(np.array([d[1].drag_lin for d in part], float), nw, axis=0),
-                           np.repeat(np.array([d[1].drag_quad for d in part], float), nw, axis=0))
+            rows = vm.Rows.of([d[1] for d in part])
+            rows = vm.Rows(*(None if a is None else np.repeat(a, nw, axis=0)
+                             for a in (rows.cg, rows.drag_lin, rows.drag_quad, rows.damping,
+                                       rows.friction)))
             body = vm.Body(self.vehicle, self.rig, rows, horizontal=False)
             s0 = np.concatenate([d[2] for d in part], axis=1)
             S, D = vm.body_simulate(s0, T, Th, h, body)

@@ -68,12 +68,17 @@ class VCandidate:
     at_bound: list = field(default_factory=list)
 
     @property
+    def effects(self) -> tuple:
+        """The set's effects (without the nominal's re-fitted known quantities)."""
+        return tuple(e for e in self.entries if not e.nuisance)
+
+    @property
     def labels(self) -> tuple:
-        return tuple(e.label for e in self.entries)
+        return tuple(e.label for e in self.effects)
 
     @property
     def k(self) -> int:
-        return sum(e.k for e in self.entries)
+        return sum(e.k for e in self.effects)
 
     def key(self) -> frozenset:
         return frozenset(self.labels)
@@ -258,7 +263,8 @@ class Search:
         return [(cur[i][1], R[i]) for i in range(len(cur))]
 
 
-def _grid_singles(s: Search, entries: list[Entry], ll0: float, *, delays_only=False) -> dict:
+def _grid_singles(s: Search, entries: list[Entry], ll0: float, *, delays_only=False,
+                  at: VCandidate | None = None) -> dict:
     """Best grid point of each non-smooth entry and of each delay (its cost has side minima):
     ``{label: (gain in -2 ln L over the nominal, z)}``."""
     sets, meta = [], []
@@ -270,7 +276,8 @@ def _grid_singles(s: Search, entries: list[Entry], ll0: float, *, delays_only=Fa
         else:
             vals = e.grid()
         for v in vals:
-            sets.append(((e,), (np.array([v]),)))
+            sets.append(((at.entries if at else ()) + (e,),
+                         (at.z if at else ()) + (np.array([v]),)))
             meta.append(e.label)
     if not sets:
         return {}
@@ -280,41 +287,45 @@ def _grid_singles(s: Search, entries: list[Entry], ll0: float, *, delays_only=Fa
     for j, lab in enumerate(meta):
         gain = ll0 - s.loglik(sse[j])
         if lab not in best or gain > best[lab][0]:
-            best[lab] = (gain, sets[j][1][0])
+            best[lab] = (gain, sets[j][1][-1])
     return best
 
 
 def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None,
-            max_effects: int = MAX_EFFECTS):
+            max_effects: int = MAX_EFFECTS, nuisance=()):
     """Screen, refine and extend on one replay (see the module docstring).
 
-    ``seeds``: sets ``(labels, z)`` found on another replay (the short windows), refined here
+    ``seeds``: sets ``(entries, z)`` found on another replay (the short windows), refined here
     from their estimates; ``grid``: that replay's grid results for the non-smooth entries
-    (only the delays are searched on a grid again).  Returns (candidates by key, residual by
-    key, nominal, grid results).
+    (only the delays are searched on a grid again); ``nuisance``: entries of the nominal model
+    re-fitted with every set (a stated sensor lag within its accuracy) and never counted as
+    effects.  Returns (candidates by key, residual by key, nominal, grid results).
     """
-    R0 = s.residuals([((), ())])[0]
-    nominal = s.candidate((), (), R0)
+    nuisance = tuple(nuisance)
+    nz = tuple(np.array(e.absent, float) for e in nuisance)
+    if nuisance:
+        (nz, R0), = s.refine([(nuisance, nz)])
+    else:
+        R0 = s.residuals([((), ())])[0]
+    nominal = s.candidate(nuisance, nz, R0)
     smooth = [e for e in entries if e.smooth]
     ll0 = s.loglik(nominal.sse)
     start, fits = [], []
-    seeds = [(tuple(labs), tuple(zs)) for labs, zs in seeds
-             if all(lab in by_label for lab in labs)]
     if seeds:
         # the short windows' sets, refined here; if one holds up, the forward steps from it
         # screen every entry where it matters (at the nominal vehicle the long windows'
         # sensitivities are poor when something big is missing)
-        start = list(seeds)
-        fits = s.refine([(tuple(by_label[lab] for lab in labs), zs) for labs, zs in start])
+        start = [(tuple(ent), tuple(zs)) for ent, zs in seeds]
+        fits = s.refine(start)
     strong = any(ll0 - s.loglik(s.r.sse_outputs(R[None])[0]) > THRESHOLD for _, R in fits)
     lin = {}
     if not strong:
         lin = s.screen(nominal, R0, smooth)
         if grid is None:
-            grid = _grid_singles(s, entries, ll0)
+            grid = _grid_singles(s, entries, ll0, at=nominal)
         else:  # the non-smooth entries' grids from the short windows; the delays again
             grid = {**{k: v for k, v in grid.items() if by_label[k].name != "input_delay"},
-                    **_grid_singles(s, entries, ll0, delays_only=True)}
+                    **_grid_singles(s, entries, ll0, delays_only=True, at=nominal)}
     grid = grid or {}
     # entries whose whole range cannot move the residual by the noise are not identifiable here
     reach = {lab: v[2] * max(h - l for h, l in zip(by_label[lab].hi, by_label[lab].lo)) / 2
@@ -326,30 +337,31 @@ def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None
             if prev is None or gain > prev[0]:
                 ranked = [x for x in ranked if x[1] != lab] + [(gain, lab, z)]
         ranked.sort(key=lambda x: -x[0])
-        have = {frozenset(labs) for labs, _ in start}
-        singles = [((lab,), (z,)) for gain, lab, z in ranked if gain > THRESHOLD
+        have = {frozenset(e.label for e in ent if not e.nuisance) for ent, _ in start}
+        singles = [(nuisance + (by_label[lab],), nominal.z + (np.asarray(z),))
+                   for gain, lab, z in ranked if gain > THRESHOLD
                    and frozenset((lab,)) not in have][:TOP_SINGLES]
         start += singles
-        fits += s.refine([(tuple(by_label[lab] for lab in labs), zs) for labs, zs in singles])
+        fits += s.refine(singles)
     cands: dict[frozenset, VCandidate] = {nominal.key(): nominal}
     residual_of = {nominal.key(): R0}
-    for (labs, _), (zs, R) in zip(start, fits):
-        c = s.candidate(tuple(by_label[lab] for lab in labs), zs, R)
+    for (ent, _), (zs, R) in zip(start, fits):
+        c = s.candidate(ent, zs, R)
         cands[c.key()] = c
         residual_of[c.key()] = R
-    multi = [c for c in cands.values() if len(c.entries) > 1]
+    multi = [c for c in cands.values() if len(c.effects) > 1]
     if multi:
         _fit_rests(s, cands, residual_of, multi, by_label)
     _score(s, list(cands.values()), nominal, residual_of)
     # -- forward steps from the best singles (and the seeded sets), then from the best pair
-    frontier = sorted([c for c in cands.values() if c.entries and c.delta_bic > THRESHOLD
+    frontier = sorted([c for c in cands.values() if c.effects and c.delta_bic > THRESHOLD
                        and not c.at_bound], key=lambda c: c.bic)
-    frontier = [c for c in frontier if len(c.entries) == 1][:FORWARD_FROM] + \
-        [c for c in frontier if len(c.entries) > 1 and c.valid][:1]
+    frontier = [c for c in frontier if len(c.effects) == 1][:FORWARD_FROM] + \
+        [c for c in frontier if len(c.effects) > 1 and c.valid][:1]
     for _ in range(2, max_effects + 1):
         new_sets = []
         for base_c in frontier:
-            if len(base_c.entries) >= max_effects:
+            if len(base_c.effects) >= max_effects:
                 continue
             Rb = residual_of[base_c.key()]
             have = set(base_c.labels)
@@ -365,15 +377,15 @@ def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None
             best_ext.sort(key=lambda x: -x[0])
             for _, lab, z in best_ext[:TOP_EXTENSIONS]:
                 key = frozenset(have | {lab})
-                if key in cands or any(frozenset(x[0]) == key for x in new_sets):
+                if key in cands or any(_labels(x[0]) == key for x in new_sets):
                     continue
-                new_sets.append((tuple(base_c.labels) + (lab,), base_c.z + (np.asarray(z),)))
+                new_sets.append((base_c.entries + (by_label[lab],), base_c.z + (np.asarray(z),)))
         if not new_sets:
             break
-        fits = s.refine([(tuple(by_label[lab] for lab in labs), zs) for labs, zs in new_sets])
+        fits = s.refine(new_sets)
         added = []
-        for (labs, _), (zs, R) in zip(new_sets, fits):
-            c = s.candidate(tuple(by_label[lab] for lab in labs), zs, R)
+        for (ent, _), (zs, R) in zip(new_sets, fits):
+            c = s.candidate(ent, zs, R)
             cands[c.key()] = c
             residual_of[c.key()] = R
             added.append(c)
@@ -386,7 +398,7 @@ def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None
 
 
 def explain_vehicle(r: VehicleReplay, *, short: VehicleReplay | None = None,
-                    names: list[str] | None = None) -> VehicleExplanation:
+                    names: list[str] | None = None, nuisance=()) -> VehicleExplanation:
     """Fit the vehicle catalogue on ``r`` and decide (see the module docstring).
 
     ``short``: the same record on short windows (:data:`SHORT_WINDOW_S`), searched first.  A
@@ -405,12 +417,12 @@ def explain_vehicle(r: VehicleReplay, *, short: VehicleReplay | None = None,
     if short is not None:
         # every second short window: the first search looks for what is big
         ss = Search(subset(short, np.arange(short.nw) % 2 == 0) if short.nw >= 16 else short)
-        cs, _, _, grid = _search(ss, entries, by_label, max_effects=2)
+        cs, _, _, grid = _search(ss, entries, by_label, max_effects=2, nuisance=nuisance)
         n_eval += ss.n_eval
-        seeds = [(c.labels, c.z) for c in sorted(cs.values(), key=lambda c: c.bic)
-                 if c.entries and c.delta_bic > THRESHOLD][:TOP_SINGLES]
+        seeds = [(c.entries, c.z) for c in sorted(cs.values(), key=lambda c: c.bic)
+                 if c.effects and c.delta_bic > THRESHOLD][:TOP_SINGLES]
     s = Search(r)
-    cands, residual_of, nominal, _ = _search(s, entries, by_label, seeds, grid)
+    cands, residual_of, nominal, _ = _search(s, entries, by_label, seeds, grid, nuisance=nuisance)
     R0 = residual_of[nominal.key()]
     allc = list(cands.values())
     _score(s, allc, nominal, residual_of)
@@ -423,11 +435,11 @@ def explain_vehicle(r: VehicleReplay, *, short: VehicleReplay | None = None,
         best = _best(allc, nominal)
     heldout, best, dropped = _confirm(s, best, cands, nominal, residual_of, by_label)
     alternatives = []
-    if best.entries:
-        alternatives = [c for c in allc if c.valid and c is not best and c.entries
+    if best.effects:
+        alternatives = [c for c in allc if c.valid and c is not best and c.effects
                         and c.bic - best.bic < TIE and not (c.key() < best.key())
                         and not (c.key() > best.key())]
-    verdict = "no_missing_physics" if not best.entries else (
+    verdict = "no_missing_physics" if not best.effects else (
         "indistinguishable" if alternatives else "mismatch")
     negligible = {}
     for c in allc:
@@ -436,6 +448,10 @@ def explain_vehicle(r: VehicleReplay, *, short: VehicleReplay | None = None,
                 negligible[lab] = min(v, negligible.get(lab, np.inf))
     return VehicleExplanation(verdict, best, nominal, alternatives, allc, heldout, dropped,
                               s.n_eval + n_eval, s.n_eff, entries, negligible)
+
+
+def _labels(entries) -> frozenset:
+    return frozenset(e.label for e in entries if not e.nuisance)
 
 
 def _compatible(entries: tuple, e: Entry) -> bool:
@@ -450,9 +466,11 @@ def _fit_rests(s: Search, cands, residual_of, added, by_label) -> None:
         if _hopeless(s, c, cands):
             continue
         for m in range(len(c.entries)):
+            if c.entries[m].nuisance:
+                continue
             ent = c.entries[:m] + c.entries[m + 1:]
-            key = frozenset(e.label for e in ent)
-            if key in cands or any(frozenset(e.label for e in x[0]) == key for x in todo):
+            key = _labels(ent)
+            if key in cands or any(_labels(x[0]) == key for x in todo):
                 continue
             todo.append((ent, c.z[:m] + c.z[m + 1:]))
     if not todo:
@@ -468,8 +486,8 @@ def _hopeless(s: Search, c: VCandidate, cands) -> bool:
     """A set that some already-fitted rest beats or matches within the threshold cannot be
     valid: its other rests need not be fitted."""
     b = s.bic(c.sse, c.k)
-    for m in range(len(c.entries)):
-        rest = cands.get(c.key() - {c.entries[m].label})
+    for e in c.effects:
+        rest = cands.get(c.key() - {e.label})
         if rest is not None and s.bic(rest.sse, rest.k) - b <= THRESHOLD:
             return True
     return False
@@ -502,8 +520,8 @@ def _score(s: Search, cands: list[VCandidate], nominal: VCandidate, residual_of)
         c.delta_bic = nominal.bic - c.bic
         c.member_delta_bic = {}
         c.relevance = {}
-        c.at_bound = [e.label for e, z in zip(c.entries, c.z) if e.at_bound(z)]
-        for e in c.entries:
+        c.at_bound = [e.label for e, z in zip(c.entries, c.z) if not e.nuisance and e.at_bound(z)]
+        for e in c.effects:
             rest = by_key.get(c.key() - {e.label})
             c.member_delta_bic[e.label] = (rest.bic - c.bic) if rest is not None else -np.inf
             if rest is not None and c.key() in residual_of and rest.key() in residual_of \
@@ -511,7 +529,7 @@ def _score(s: Search, cands: list[VCandidate], nominal: VCandidate, residual_of)
                 c.relevance[e.label] = relevance(s.r, residual_of[c.key()], residual_of[rest.key()])
         supported = all(v > THRESHOLD for v in c.member_delta_bic.values())
         low = [lab for lab, v in c.relevance.items() if v < RELEVANCE_MIN]
-        if not c.entries:
+        if not c.effects:
             c.valid, c.status = True, "valid"
         elif c.at_bound:
             c.valid, c.status = False, "at_bound"
@@ -541,7 +559,7 @@ def _heldout(s: Search, c: VCandidate) -> np.ndarray:
     for test in _folds(r):
         train = ~test
         zs = c.z
-        if c.entries:
+        if c.entries:  # (the nominal's re-fitted quantities too)
             rt = subset(r, train)
             zs = s.refine([(c.entries, c.z)], iterations=2, r=rt)[0][0]
         rv = subset(r, test)
@@ -558,14 +576,14 @@ def _confirm(s: Search, best: VCandidate, cands, nominal, residual_of, by_label)
     gains: dict = {}
     by_key = {c.key(): c for c in cands.values()}
     sse_best = sse0
-    while best.entries:
+    while best.effects:
         sse_best = _heldout(s, best)
         ll_best = s.loglik(sse_best)
         bad = None
         gains = {}
-        for e in best.entries:
+        for e in best.effects:
             rest = by_key.get(best.key() - {e.label})
-            ll_rest = ll0 if not rest or not rest.entries else s.loglik(_heldout(s, rest))
+            ll_rest = ll0 if not rest or not rest.effects else s.loglik(_heldout(s, rest))
             gains[e.label] = ll_rest - ll_best
             if gains[e.label] < HELDOUT_MIN and bad is None:
                 bad = e.label

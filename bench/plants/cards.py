@@ -141,8 +141,9 @@ class ModelCard(BaseModel):
     name: str = "model"
     description: str = ""
     input: str | list[str] | None = Field(None, description=(
-        "input signal: record column (or TOPIC:FIELD) and port name; vehicle: the four command "
-        "ports (f_t_cmd, tau_x_cmd, tau_y_cmd, tau_z_cmd, the default) or m1_cmd..m4_cmd"))
+        "input signal: record column (or TOPIC:FIELD) and port name; vehicle: the command ports "
+        "logged (some of f_t_cmd, tau_x_cmd, tau_y_cmd, tau_z_cmd; default all four; the others "
+        "are hover and zero) or m1_cmd..m4_cmd"))
     output: str | list[str] = Field(description="output signal(s), one per row of C; vehicle: "
                                                 "sensor outputs (phi theta psi p q r acc_x acc_y "
                                                 "acc_z height)")
@@ -264,8 +265,11 @@ class ModelCard(BaseModel):
 
     def _vehicle_checks(self):
         inputs = self.inputs
-        if inputs not in (list(COMMAND_PORTS), list(MOTOR_PORTS)):
-            raise ValueError(f"a vehicle card's input is [{', '.join(COMMAND_PORTS)}] or "
+        # a test stand logs only its axis's commands: any of the four (the others are the
+        # hover collective and zero torques), or all four motor commands
+        if inputs != list(MOTOR_PORTS) and (not inputs or any(p not in COMMAND_PORTS for p in inputs)
+                                            or len(set(inputs)) != len(inputs)):
+            raise ValueError(f"a vehicle card's input is some of [{', '.join(COMMAND_PORTS)}] or "
                              f"[{', '.join(MOTOR_PORTS)}], got {self.input!r}")
         bad = [o for o in self.outputs if o not in OUTPUTS]
         if bad:

@@ -128,7 +128,8 @@ VEHICLE_CATALOGUE: dict[str, VehicleEffectKind] = {e.name: e for e in (
 #: single-axis effects a vehicle card applies per axis (``axis`` key) or, for the output-side
 #: ones, per sensor output (``output`` key)
 AXIS_EFFECTS = ("input_delay", "actuator_lag", "saturation", "rate_limit", "deadzone",
-                "input_bias", "gain_error", "backlash", "quantization")
+                "input_bias", "gain_error", "backlash", "quantization", "viscous_damping",
+                "coulomb_friction")
 OUTPUT_EFFECTS = ("quantization", "sensor_lag")
 
 

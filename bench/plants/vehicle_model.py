@@ -93,6 +93,9 @@ class Effects:
         Transport delay per axis (:data:`AXES`) [s]; None takes the vehicle file's.
     axis : dict
         Per-axis input effects ``{axis: {name: value}}`` (catalogue names, single-axis meaning).
+    damping, friction : tuple of 3 float
+        A test stand's bearing per rotational axis, per unit inertia: viscous damping [1/s],
+        Coulomb friction [rad/s^2] (smoothed: ``tanh(w / FRICTION_EPS)``).
     imu_rotation : tuple of 3 float
         IMU mounting rotation (roll, pitch, yaw) [rad], ZYX.
     gyro_bias, accel_bias : tuple of 3 float
@@ -113,6 +116,10 @@ class Effects:
     gyro_bias: tuple = (0.0, 0.0, 0.0)
     accel_bias: tuple = (0.0, 0.0, 0.0)
     sensors: dict = field(default_factory=dict)
+    #: a test stand's bearing, per rotational axis and per unit inertia: viscous damping [1/s]
+    #: and Coulomb friction [rad/s^2]
+    damping: tuple = (0.0, 0.0, 0.0)
+    friction: tuple = (0.0, 0.0, 0.0)
 
     def delays(self, vehicle) -> np.ndarray:
         """Delay per axis [s] (the vehicle file's where not set)."""
@@ -254,6 +261,11 @@ def motor_thrusts(u: np.ndarray, h: float, vehicle, fx: Effects, *, t0: float = 
 
 
 # -- rigid body -------------------------------------------------------------------------------
+#: rate below which a stand's Coulomb friction is smoothed [rad/s] (ours: a sticking body is
+#: held by a steep viscous band instead of a discontinuity RK4 cannot step)
+FRICTION_EPS = 0.02
+
+
 @dataclass
 class Rows:
     """Per-row plant parameters of a batch (arrays of shape (B,) or (B, k))."""
@@ -261,15 +273,16 @@ class Rows:
     cg: np.ndarray  # (B, 2)
     drag_lin: np.ndarray  # (B, 3)
     drag_quad: np.ndarray  # (B, 3)
+    damping: np.ndarray | None = None  # (B, 3) per unit inertia [1/s]
+    friction: np.ndarray | None = None  # (B, 3) per unit inertia [rad/s^2]
 
     @classmethod
     def of(cls, effects: list[Effects]) -> "Rows":
         return cls(np.array([e.cg for e in effects], float),
                    np.array([e.drag_lin for e in effects], float),
-                   np.array([e.drag_quad for e in effects], float))
-
-    def take(self, idx: np.ndarray) -> "Rows":
-        return Rows(self.cg[idx], self.drag_lin[idx], self.drag_quad[idx])
+                   np.array([e.drag_quad for e in effects], float),
+                   np.array([e.damping for e in effects], float),
+                   np.array([e.friction for e in effects], float))
 
 
 class Body:
@@ -299,6 +312,8 @@ class Body:
         self.has_cg = bool(np.any(rows.cg))
         self.has_lin = bool(np.any(rows.drag_lin))
         self.has_quad = bool(np.any(rows.drag_quad))
+        self.has_damp = rows.damping is not None and bool(np.any(rows.damping))
+        self.has_fric = rows.friction is not None and bool(np.any(rows.friction))
         #: external body-frame torque [N m] and force [N] (3, B) of eq. (3)-(4), or None
         self.tau_w = None
         self.f_w = None
@@ -328,6 +343,16 @@ class Body:
             tx = tx - rows.drag_quad[:, 0] * np.abs(p) * p
             ty = ty - rows.drag_quad[:, 1] * np.abs(q) * q
             tz = tz - rows.drag_quad[:, 2] * np.abs(r) * r
+        if self.has_damp:
+            I = self.I
+            tx = tx - I[0] * rows.damping[:, 0] * p
+            ty = ty - I[1] * rows.damping[:, 1] * q
+            tz = tz - I[2] * rows.damping[:, 2] * r
+        if self.has_fric:
+            I = self.I
+            tx = tx - I[0] * rows.friction[:, 0] * np.tanh(p / FRICTION_EPS)
+            ty = ty - I[1] * rows.friction[:, 1] * np.tanh(q / FRICTION_EPS)
+            tz = tz - I[2] * rows.friction[:, 2] * np.tanh(r / FRICTION_EPS)
         if self.tau_w is not None:
             tx, ty, tz = tx + self.tau_w[0], ty + self.tau_w[1], tz + self.tau_w[2]
         return tx, ty, tz
@@ -531,6 +556,11 @@ def effects_from_specs(specs, *, sensors: dict | None = None) -> Effects:
             fx = replace(fx, accel_bias=(float(p["x"]), float(p["y"]), float(p["z"])))
         elif name == "input_delay":
             fx = fx.with_value("delay", AXES.index(p["axis"]), float(p["delay_s"]))
+        elif name in ("viscous_damping", "coulomb_friction") and "axis" in p:
+            i = ("roll", "pitch", "yaw").index(p["axis"])
+            key, field_ = (("coefficient", "damping") if name == "viscous_damping"
+                           else ("level", "friction"))
+            fx = fx.with_value(field_, i, float(p[key]))
         elif "output" in p:
             key = "step" if name == "quantization" else "cutoff_rad_s"
             sens.setdefault(p["output"], {})[name] = float(p[key])
