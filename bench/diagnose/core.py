@@ -22,8 +22,10 @@ from bench.diagnose.select import (
     Explanation,
     explain,
 )
+from bench.diagnose.structure import residual_structure
 from bench.diagnose.uncertainty import profile_interval
-from bench.diagnose.vehicle_core import diagnose_vehicle
+from bench.diagnose.vehicle_core import FREE_RUN_S, diagnose_vehicle
+from bench.diagnose.vehicle_replay import lattice
 from bench.errors import ConfigError, nearest
 from bench.plants import lti
 from bench.plants.card_linearize import linearize_card
@@ -51,10 +53,36 @@ class Diagnosis:
     model_info: dict | None = None
     #: 95 % profile interval of each found parameter (bench.diagnose.uncertainty)
     intervals: dict | None = None
+    #: per output: the step its values lie on (the device rounds it), or None
+    steps: list | None = None
+    #: what is left after the best set (bench.diagnose.structure)
+    structure: dict | None = None
+    #: fit % per output, windowed and free run
+    fit: dict | None = None
+    #: free-run predictions (nominal, found), each (p, n_used)
+    free_runs: tuple | None = None
 
     @property
     def verdict(self) -> str:
+        if self.structure and self.structure.get("unexplained"):
+            return "unexplained"
+        if self.explanation.verdict == "no_missing_physics" and self.output_steps():
+            return "mismatch"  # the only finding: the device rounds its output
         return self.explanation.verdict
+
+    def output_steps(self) -> list[dict]:
+        """Output quantisation the record shows (model-free: its values lie on a lattice)."""
+        out = []
+        for name, q in zip(self.record.output_names, self.steps or []):
+            if q:
+                out.append({"name": "quantization", "parameters": {"output": name, "step": _round(q, 12)},
+                            "delta_bic": None,
+                            "evidence": {"summary": f"output {name} takes values on multiples of "
+                                                    f"{q:.6g} only: the device rounds its output "
+                                                    f"(its rounding error is counted as noise)",
+                                         "ci95": None, "equivalent": [], "jointly_fitted_with": [],
+                                         "label": f"quantization[output={name}]"}})
+        return out
 
     def effect_dicts(self, cand: Candidate) -> list[dict]:
         ex = self.explanation
@@ -62,7 +90,7 @@ class Diagnosis:
         for name in cand.names:
             k = CATALOGUE[name].key
             ci = (self.intervals or {}).get(name) if cand is ex.best else None
-            summary = _summary(name, cand, ex, ci)
+            summary = _summary(name, cand, ex, ci, self.replay.base.get(name))
             if name == "pole_error":
                 w = lti.nominal_pole(self.replay.model)
                 summary += (f" -- a nominal parameter, not missing physics: the model's pole at "
@@ -75,6 +103,8 @@ class Diagnosis:
                 "equivalent": EQUIVALENT.get(name, []),
                 "jointly_fitted_with": [n for n in cand.names if n != name],
             }
+            if name in self.replay.base:
+                ev["modelled"] = _round(self.replay.base[name], 9)
             out.append({"name": name, "parameters": {k: _round(cand.params[name], 9)},
                         "delta_bic": _round(cand.member_delta_bic.get(name, cand.delta_bic)),
                         "evidence": ev})
@@ -88,8 +118,8 @@ class Diagnosis:
                  "bic_gap": _round(c.score - best.score)} for c in ex.alternatives]
         table = sorted(ex.candidates, key=lambda c: c.bic)
         return {
-            "verdict": ex.verdict,
-            "effects": self.effect_dicts(best) if best.names else [],
+            "verdict": self.verdict,
+            "effects": (self.effect_dicts(best) if best.names else []) + self.output_steps(),
             "alternatives": alts,
             "nrmse_before": _round(self.nrmse_before, 6),
             "nrmse_after": _round(self.nrmse_after, 6),
@@ -99,6 +129,10 @@ class Diagnosis:
             "bands": self.bands,
             "runtime_s": _round(self.runtime_s, 3),
             "cpu_s": _round(self.cpu_s, 3),
+            "fit": self.fit,
+            "unexplained": self.structure if self.structure and self.structure.get("unexplained")
+            else None,
+            "residual_structure": self.structure,
             "candidates": [{"effects": list(c.names),
                             "parameters": {n: _round(v, 9) for n, v in c.params.items()},
                             "delta_bic": _round(c.delta_bic), "valid": c.valid,
@@ -140,7 +174,11 @@ class Diagnosis:
                              effects=[EffectSpec(name=k, parameters={CATALOGUE[k].key: float(v)})
                                       for k, v in self.replay.base.items()])
         best = self.explanation.best
+        for q in self.output_steps():
+            card.effects = [e for e in card.effects if e.selector != ("output", q["parameters"]["output"])]
+            card.effects.append(EffectSpec(name="quantization", parameters=q["parameters"]))
         for name in best.names:
+            card.effects = [e for e in card.effects if e.name != name or e.selector]  # re-fitted
             card.effects.append(EffectSpec(name=name,
                                            parameters={CATALOGUE[name].key: float(best.params[name])},
                                            delta_bic=float(best.member_delta_bic.get(name, best.delta_bic))))
@@ -158,10 +196,13 @@ def _clean(M: np.ndarray) -> list:
 
 
 def _status(c: Candidate) -> str:
-    """``valid``, ``negligible`` (a member changes < RELEVANCE_MIN of the signal) or
-    ``unsupported`` (a member's BIC support is below the threshold)."""
+    """``valid``, ``at_bound`` (an estimate at its search bound: the effect does not fit),
+    ``negligible`` (a member changes < RELEVANCE_MIN of the signal) or ``unsupported`` (a
+    member's BIC support is below the threshold)."""
     if c.valid:
         return "valid"
+    if c.at_bound:
+        return "at_bound"
     if any(v < RELEVANCE_MIN for v in c.relevance.values()):
         return "negligible"
     return "unsupported"
@@ -176,7 +217,7 @@ def _round(v, nd: int = 3):
     return round(v, nd)
 
 
-def _summary(name: str, cand: Candidate, ex: Explanation, ci=None) -> str:
+def _summary(name: str, cand: Candidate, ex: Explanation, ci=None, modelled=None) -> str:
     k = CATALOGUE[name]
 
     def val(v):
@@ -184,6 +225,10 @@ def _summary(name: str, cand: Candidate, ex: Explanation, ci=None) -> str:
 
     d = cand.member_delta_bic.get(name, cand.delta_bic)
     s = f"{k.description}: {k.key} = {val(cand.params[name])}"
+    if modelled is not None:
+        now = cand.params[name]
+        s += (f" (the model has {val(modelled)}; this record says "
+              f"{f'{now * 1e3:.0f} ms' if name == 'input_delay' else val(now)})")
     if ci:
         s += f" (95 % interval {val(ci[0])} to {val(ci[1])})"
     s += f"; BIC drops by {d:.1f} when it is added"
@@ -227,19 +272,39 @@ def diagnose(card: ModelCard, signals, *, input_name: str | None = None,
                           f"got {len(outs)} record signal(s): {', '.join(outs)}")
     rec = prepare_record(signals, input_name or card.input, list(outs))
     base = {**fixed, **card.effect_values}
-    names = [n for n in (effects or CATALOGUE) if n not in base]
+    # effects the card or case already models are searched again from their value (issue 15:
+    # a case's 60 ms against a record's 90 ms is a moved delay, not an extra lag)
+    names = list(effects or CATALOGUE)
     if effects:
         for n in effects:
             if n not in CATALOGUE:
                 raise ConfigError(f"unknown effect {n!r}{nearest(n, CATALOGUE)}; "
                                   f"known: {', '.join(CATALOGUE)}")
-    r = Replay(model, rec, window_s=window_s, base=base)
+    # an output rounded by its device (a BNO055's Euler steps) shows in the record's own values;
+    # one the card states is part of its model (noise), not a finding
+    known = card.output_steps
+    known_steps = [known.get(o) for o in card.outputs]
+    found_steps = [None if k else lattice(y) for k, y in zip(known_steps, rec.Y)]
+    steps = [k or f for k, f in zip(known_steps, found_steps)]
+    r = Replay(model, rec, window_s=window_s, base=base, steps=steps)
     ex = explain(r, names=names)
     res0 = r.residual_series({})
     yhat0 = r.prediction({})
     res1 = r.residual_series(ex.best.params) if ex.best.names else res0
     tt = rec.t[:r.n_used]
     uu = rec.u[:r.n_used]
+    structure = _structure(r, res1, ex.best.params)
+    # fit per output: windowed (each window its free response) and free run (one state per
+    # FREE_RUN_S segment): where a user looks, a wrong gain shows
+    Yu = rec.Y[:, :r.n_used]
+    run0 = r.free_run({}, FREE_RUN_S)
+    run1 = r.free_run(ex.best.params, FREE_RUN_S) if ex.best.names else run0
+    fit = {"segment_s": FREE_RUN_S, "outputs": {
+        name: {"windowed_before": _fit_percent(Yu[i], Yu[i] - res0[i]),
+               "windowed_after": _fit_percent(Yu[i], Yu[i] - res1[i]),
+               "free_run_before": _fit_percent(Yu[i], run0[i]),
+               "free_run_after": _fit_percent(Yu[i], run1[i])}
+        for i, name in enumerate(rec.output_names)}}
     wins: list[dict] = []
     bands: list[dict] = []
     for i, name in enumerate(rec.output_names):
@@ -260,7 +325,37 @@ def diagnose(card: ModelCard, signals, *, input_name: str | None = None,
     nr0 = float(np.sqrt(ex.heldout["sse_before"] / denom))
     nr1 = float(np.sqrt(ex.heldout["sse_after"] / denom))
     return Diagnosis(card, rec, r, ex, wins, bands, checks0, checks1, nr0, nr1,
-                     time.perf_counter() - t0, time.process_time() - c0, info, intervals)
+                     time.perf_counter() - t0, time.process_time() - c0, info, intervals,
+                     steps=found_steps, structure=structure, fit=fit,
+                     free_runs=(run0, run1))
+
+
+def _structure(r: Replay, res: np.ndarray, params: dict) -> dict:
+    """:func:`bench.diagnose.structure.residual_structure` on a single-axis record: the input
+    two samples earlier, the predicted output, its rate, square and time."""
+    rec = r.rec
+    n = r.n_used
+    pred = rec.Y[:, :n] - res
+    u = rec.u[:n]
+    sig = {f"{rec.input_name} (input)": np.concatenate([np.full(2, u[0]), u[:-2]]),
+           "time": rec.t[:n] - rec.t[0]}
+    for i, o in enumerate(rec.output_names):
+        sig[f"{o} (predicted)"] = pred[i]
+        sig[f"|{o}| {o} (predicted)"] = np.abs(pred[i]) * pred[i]
+        sig[f"{o} rate (predicted)"] = np.gradient(pred[i], rec.h)
+    return residual_structure(res, sig, L=r.L, names=rec.output_names, t=rec.t[:n],
+                              floors=r.sigma, u=u, h=rec.h)
+
+
+def _fit_percent(y: np.ndarray, yhat: np.ndarray) -> float | None:
+    """MATLAB compare's fit % (100 (1 - NRMSE)) over the finite samples, floored at -999."""
+    ok = np.isfinite(yhat)
+    if ok.sum() < 10:
+        return None
+    d = float(np.linalg.norm(y[ok] - y[ok].mean()))
+    if d == 0:
+        return None
+    return round(max(100.0 * (1.0 - float(np.linalg.norm(y[ok] - yhat[ok])) / d), -999.0), 2)
 
 
 def leftover_misfit(doc: dict) -> str:

@@ -18,6 +18,10 @@ from scipy import optimize
 
 from bench.diagnose.replay import Replay
 
+#: an estimate this close to a search bound (fraction of the range) does not fit (ours; issue 15:
+#: "the motor pole is at 4.6 rad/s" on its 0.3 bound was a catch-all, not a finding)
+BOUND_MARGIN = 0.02
+
 
 @dataclass(frozen=True)
 class Coord:
@@ -29,6 +33,9 @@ class Coord:
     scale: float
     grid_n: int
     smooth: bool = True  # Brent refinement makes sense
+    #: whether each end is physical (an estimate may sit there: a delay of 0, a limit never
+    #: reached) or only where the search stops (an estimate there does not fit: issue 15)
+    physical: tuple = (False, False)
 
     def value(self, z: float) -> float:
         return float(np.exp(z) if self.log else z * self.scale)
@@ -39,6 +46,15 @@ class Coord:
     def grid(self) -> np.ndarray:
         return np.linspace(self.lo, self.hi, self.grid_n)
 
+    def at_bound(self, value: float) -> bool:
+        """An estimate within :data:`BOUND_MARGIN` of a search (not physical) end."""
+        if self.log and not np.isfinite(value):
+            return False
+        z = self.z(value) if value > 0 or not self.log else -np.inf
+        m = BOUND_MARGIN * (self.hi - self.lo)
+        return bool((not self.physical[0] and z <= self.lo + m)
+                    or (not self.physical[1] and z >= self.hi - m))
+
 
 def coordinates(r: Replay) -> dict[str, Coord]:
     """Search ranges from the record (ours; wide enough for the paper's vehicle and rigs)."""
@@ -48,22 +64,27 @@ def coordinates(r: Replay) -> dict[str, Coord]:
     h = r.h
     acc = _accel_scale(r)
     du = r.du_max
+    S, LO, HI = (False, False), (True, False), (False, True)
     return {
-        "input_delay": Coord(0.0, 0.3 / 0.005, False, 0.005, int(0.3 / min(h, 0.005)) + 1),
-        "actuator_lag": Coord(np.log(0.5), np.log(min(2000.0, 2.0 / h)), True, 1.0, 31),
-        "saturation": Coord(0.05, 1.0, False, r.u_max, 39),
-        "rate_limit": Coord(np.log(0.02 * du), np.log(du), True, 1.0, 21),
-        "deadzone": Coord(0.0, 0.5, False, us, 41),
+        "input_delay": Coord(0.0, 0.3 / 0.005, False, 0.005, int(0.3 / min(h, 0.005)) + 1,
+                             physical=LO),
+        # a lag at the fastest end is no lag the record can show
+        "actuator_lag": Coord(np.log(0.5), np.log(min(2000.0, 2.0 / h)), True, 1.0, 31,
+                              physical=HI),
+        # a limit at the command's peak never engages
+        "saturation": Coord(0.05, 1.0, False, r.u_max, 39, physical=HI),
+        "rate_limit": Coord(np.log(0.02 * du), np.log(du), True, 1.0, 21, physical=HI),
+        "deadzone": Coord(0.0, 0.5, False, us, 41, physical=LO),
         # a compensated bias shifts the whole command (its median sits at -bias), so the range
         # is the input's full magnitude, not its excursion about the median
-        "input_bias": Coord(-1.0, 1.0, False, r.u_max, 41),
-        "gain_error": Coord(np.log(0.2), np.log(5.0), True, 1.0, 25),
-        "viscous_damping": Coord(0.0, 40.0, False, 1.0, 41),
+        "input_bias": Coord(-1.0, 1.0, False, r.u_max, 41, physical=S),
+        "gain_error": Coord(np.log(0.2), np.log(5.0), True, 1.0, 25, physical=S),
+        "viscous_damping": Coord(0.0, 40.0, False, 1.0, 41, physical=LO),
         # log-spaced and fine: with sticking the cost has a narrow valley (+-10 % of the level)
-        "coulomb_friction": Coord(np.log(1e-3 * acc), np.log(acc), True, 1.0, 31),
-        "backlash": Coord(0.0, 1.0, False, span, 41),
-        "quantization": Coord(0.0, 0.5, False, r.u_max, 201, smooth=False),
-        "pole_error": Coord(np.log(0.3), np.log(3.0), True, 1.0, 25),
+        "coulomb_friction": Coord(np.log(1e-3 * acc), np.log(acc), True, 1.0, 31, physical=LO),
+        "backlash": Coord(0.0, 1.0, False, span, 41, physical=LO),
+        "quantization": Coord(0.0, 0.5, False, r.u_max, 201, smooth=False, physical=LO),
+        "pole_error": Coord(np.log(0.3), np.log(3.0), True, 1.0, 25, physical=S),
     }
 
 

@@ -115,7 +115,7 @@ class Replay:
     """
 
     def __init__(self, model: lti.LinearModel, record: Record, *, window_s: float = 1.0,
-                 base: dict[str, float] | None = None):
+                 base: dict[str, float] | None = None, steps: list | None = None):
         if model.n_outputs != record.Y.shape[0]:
             raise DataError(f"model has {model.n_outputs} outputs, record gives {record.Y.shape[0]}")
         self.model = model
@@ -131,6 +131,9 @@ class Replay:
             raise DataError(f"record of {record.n} samples is shorter than two {window_s:g} s windows")
         self.n_used = self.nw * L
         self.sigma = np.array([noise_sigma(y) for y in record.Y])
+        if steps:  # an output rounded by its device: its rounding error is part of the noise
+            self.sigma = np.array([np.hypot(sg, (q or 0.0) / np.sqrt(12.0))
+                                   for sg, q in zip(self.sigma, steps)])
         self.w = 1.0 / self.sigma
         self._tf_cache: dict = {}
         self._q_cache: dict = {}
@@ -276,6 +279,28 @@ class Replay:
     def prediction(self, effects: dict[str, float]) -> np.ndarray:
         """ŷ (forced response plus each window's free response), shape (p, n_used)."""
         return self.rec.Y[:, :self.n_used] - self.residual_series(effects)
+
+    def free_run(self, effects: dict[str, float], segment_s: float = 10.0) -> np.ndarray:
+        """Prediction with one initial state per ``segment_s`` segment (ours: 10 s), the free
+        response fitted over the whole segment -- what a user sees when the model flies the
+        recorded input -- shape (p, n_used) (NaN after the last whole segment)."""
+        effects = {**self.base, **effects} if self.base else effects
+        S = max(self.L, int(round(segment_s / self.h)))
+        S = min(S, self.n_used)
+        nseg = self.n_used // S
+        F = self.simulate(effects)[:, :self.n_used]
+        plant = self.plant(effects.get("viscous_damping", 0.0), effects.get("pole_error", 1.0))
+        O = lti.free_response_basis(plant, self.h, S)  # (p, S, n)
+        M = (O * self.w[:, None, None]).reshape(-1, O.shape[2])
+        U, sv, _ = np.linalg.svd(M, full_matrices=False)
+        q = U[:, sv > sv[0] * 1e-10]
+        out = np.full((self.rec.Y.shape[0], self.n_used), np.nan)
+        for k in range(nseg):
+            sl = slice(k * S, (k + 1) * S)
+            E = ((self.rec.Y[:, sl] - F[:, sl]) * self.w[:, None]).reshape(-1)
+            free = (q @ (q.T @ E)).reshape(-1, S) / self.w[:, None]
+            out[:, sl] = F[:, sl] + free
+        return out
 
     @property
     def n_samples(self) -> int:

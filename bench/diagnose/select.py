@@ -74,6 +74,8 @@ class Candidate:
     relevance: dict[str, float] = field(default_factory=dict)
     #: BIC of the set refined within the nominal model's accuracy (ranking score, see _score)
     score: float = 0.0
+    #: members whose estimate sits at a search bound: the effect does not fit (issue 15)
+    at_bound: list = field(default_factory=list)
 
 
 @dataclass
@@ -157,7 +159,7 @@ def explain(r: Replay, *, names=None, top_k: int = TOP_K) -> Explanation:
         pairs.append(Candidate(names2, f.params, f.sse, 0.0, 0.0))
     cands = [nominal] + ranked + pairs
     negligible: dict[str, float] = {}
-    valid = _score(r, cands, nominal, N, negligible)
+    valid = _prefer_physics(_score(r, cands, nominal, N, negligible, coords))
     best = valid[0]
     # misspecification guard: BIC assumes white residuals.  When even the best candidate leaves
     # a correlated residual (a systematic misfit the catalogue cannot express), every further
@@ -167,7 +169,7 @@ def explain(r: Replay, *, names=None, top_k: int = TOP_K) -> Explanation:
     if rho > RHO_MIN:
         n_eff = N * (1.0 - rho) / (1.0 + rho)
         negligible = {}
-        valid = _score(r, cands, nominal, n_eff, negligible)
+        valid = _prefer_physics(_score(r, cands, nominal, n_eff, negligible, coords))
         best = valid[0]
     dropped: list[str] = []
     heldout, best, more, d = _confirm(r, best, singles, nominal, coords, n_eff / N)
@@ -220,7 +222,7 @@ def lag1(r: Replay, cand: Candidate) -> float:
 
 
 def _score(r: Replay, cands: list[Candidate], nominal: Candidate, n: float,
-           negligible: dict[str, float]) -> list[Candidate]:
+           negligible: dict[str, float], coords=None) -> list[Candidate]:
     """BIC with ``n`` samples, support and validity of every candidate; the valid ones by BIC.
 
     A member's support (``member_delta_bic``, the issue's ``delta_bic``) is BIC(set without
@@ -257,11 +259,30 @@ def _score(r: Replay, cands: list[Candidate], nominal: Candidate, n: float,
         low = {m: v for m, v in c.relevance.items() if v < RELEVANCE_MIN}
         supported = all(refined[tuple(x for x in c.names if x != m)] - c.score > THRESHOLD
                         for m in c.names)
-        c.valid = not c.names or (not low and supported)
+        c.at_bound = [m for m in c.names if coords is not None and coords[m].at_bound(c.params[m])]
+        c.valid = not c.names or (not low and supported and not c.at_bound)
         if low and supported:
             for m, v in low.items():
                 negligible[m] = min(v, negligible.get(m, np.inf))
     return sorted([c for c in cands if c.valid], key=lambda c: c.score)
+
+
+#: effects that re-fit a nominal parameter rather than name missing physics
+NOMINAL_PARAMETERS = ("pole_error",)
+
+
+def _prefer_physics(valid: list[Candidate]) -> list[Candidate]:
+    """A nominal-parameter fit may not stand in for physics another entry names (issue 15):
+    a set with ``pole_error`` ranks first only when it beats every valid set without one by
+    more than ``TIE``; otherwise the physical set leads (and the nominal one stays a tied
+    alternative when within ``TIE``)."""
+    if not valid or not any(n in NOMINAL_PARAMETERS for n in valid[0].names):
+        return valid
+    physical = [c for c in valid if c.names and not any(n in NOMINAL_PARAMETERS for n in c.names)]
+    if physical and physical[0].score - valid[0].score < TIE:
+        lead = physical[0]
+        return [lead] + [c for c in valid if c is not lead]
+    return valid
 
 
 def _folds(r: Replay) -> list[np.ndarray]:

@@ -29,10 +29,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from bench.diagnose.fit import BOUND_MARGIN
 from bench.plants import vehicle_model as vm
-
-#: an estimate this close to a search bound (fraction of the range) does not fit (ours)
-BOUND_MARGIN = 0.02
 
 
 @dataclass(frozen=True)
@@ -91,7 +89,7 @@ class Entry:
     @property
     def stage(self) -> str:
         """``sensor``: acts after the body (no re-simulation); ``dynamics`` otherwise."""
-        if self.name in ("imu_rotation", "gyro_bias", "accel_bias", "sensor_lag"):
+        if self.name in ("imu_rotation", "gyro_bias", "accel_bias", "sensor_lag", "sensor_timing"):
             return "sensor"
         return "dynamics"
 
@@ -168,6 +166,11 @@ def _apply_one(fx: vm.Effects, e: Entry, z: np.ndarray) -> vm.Effects:
         i = ("roll", "pitch", "yaw").index(sel[1])
         return fx.with_value("damping" if e.name == "viscous_damping" else "friction", i,
                              float(max(z[0], 0.0)))
+    if e.name == "sensor_timing":  # a nuisance: the fused outputs' latency in the log
+        sens = {k: dict(v) for k, v in fx.sensors.items()}
+        for o in sel[1]:
+            sens.setdefault(o, {})["delay_s"] = float(max(z[0], 0.0))
+        return replace(fx, sensors=sens)
     if e.name == "sensor_lag":
         if z[0] <= 0:
             return fx

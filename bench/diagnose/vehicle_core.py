@@ -19,13 +19,14 @@ the signal, the axis and the time windows where the residual stands out.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from bench.diagnose import locate
 from bench.diagnose.select import RELEVANCE_MIN, THRESHOLD, TIE
-from bench.diagnose.vehicle_catalogue import vehicle_entries
+from bench.diagnose.structure import UNEXPLAINED_Z, residual_structure
+from bench.diagnose.vehicle_catalogue import Entry
 from bench.diagnose.vehicle_replay import VehicleReplay, prepare_vehicle_record
 from bench.diagnose.vehicle_select import (
     SHORT_WINDOW_S,
@@ -37,9 +38,6 @@ from bench.plants import vehicle_model as vm
 from bench.plants.cards import EffectSpec, ModelCard
 from bench.plants.effects import VEHICLE_CATALOGUE
 
-#: |z| of the residual's largest correlation with a recorded signal above which a structure is
-#: left that no found effect explains (ours; calibrated on clean records, README)
-UNEXPLAINED_Z = 8.0
 #: free-run segment [s] (ours): long enough that a wrong vehicle drifts visibly
 FREE_RUN_S = 10.0
 
@@ -165,8 +163,10 @@ class VehicleDiagnosis:
         sensors = {k: v.model_copy() for k, v in card.sensors.items()}
         for e, z in zip(best.entries, best.z):
             params = e.values(z)
-            if e.nuisance:  # the stated sensor lag as the record has it
+            if e.nuisance and e.name == "sensor_lag":  # the stated lag as the record has it
                 sensors[e.selector[1]].cutoff_rad_s = float(params["cutoff_rad_s"])
+                continue
+            if e.nuisance:
                 continue
             if e.name == "input_delay":
                 key = vm.DELAY_KEYS[params["axis"]]
@@ -231,36 +231,17 @@ def _round(v, nd: int = 3):
 
 
 # -- what is left -------------------------------------------------------------------------------
-def _detrend(x: np.ndarray, L: int) -> np.ndarray:
-    """Remove each window's (1, t) fit (what a window's free response can absorb)."""
-    n = x.size // L * L
-    X = x[:n].reshape(-1, L)
-    t = np.arange(L) - 0.5 * (L - 1)
-    a = X.mean(axis=1, keepdims=True)
-    b = (X * t).sum(axis=1, keepdims=True) / np.sum(t * t)
-    return (X - a - b * t).reshape(-1)
-
-
-def _lag1(x: np.ndarray) -> float:
-    d = float(np.dot(x, x))
-    return float(np.dot(x[1:], x[:-1]) / d) if d > 0 else 0.0
-
-
-def residual_structure(r: VehicleReplay, R: np.ndarray, fx: vm.Effects) -> dict:
-    """The residual's largest correlation with a signal of the flight (see the module
-    docstring)."""
+def vehicle_structure(r: VehicleReplay, R: np.ndarray) -> dict:
+    """:func:`bench.diagnose.structure.residual_structure` with the flight's signals."""
     res = r.series(R)  # (p, n_used)
     pred = r.rec.Y[:, r.used] - res
     sl = r.used
-    # commands two samples earlier: in closed loop the command at a sample already carries
-    # that sample's measurement noise (feedback, not missing physics)
-    lag = slice(sl.start - 2, sl.stop - 2)
+    lag = slice(sl.start - 2, sl.stop - 2)  # commands two samples earlier (feedback)
     U = r.rec.U[:, lag]
     M = vm.MIX @ U
     sig: dict[str, np.ndarray] = {}
-    for i, a in enumerate(vm.AXES):
-        sig[f"{vm.COMMAND_PORTS[i]}"] = U[i]
     for i in range(4):
+        sig[vm.COMMAND_PORTS[i]] = U[i]
         sig[f"m{i + 1}_cmd"] = M[i]
     P = {o: pred[i] for i, o in enumerate(r.names)}
     for o, v in P.items():
@@ -269,45 +250,11 @@ def residual_structure(r: VehicleReplay, R: np.ndarray, fx: vm.Effects) -> dict:
     for a, b in (("p", "q"), ("q", "r"), ("p", "r")):
         if a in P and b in P:
             sig[f"{a} {b} (predicted)"] = P[a] * P[b]
-    t = r.rec.t[sl] - r.rec.t[sl][0]
-    sig["time"] = t
+    sig["time"] = r.rec.t[sl] - r.rec.t[sl][0]
     for name, v in r.rec.others.items():
         sig[name] = v[sl]
-    L = r.L
-    tests = {k: _detrend(v, L) for k, v in sig.items() if np.ptp(v) > 0}
-    best = {"z": 0.0}
-    per_output = {}
-    for i, o in enumerate(r.names):
-        e = _detrend(res[i], L)
-        se = np.sqrt(np.dot(e, e))
-        if se == 0:
-            continue
-        rho_e = _lag1(e)
-        top = (0.0, None, 0.0)
-        for k, x in tests.items():
-            if k.startswith(f"{o} ") or k.startswith(f"|{o}|"):
-                continue  # the output's own prediction: the residual is orthogonal to it by fit
-            sx = np.sqrt(np.dot(x, x))
-            if sx == 0:
-                continue
-            c = float(np.dot(e, x) / (se * sx))
-            rr = rho_e * _lag1(x)
-            n_eff = e.size * (1 - rr) / (1 + rr)
-            z = abs(c) * np.sqrt(max(n_eff, 1.0))
-            if z > abs(top[0]):
-                top = (z, k, c)
-        per_output[o] = {"z": round(top[0], 2), "signal": top[1], "correlation": round(top[2], 4)}
-        if top[0] > best["z"]:
-            best = {"z": round(top[0], 2), "output": o, "signal": top[1],
-                    "correlation": round(top[2], 4), "axis": _AXIS_OF.get(o)}
-    best["unexplained"] = bool(best["z"] > UNEXPLAINED_Z)
-    best["per_output"] = per_output
-    if best.get("output"):
-        i = r.names.index(best["output"])
-        wins = locate.windows(r.rec.t[sl], res[i], float(r.floor[i]), r.rec.U[0, sl],
-                              best["output"], h=r.h)
-        best["windows"] = [{"t0": w["t0"], "t1": w["t1"]} for w in wins[:10]]
-    return best
+    return residual_structure(res, sig, L=r.L, names=r.names, t=r.rec.t[sl], floors=r.floor,
+                              u=r.rec.U[0, sl], h=r.h, axis_of=_AXIS_OF)
 
 
 def _fit_percent(y: np.ndarray, yhat: np.ndarray) -> float | None:
@@ -320,22 +267,21 @@ def _fit_percent(y: np.ndarray, yhat: np.ndarray) -> float | None:
     return round(float(max(100.0 * (1.0 - np.linalg.norm(y[ok] - yhat[ok]) / d), -999.0)), 2)
 
 
-#: how well a user knows a sensor lag they state (ours): the fit may move its time constant within
-#: this factor either way as part of the nominal model, not as missing physics
-KNOWN_LAG_FACTOR = 2.0
-
-
 def nominal_nuisance(r: VehicleReplay) -> tuple:
-    """The sensor lags the card states (the BNO055's fusion lag) as nuisance entries, searched
-    within :data:`KNOWN_LAG_FACTOR` of their value with every set of effects: a stated lag is a
-    datasheet figure, known to tens of percent, so its exact value is a nominal parameter (like
-    the inertia) fitted jointly with the effects, not missing physics.  A lag beyond that band
-    is found by the ordinary ``sensor_lag`` entry."""
-    lags = {o for o, s in r.card.sensors.items() if s.cutoff_rad_s and o in r.names}
-    return tuple(replace(e, lo=(e.absent[0] / KNOWN_LAG_FACTOR,),
-                         hi=(e.absent[0] * KNOWN_LAG_FACTOR,), physical=((True, True),),
-                         nuisance=True)
-                 for e in vehicle_entries(r) if e.name == "sensor_lag" and e.selector[1] in lags)
+    """What the card leaves open, re-fitted with every set of effects as part of the nominal
+    model (never reported as an effect; ``model.nominal_refined`` in the JSON): the latency of
+    the fused outputs (those the card says are held at their own update rate) in the log, 0 to
+    one log sample.  When a fused value is stamped relative to the log's samples a sidecar does
+    not say: a value stamped at its update instant and one stamped when the log reads it differ
+    by up to a sample (on the vehicle truth's clean twins the fit settles near half a sample at
+    100, 200 and 500 Hz alike).  A real sensor lag (tens of ms) is far outside that band and is
+    found by the ordinary ``sensor_lag`` entry; the stated fusion lag itself is kept."""
+    out = []
+    fused = tuple(o for o, s in r.card.sensors.items() if s.rate_hz and o in r.names)
+    if fused:
+        out.append(Entry("sensor_timing", ("output", fused), ("delay_s",), (0.0,), (r.h,),
+                         ((True, True),), (0.0,), (0.2 * r.h,), nuisance=True))
+    return tuple(out)
 
 
 def diagnose_vehicle(card: ModelCard, signals, *, window_s: float = 1.0,
@@ -361,14 +307,18 @@ def diagnose_vehicle(card: ModelCard, signals, *, window_s: float = 1.0,
     if window_s > SHORT_WINDOW_S:
         short = VehicleReplay(card, rec, window_s=SHORT_WINDOW_S)
     ex = explain_vehicle(r, short=short, names=effects, nuisance=nuisance)
-    refined = {e.selector[1]: {"stated": float(card.sensors[e.selector[1]].cutoff_rad_s),
-                               "fitted": round(float(1.0 / z[0]), 3)}
-               for e, z in zip(ex.best.entries, ex.best.z) if e.nuisance}
+    refined = {}
+    for e, z in zip(ex.best.entries, ex.best.z):
+        if e.nuisance and e.name == "sensor_lag":
+            refined[e.selector[1]] = {"stated_cutoff_rad_s": float(card.sensors[e.selector[1]].cutoff_rad_s),
+                                      "cutoff_rad_s": round(float(1.0 / z[0]), 3)}
+        elif e.nuisance:
+            refined["fused_output_latency_s"] = round(float(z[0]), 6)
     best = ex.best
     fx_best = best.fx(r.base)
     fx_nom = ex.nominal.fx(r.base)
     R0, R1 = r.residuals([fx_nom, fx_best])
-    structure = residual_structure(r, R1, fx_best)
+    structure = vehicle_structure(r, R1)
     # fit per output: windowed (each 1 s window its own state) and free run (one per segment)
     y = rec.Y[:, r.used]
     win0 = y - r.series(R0)

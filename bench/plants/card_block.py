@@ -37,6 +37,8 @@ class CardBlock(Block):
         self.outputs = tuple(Port(o, "*") for o in card.outputs)
         super().__init__(name, period_ticks=period_ticks)
         self.eff = card.effect_values
+        #: the device's rounding of each output (quantization {output, step}), in output order
+        self.steps = [card.output_steps.get(o) for o in card.outputs]
         m = card.linear_model()
         self.order = m.order
         c = self.damping = self.eff.get("viscous_damping", 0.0)
@@ -82,7 +84,7 @@ class CardBlock(Block):
             y = y + self.fpath.C @ self.fx
         if self.feedthrough:
             y = y + self.model.D[:, 0] * self._static_peek()
-        self.y[:] = y
+        self.y[:] = self._rounded(y)
 
     def _static_peek(self) -> float:
         return float(self.line[-1]) if self.line_init else 0.0
@@ -110,7 +112,13 @@ class CardBlock(Block):
         y = self.model.C @ self.x
         if self.friction:
             y = y + self.fpath.C @ self.fx
-        self.y[:] = y
+        self.y[:] = self._rounded(y)
+
+    def _rounded(self, y):
+        """The device's output rounding, where the card states one."""
+        if not any(self.steps):
+            return y
+        return [v if not q else round(float(v) / q) * q for v, q in zip(y, self.steps)]
 
     def describe(self) -> dict:
         """The Block's listing plus the card's name and its effects (``{effect: {key: value}}``)."""

@@ -78,6 +78,10 @@ class EffectSpec(BaseModel):
             raise ValueError(f"effect {self.name!r} takes parameters {want}, "
                              f"got {{{', '.join(sorted(got))}}}")
         for key, v in self.parameters.items():
+            if key == "output":  # the card checks it names one of its outputs
+                if not isinstance(v, str) or not v:
+                    raise ValueError(f"effect {self.name!r}: output must be an output name, got {v!r}")
+                continue
             if key in SELECTORS:
                 ok = SELECTORS[key]
                 if key == "motor" and isinstance(v, float) and v.is_integer():
@@ -217,6 +221,11 @@ class ModelCard(BaseModel):
         if not isinstance(self.input, str):
             raise ValueError(f"kind {self.kind!r} has one input, got {self.input!r}")
         for e in self.effects:
+            if e.name == "quantization" and e.selector and e.selector[0] == "output":
+                if e.selector[1] not in self.outputs:  # the device rounds one of this card's outputs
+                    raise ValueError(f"effect 'quantization': output {e.selector[1]!r} is not an "
+                                     f"output of this card ({', '.join(self.outputs)})")
+                continue
             if e.selector is not None or e.name not in CATALOGUE:
                 raise ValueError(f"effect {e.name!r} with {e.selector[0] if e.selector else 'vehicle'} "
                                  f"parameters belongs on a vehicle card (kind: vehicle)")
@@ -286,6 +295,9 @@ class ModelCard(BaseModel):
             if e.name in CATALOGUE and e.selector is None:
                 raise ValueError(f"effect {e.name!r} on a vehicle card needs an axis (or, for "
                                  f"quantization and sensor_lag, an output)")
+            if e.selector and e.selector[0] == "output" and e.selector[1] not in OUTPUTS:
+                raise ValueError(f"effect {e.name!r}: output {e.selector[1]!r} is not a sensor "
+                                 f"output ({', '.join(OUTPUTS)})")
         return self
 
     @property
@@ -301,7 +313,15 @@ class ModelCard(BaseModel):
 
     @property
     def effect_values(self) -> dict[str, float]:
-        return {e.name: e.value for e in self.effects}
+        """Single-axis effects on the input or plant ``{name: value}`` (not the output-side
+        ``quantization {output, step}``, see :attr:`output_steps`)."""
+        return {e.name: e.value for e in self.effects if e.selector is None}
+
+    @property
+    def output_steps(self) -> dict[str, float]:
+        """``{output: step}`` of the outputs the device rounds (``quantization {output, step}``)."""
+        return {e.parameters["output"]: float(e.parameters["step"]) for e in self.effects
+                if e.name == "quantization" and e.selector and e.selector[0] == "output"}
 
     def linear_model(self):
         """The nominal continuous model (without ``effects``) for tf/ss cards."""

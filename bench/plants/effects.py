@@ -143,7 +143,7 @@ def effect_keys(name: str) -> list[set]:
     if name in AXIS_EFFECTS:
         out.append({key, "axis"})
     if name in OUTPUT_EFFECTS:
-        out.append({key, "output"})
+        out.append({key, "output"})  # on a single-axis card too: quantization {output, step}
     return out
 
 

@@ -575,10 +575,19 @@ def effects_from_specs(specs, *, sensors: dict | None = None) -> Effects:
 def apply_sensor(y: np.ndarray, t: np.ndarray, spec: dict, *, phase: float = 0.0,
                  quantize: bool = True) -> np.ndarray:
     """A sensor's own dynamics on a true output ``y`` (..., L) sampled at times ``t`` (L,):
-    first-order lag (from the steady state of the first sample's ramp), hold between updates at
+    a latency ``delay_s``, a first-order lag (from the steady state of the first sample's ramp), hold between updates at
     ``rate_hz`` (update instants ``phase + j / rate_hz``), then quantisation (``quantize``)."""
     out = y
     h = float(t[1] - t[0]) if t.size > 1 else 1.0
+    d = spec.get("delay_s")
+    if d and out.shape[-1] > 1:  # late by d: interpolated, a ramp extrapolated before t0
+        m = int(np.floor(d / h))
+        f = d / h - m
+        flat = out.reshape(-1, out.shape[-1])
+        n = flat.shape[1]
+        pad = flat[:, :1] + (flat[:, 1:2] - flat[:, :1]) * np.arange(-(m + 1), 0)[None, :]
+        ext = np.concatenate([pad, flat], axis=1)  # ext[k + m + 1] = y[k]
+        out = (ext[:, 1:n + 1] * (1.0 - f) + ext[:, :n] * f).reshape(out.shape)
     w = spec.get("sensor_lag")
     if w is not None and np.isfinite(w) and out.shape[-1] > 1:
         # x' = w (y - x) with y linear between samples (exact for a first-order hold)
