@@ -6,6 +6,8 @@ Exit 0 when the diagnosis completed (whatever it found), 2 on error.
 from __future__ import annotations
 
 import json
+import tempfile
+from pathlib import Path
 
 import click
 
@@ -31,14 +33,18 @@ import click
               help="Free-response window length [s].")
 @click.option("--effects", "effects", default=None,
               help="Comma-separated subset of the catalogue to search.")
+@click.option("--recheck", "recheck_dir", type=click.Path(file_okay=False),
+              help="Vehicle cards: re-run the test cases in this folder that fly the vehicle on "
+                   "the corrected vehicle and print which spec verdicts and metrics change.")
 def diagnose(model_path, case_path, data_path, input_name, output_names, as_json, out_card,
-             report_dir, window_s, effects):
+             report_dir, window_s, effects, recheck_dir):
     """Replay the record's input through the model, locate the mismatch, name the missing
     physics, and show the fit improve.
 
     \b
     bench diagnose --model roll.yaml --data flight.csv --json -o roll_aug.yaml --report rep/
     bench diagnose --case testcases/roll_lqg.yaml --data logs/roll_lqg.mcap
+    bench diagnose --model quad.yaml --data flight.csv -o quad_fixed.yaml --recheck testcases/
     """
     from bench.diagnose.core import diagnose as run
     from bench.errors import ConfigError
@@ -73,6 +79,9 @@ def diagnose(model_path, case_path, data_path, input_name, output_names, as_json
                                if data_path.lower().endswith(".mcap") else None)
         d = run(card, signals, input_name=sig_in, output_names=sig_out, window_s=window_s,
                 effects=names)
+    if recheck_dir and card.kind != "vehicle":
+        raise ConfigError("--recheck: flies the cases of a vehicle; give --model a card of kind: "
+                          "vehicle")
     doc = d.to_json()
     if out_card:
         write_card(d.augmented_card(), out_card)
@@ -80,7 +89,21 @@ def diagnose(model_path, case_path, data_path, input_name, output_names, as_json
         from bench.diagnose.report import write_report
 
         write_report(d, report_dir)
+    lines = []
+    if recheck_dir:
+        from bench.diagnose.recheck import recheck, summary
+
+        with tempfile.TemporaryDirectory() as tmp:
+            fixed = Path(out_card) if out_card else write_card(d.augmented_card(),
+                                                               Path(tmp) / "corrected.yaml")
+            rows = recheck(fixed, card, recheck_dir)
+        doc["recheck"] = rows
+        lines = summary(rows)
     _table(doc)
+    if recheck_dir:
+        click.echo(f"recheck on the diagnosed vehicle ({len(lines)} case(s) fly it):", err=True)
+        for line in lines:
+            click.echo(f"  {line}", err=True)
     if as_json:
         click.echo(json.dumps(doc, indent=2))
 
