@@ -121,8 +121,10 @@ def _table(doc: dict) -> None:
         ci = eff["evidence"].get("ci95")
         band = f"95 % [{ci[0]:.4g}, {ci[1]:.4g}]" if ci else ""
         vals = ", ".join(f"{k} = {v:.6g}" for k, v in nums.items() if v is not None)
-        e(f"  {eff['name'] + where:<30} {vals:<34} {band:<24} ΔBIC {eff['delta_bic']:.1f}",
-          err=True)
+        support = "" if eff["delta_bic"] is None else f"ΔBIC {eff['delta_bic']:.1f}"
+        e(f"  {eff['name'] + where:<30} {vals:<34} {band:<24} {support}", err=True)
+        if eff["delta_bic"] is None:  # found from the record's values, not by a fit
+            e(f"    {eff['evidence']['summary']}", err=True)
         if eff["name"] == "pole_error" or "modelled" in eff["evidence"]:
             e(f"    {eff['evidence']['summary'].split(' -- ')[-1].split('; BIC')[0]}", err=True)
         if "trend" in eff["evidence"]:

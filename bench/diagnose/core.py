@@ -366,6 +366,13 @@ def leftover_misfit(doc: dict) -> str:
     after = doc["residual_checks"]["after"]
     if after["white"]:
         return ""
+    rounded = [e["parameters"]["output"] for e in doc["effects"]
+               if e["name"] == "quantization" and "output" in e["parameters"]]
+    if rounded and not doc.get("unexplained"):
+        return (f"the residual is not white ({after['autocorr_outside']} of {after['lags']} "
+                f"autocorrelation lags outside the 99 % band): it carries the rounding of "
+                f"{', '.join(rounded)} (the output quantisation above), not a missing effect -- "
+                f"nothing else in it follows the input or the response")
     return (f"the residual {'after the found effects' if doc['effects'] else 'of the model'} is "
             f"not white ({after['autocorr_outside']} of {after['lags']} autocorrelation lags "
             f"outside the 99 % band, largest {after['autocorr_max']:.2f}): a misfit remains "
