@@ -344,7 +344,7 @@ def _structure(r: Replay, res: np.ndarray, params: dict) -> dict:
         sig[f"|{o}| {o} (predicted)"] = np.abs(pred[i]) * pred[i]
         sig[f"{o} rate (predicted)"] = np.gradient(pred[i], rec.h)
     return residual_structure(res, sig, L=r.L, names=rec.output_names, t=rec.t[:n],
-                              floors=r.sigma, u=u, h=rec.h)
+                              floors=r.sigma, u=u, h=rec.h, y=rec.Y[:, :n])
 
 
 def _fit_percent(y: np.ndarray, yhat: np.ndarray) -> float | None:

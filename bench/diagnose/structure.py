@@ -12,8 +12,10 @@ measurement noise, which is feedback, not missing physics -- the predicted outpu
 squares and products, time, the setpoints), both with each window's (1, t) removed (what a
 window's free initial state absorbs).  Each correlation is judged on its effective sample size
 (Bartlett: n (1 - r_e r_x) / (1 + r_e r_x) with the lag-1 autocorrelations of the residual and
-the signal), ``z = |c| sqrt(n_eff)``.  The largest ``z`` over outputs and signals above
-``UNEXPLAINED_Z`` makes the verdict ``unexplained`` (issue 15).
+the signal), ``z = |c| sqrt(n_eff)``.  An output whose largest ``z`` is above ``UNEXPLAINED_Z``
+and whose structured part (``|c| ||e||``) is at least ``RELEVANCE_MIN`` of its own variation --
+significant *and* relevant, the rule every effect must pass too -- makes the verdict
+``unexplained`` (issue 15).
 
 Decisions (ours): ``UNEXPLAINED_Z`` = 8 -- with a few hundred correlations per record the
 largest |z| of pure noise is about 4; the clean development twins gave at most the figure the
@@ -27,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from bench.diagnose import locate
+from bench.diagnose.select import RELEVANCE_MIN
 
 UNEXPLAINED_Z = 8.0
 
@@ -47,8 +50,9 @@ def _lag1(x: np.ndarray) -> float:
 
 
 def residual_structure(res: np.ndarray, signals: dict, *, L: int, names: list,
-                       t: np.ndarray, floors, u: np.ndarray, h: float,
-                       axis_of: dict | None = None, threshold: float = UNEXPLAINED_Z) -> dict:
+                       t: np.ndarray, floors, u: np.ndarray, h: float, y: np.ndarray | None = None,
+                       axis_of: dict | None = None, threshold: float = UNEXPLAINED_Z,
+                       relevance_min: float = RELEVANCE_MIN) -> dict:
     """The residual's largest correlation with a signal of the flight.
 
     Parameters
@@ -66,6 +70,11 @@ def residual_structure(res: np.ndarray, signals: dict, *, L: int, names: list,
         Time [s] and a command (for the windows' regime tags).
     floors : sequence of float
         Noise floor per output (for the windows where the residual stands out).
+    y : ndarray (p, n), optional
+        The measured outputs: the structured part of a residual must also be relevant, at
+        least ``relevance_min`` of its output's variation (the single-axis selection's floor:
+        a 0.3 % imperfection of a high-SNR record is the nominal model's accuracy, not
+        unexplained physics).
     """
     tests = {k: detrend(v, L) for k, v in signals.items() if np.ptp(v) > 0}
     best = {"z": 0.0}
@@ -75,6 +84,7 @@ def residual_structure(res: np.ndarray, signals: dict, *, L: int, names: list,
         se = np.sqrt(np.dot(e, e))
         if se == 0:
             continue
+        scale = float(np.linalg.norm(y[i] - y[i].mean())) if y is not None else np.inf
         rho_e = _lag1(e)
         top = (0.0, None, 0.0)
         for k, x in tests.items():
@@ -89,11 +99,15 @@ def residual_structure(res: np.ndarray, signals: dict, *, L: int, names: list,
             z = abs(c) * np.sqrt(max(n_eff, 1.0))
             if z > abs(top[0]):
                 top = (z, k, c)
-        per_output[o] = {"z": round(top[0], 2), "signal": top[1], "correlation": round(top[2], 4)}
+        share = abs(top[2]) * se / scale if scale > 0 else 0.0
+        per_output[o] = {"z": round(top[0], 2), "signal": top[1], "correlation": round(top[2], 4),
+                         "share": round(float(share), 5)}
         if top[0] > best["z"]:
             best = {"z": round(top[0], 2), "output": o, "signal": top[1],
-                    "correlation": round(top[2], 4), "axis": (axis_of or {}).get(o)}
-    best["unexplained"] = bool(best["z"] > threshold)
+                    "correlation": round(top[2], 4), "share": round(float(share), 5),
+                    "axis": (axis_of or {}).get(o)}
+    best["unexplained"] = bool(any(v["z"] > threshold and v["share"] >= relevance_min
+                                   for v in per_output.values()))
     best["threshold"] = threshold
     best["per_output"] = per_output
     if best.get("output"):

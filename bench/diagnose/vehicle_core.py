@@ -254,7 +254,8 @@ def vehicle_structure(r: VehicleReplay, R: np.ndarray) -> dict:
     for name, v in r.rec.others.items():
         sig[name] = v[sl]
     return residual_structure(res, sig, L=r.L, names=r.names, t=r.rec.t[sl], floors=r.floor,
-                              u=r.rec.U[0, sl], h=r.h, axis_of=_AXIS_OF)
+                              u=r.rec.U[0, sl], h=r.h, axis_of=_AXIS_OF,
+                              y=r.rec.Y[:, sl])
 
 
 def _fit_percent(y: np.ndarray, yhat: np.ndarray) -> float | None:

@@ -1,0 +1,116 @@
+"""Issue 15 acceptance on the independent vehicle truth (benchmarks.vehicletruth), with seeds that
+are not the concealed set's: a clean multi-axis flight, each vehicle-level effect on a full
+flight, an out-of-catalogue record, the corrected vehicle re-flown by --recheck."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+import yaml
+
+from bench.cli import main
+from bench.diagnose.core import diagnose
+from benchmarks.diagnose_vehicle import card_from_meta, signals_of
+from benchmarks.vehicletruth import FlightSpec, simulate, write_record
+from benchmarks.vehicletruth.spec import Maneuver, Nominal
+
+ROOT = Path(__file__).resolve().parents[2]
+SEED = 7_310_000  # far from the concealed set's seeds and its development twins'
+
+
+def _diagnose(effects=None, *, seed=0, duration_s=30.0, style="mixed", **kw):
+    spec = FlightSpec(name="t", category="test", seed=SEED + seed, duration_s=duration_s,
+                      maneuver=Maneuver(style=style), effects=effects or {}, **kw)
+    rec = simulate(spec)
+    return diagnose(card_from_meta(rec.meta, rec.columns), signals_of(rec)).to_json()
+
+
+def _found(doc) -> dict:
+    return {e["evidence"]["label"]: e["parameters"] for e in doc["effects"]}
+
+
+@pytest.mark.slow
+def test_clean_multi_axis_truth_flight_has_no_missing_physics():
+    doc = _diagnose(seed=1, style="steps")
+    assert doc["verdict"] == "no_missing_physics", (doc["effects"], doc["residual_structure"])
+
+
+VEHICLE_EFFECTS = [
+    ("motor_efficiency", {"motor": 2, "efficiency": 0.88}, "motor_efficiency[motor=2]", "efficiency"),
+    ("cg_offset", {"x_m": 0.0, "y_m": 0.01}, "cg_offset", "y_m"),
+    ("imu_rotation", {"roll_rad": 0.0, "pitch_rad": 0.0, "yaw_rad": math.radians(3)},
+     "imu_rotation", "yaw_rad"),
+    ("gyro_bias", {"p": 0.012, "q": 0.0, "r": 0.0}, "gyro_bias", "p"),
+    ("accel_bias", {"x": 0.0, "y": 0.0, "z": 0.3}, "accel_bias", "z"),
+    ("thrust_drift", {"rate_per_s": -0.003}, "thrust_drift", "rate_per_s"),
+    ("rotational_drag", {"axis": "yaw", "linear": 0.0, "quadratic": 0.05},
+     "rotational_drag[axis=yaw]", "quadratic"),
+    ("motor_lag", {"motor": 3, "cutoff_rad_s": 9.0}, "motor_lag[motor=3]", "cutoff_rad_s"),
+    ("input_delay", {"axis": "pitch", "delay_s": 0.09}, "input_delay[axis=pitch]", "delay_s"),
+    ("sensor_lag", {"output": "height", "cutoff_rad_s": 5.0}, "sensor_lag[output=height]",
+     "cutoff_rad_s"),
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,params,label,key", VEHICLE_EFFECTS, ids=[v[0] for v in VEHICLE_EFFECTS])
+def test_vehicle_effect_is_found_on_a_truth_flight(name, params, label, key):
+    doc = _diagnose({name: params}, seed=10 + [v[0] for v in VEHICLE_EFFECTS].index(name))
+    found = _found(doc)
+    assert doc["verdict"] == "mismatch", (doc["verdict"], found, doc.get("unexplained"))
+    assert list(found) == [label], found
+    got, want = found[label][key], params[key]
+    tol = 0.005 if name == "input_delay" else 0.1 * abs(want)
+    assert abs(got - want) <= tol, (got, want)
+
+
+@pytest.mark.slow
+def test_unstated_euler_steps_are_found_as_output_quantisation():
+    doc = _diagnose(seed=30, nominal=Nominal(unknown_steps=("phi", "theta", "psi")))
+    found = _found(doc)
+    assert set(found) == {f"quantization[output={o}]" for o in ("phi", "theta", "psi")}, found
+    assert found["quantization[output=phi]"]["step"] == pytest.approx(math.radians(1 / 16), rel=1e-3)
+
+
+@pytest.mark.slow
+def test_out_of_catalogue_physics_is_unexplained():
+    """Turbulence (random wrenches) is nothing the catalogue names: no story, and what is left is
+    pointed at."""
+    doc = _diagnose({"wind_gusts": {"force_n": 0.4, "torque_nm": 0.01, "bandwidth_rad_s": 3.0}},
+                    seed=40)
+    assert doc["verdict"] == "unexplained", (doc["verdict"], _found(doc))
+    u = doc["unexplained"]
+    assert u["output"] and u["signal"] and u["z"] > u["threshold"]
+
+
+@pytest.mark.slow
+def test_recheck_flies_the_cases_on_the_diagnosed_weak_motor(tmp_path, capsys):
+    """`-o` writes the corrected vehicle, `--recheck` re-flies the roll LQG on it: the 20 %
+    weak motor fails the spec the nominal vehicle passes."""
+    spec = FlightSpec(name="weak", category="test", seed=SEED + 50, duration_s=30.0,
+                      maneuver=Maneuver(style="mixed"),
+                      effects={"motor_efficiency": {"motor": 1, "efficiency": 0.8}})
+    rec = simulate(spec)
+    data = write_record(rec, tmp_path)
+    card = card_from_meta(rec.meta, rec.columns)
+    card_path = tmp_path / "quad.yaml"
+    card_path.write_text(yaml.safe_dump(card.to_yaml_dict(), sort_keys=False))
+    cases = tmp_path / "cases"
+    cases.mkdir()
+    case = yaml.safe_load((ROOT / "testcases" / "roll_lqg.yaml").read_text())
+    case.update(plant={"python": "quadrotor"}, record=False,
+                controller=str(ROOT / "controllers" / "roll_lqg.yaml"))
+    (cases / "roll_lqg.yaml").write_text(yaml.safe_dump(case))
+    fixed = tmp_path / "fixed.yaml"
+    code = main(["diagnose", "--model", str(card_path), "--data", str(data), "--json",
+                 "-o", str(fixed), "--recheck", str(cases)])
+    io = capsys.readouterr()
+    assert code == 0, io.err
+    doc = json.loads(io.out)
+    assert "motor_efficiency[motor=1]" in _found(doc)
+    row, = doc["recheck"]
+    assert row["before"]["verdict"] == "pass" and row["after"]["verdict"] == "fail"
+    assert "roll_lqg: pass -> fail" in io.err
