@@ -575,8 +575,9 @@ def effects_from_specs(specs, *, sensors: dict | None = None) -> Effects:
 def apply_sensor(y: np.ndarray, t: np.ndarray, spec: dict, *, phase: float = 0.0,
                  quantize: bool = True) -> np.ndarray:
     """A sensor's own dynamics on a true output ``y`` (..., L) sampled at times ``t`` (L,):
-    a latency ``delay_s``, a first-order lag (from the steady state of the first sample's ramp), hold between updates at
-    ``rate_hz`` (update instants ``phase + j / rate_hz``), then quantisation (``quantize``)."""
+    a latency ``delay_s``, a first-order lag (from the steady state of the first sample's
+    ramp), a hold between updates at ``rate_hz`` (update instants ``phase + j / rate_hz``),
+    then quantisation (``quantize``)."""
     out = y
     h = float(t[1] - t[0]) if t.size > 1 else 1.0
     d = spec.get("delay_s")
