@@ -341,7 +341,7 @@ def free_response_basis(model: LinearModel, h: float, length: int) -> np.ndarray
 
     Returns shape (p, length, n): per output, per sample, per state.  This is *exactly* the
     model's homogeneous solution (for 1/(s^2 (s + w)): 1, t, e^(-w t)), never a richer one, so a
-    constant bias or a drift is not absorbed (mismatch_methods.md).
+    constant bias or a drift is not absorbed (docs/design.md, "Fitting records").
     """
     key = (tuple(map(tuple, model.A)), tuple(map(tuple, model.C)))
     return _cached_basis(key, float(h), int(length))

@@ -1,10 +1,14 @@
 """Transport delay from command to response onset (Sec. 3.1.5, Fig. 22-24; 60 ms roll and yaw).
 
+Usage: ``fit = estimate_delay(t, m_cmd, thrust)`` (``bench identify delay``); ``fit.delay_s`` [s],
+``fit.cutoff_rad_s`` [rad/s] of the lag fitted with it, ``fit.fit_percent`` [%].
+
+Decisions
+---------
 The paper reads the delay off plots "from the command given to the start of the output response".
 Reading an onset by a threshold is biased by the response's own lag (a lag rises slowly), and a
-delay-only fit absorbs an unmodelled lag: a 60 ms delay + 15 rad/s lag is reported as ~109 ms that
-way (/work/shared/notes/mismatch_methods.md). So the delay is fitted *jointly* with the response
-dynamics, by output error, on the model
+delay-only fit absorbs an unmodelled lag (docs/design.md, "Fitting records").  So the delay is
+fitted *jointly* with the response dynamics, by output error, on the model
 
     y = K · ω / (s^N (s + ω)) · e^(−sτ) u  +  free response (1, t, …, t^(N−1), e^(−ωt))
 

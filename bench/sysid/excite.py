@@ -1,5 +1,8 @@
 """Excitation signals of Table 2 for a motor test stand.
 
+Usage: ``write_excitation(excitation("chirp", mean=0.5, amplitude=0.05), "chirp.csv")``
+(``bench excite chirp``: 60 s at 1 kHz, 0-10 Hz).
+
 * ``chirp``: M_cmd = mean + A sin(2π φ(t)), a linear sweep f0 → f1 over the duration
   (``scipy.signal.chirp``), starting at the mean. Table 2: means 0.48, 0.5, 0.52, 0.54; amplitudes
   0.05 and 0.1; 0-10 Hz; 60 s.

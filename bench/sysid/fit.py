@@ -1,5 +1,8 @@
 """Shared pieces of every identification: input checks, goodness of fit, LTI simulation.
 
+Usage: ``t, u, y, h = response_record(t, u, y, source="stand.csv")``;
+``fit_percent(y, lag_response(u, h, 15.36))`` [%] scores a lag of 15.36 rad/s against the record.
+
 Goodness of fit:
 
 * ``r2`` — coefficient of determination, 1 − SS_res / SS_tot (SS_tot about the mean).
@@ -130,8 +133,8 @@ def free_response_basis(t: np.ndarray, cutoff_rad_s: float, *, integrators: int 
     """Homogeneous solutions of ω/(s^N (s + ω)) plus a constant offset, shape (n, k).
 
     Exactly the model's own free response (1, t, …, t^(N−1), e^(−ωt)) and one offset (a load-cell
-    tare or an angle bias); a richer basis would silently absorb bias or drift
-    (/work/shared/notes/mismatch_methods.md).
+    tare or an angle bias); a richer basis would silently absorb bias or drift (docs/design.md,
+    "Fitting records").
     """
     tt = t - t[0]
     cols = [np.ones_like(tt)] + [tt ** k for k in range(1, integrators)] + [np.exp(-cutoff_rad_s * tt)]

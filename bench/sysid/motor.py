@@ -1,5 +1,8 @@
 """First-order motor model from a chirp record (Sec. 3.1.4, Table 2, eq. 8 and 26).
 
+Usage: ``fit = fit_motor(t, m_cmd, thrust)`` (``bench identify motor``): ``fit.gain`` b_T [N per
+M_cmd], ``fit.cutoff_rad_s`` ω_m [rad/s]; ``compare(fit, t2, u2, y2).fit_percent`` on a validation record.
+
 Model: T / M_cmd = b / (s/ω_m + 1), fitted in the time domain on the *simulated* output (output
 error, as MATLAB ``compare`` scores it), not on one-step predictions. The paper used ``tfest``
 (frequency-domain fitting); the output-error fit scores the same model on what a simulation of it

@@ -1,5 +1,8 @@
 """Write identified values into a vehicle parameter file (schema: :class:`bench.vehicle.VehicleParams`).
 
+Usage: ``write_params({"thrust_gain_n": 9.05}, "my_vehicle.yaml", note="bench identify motor
+stand.csv")`` (the shipped vehicle with b_T replaced; returns the validated parameters).
+
 The output is the base file (default: the paper's ``fmus/quadrotor/params.yaml``) with only the
 identified keys' values replaced, line by line, so its other values and comments survive; each
 replaced line's comment says what identified it, from which data file, and when (UTC). Keys the base

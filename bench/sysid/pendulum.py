@@ -1,5 +1,8 @@
 """Moments of inertia from pendulum swings (Hong et al. 2023, Sec. 2.3 and 3.1.2).
 
+Usage: ``fit_pendulum(lengths_m, periods_s, mass_kg=1.789).inertia_kg_m2`` (I_xx or I_yy);
+``fit_bifilar(lengths_m, periods_s, mass_kg=1.789, spacing_m=0.3).inertia_kg_m2`` (I_zz).
+
 * Simple (compound) pendulum, eq. (20), for I_xx and I_yy: the vehicle hangs at a distance
   Δd + d₀ below the pivot (Δd measured, d₀ — fixing point to centre of gravity — unknown)::
 

@@ -1,5 +1,7 @@
-"""Swing period from an IMU angle trace by zero crossings (Sec. 3.1.2: "the IMU BNO055 is used to
-measure the period of a pendulum swinging through the zero-crossing time").
+"""Swing period from an IMU angle trace by zero crossings (Sec. 3.1.2).
+
+Usage: ``swing_period(t, roll).period_s`` [s] (``bench identify period``).  The paper: "the IMU
+BNO055 is used to measure the period of a pendulum swinging through the zero-crossing time".
 
 The trace is centred on its mean (the IMU is rarely mounted level). A crossing is counted only
 when the angle has left a hysteresis band on the other side, so sensor noise near zero does not add

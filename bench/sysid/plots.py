@@ -1,4 +1,8 @@
-"""``--plot out.png`` figures of the identification fits (matplotlib, Agg backend: no display)."""
+"""``--plot out.png`` figures of the identification fits (matplotlib, Agg backend: no display).
+
+Usage: ``plot_dynamic([("validation", t, y, yhat)], "fit.png", title="motor")``; the other
+``plot_*`` take a fit of :mod:`bench.sysid` and the output path.
+"""
 
 from __future__ import annotations
 

@@ -1,5 +1,8 @@
 """Static thrust and drag coefficients from a test stand (Sec. 3.1.3, eq. 5-9, Fig. 14-17).
 
+Usage: ``fit = fit_static(m_star_cmd, omega_rad_s, thrust_n)`` (``bench identify thrust``):
+``fit.b_omega`` [rad/s per M*], ``fit.coeff`` K_T, ``fit.gain`` b_T [N per M_cmd].
+
 One record of steady points: ESC command, propeller speed ω [rad/s] and load-cell thrust [N] (or
 torque [N·m]). Three straight lines through the origin, as the equations have no offset:
 
