@@ -1,5 +1,8 @@
 """Common base of the discrete controller and estimator blocks.
 
+Usage: subclass :class:`RateBlock`, set ``inputs``/``outputs``, compute the command in
+``output(t)`` and advance the state by ``self.h`` [s] in ``update()``.
+
 A controller is a feedthrough block (docs/design.md, Block contract): ``output(t)`` computes the
 command from the inputs at ``t`` and the held state, ``step(t, h)`` updates the state with the
 inputs held.  The block is designed for ``rate_hz`` (its difference equations use

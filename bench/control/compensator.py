@@ -1,5 +1,9 @@
 """Cascade lead-lag compensators (paper Fig. 7 structure, eq. 32-35).
 
+Usage: ``CascadeCompensator("controller", inner={"gain": 0.02, "zeros": [-5.0], "poles":
+[-50.0]}, outer={"gain": 4.0, "zeros": [], "poles": []}, axis="roll")`` (zeros and poles in rad/s);
+usually built from a controller file (``controllers/roll_leadlag.yaml``).
+
 ``rate_ref = C_o(s) (r - angle)``, ``cmd = C_i(s) (rate_ref - rate)``.  Each continuous C(s) is
 discretised at ``rate_hz`` with python-control's ``c2d`` (default Tustin: it keeps a stable
 continuous compensator stable and maps its integrator to z = 1) and run as a discrete

@@ -1,5 +1,8 @@
 """Schema of controller files (``controllers/*.yaml``), for ``bench design`` and the loader.
 
+Usage: ``cfg = load_controller("controllers/roll_lqg.yaml")`` (:mod:`bench.control.loader`)
+validates a file against :class:`ControllerFile`.
+
 One file describes one controller of one axis, optionally with its estimator.  ``type`` selects
 the section that must be present:
 

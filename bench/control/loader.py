@@ -1,5 +1,11 @@
 """Controller files -> designs -> blocks.
 
+Usage::
+
+    cfg = load_controller("controllers/roll_lqg.yaml")
+    design = synthesize(cfg)                                   # gains, poles, estimator
+    block = controller_block("controller", "controllers/roll_lqg.yaml", step_s=1e-3)
+
 Public API (used by test cases and ``bench design``):
 
 * :func:`load_controller` ``(path) -> ControllerFile`` -- validated, every error with file:line;

@@ -1,5 +1,7 @@
 """``bench design --paper-tables``: recompute the paper's Kalman and closed-loop poles.
 
+Usage: ``print(format_table(paper_tables()))`` (what ``bench design --paper-tables`` prints).
+
 Nine rows: Table 3 (roll/pitch, yaw Kalman filters), Table 4 (altitude Kalman filter), Table 8
 (two rows), Table 9 (two rows), Table 10 (two rows).  Everything is recomputed from the models as
 *printed* (eq. 28-31: 2687, 220.6, -313.5 over s^2 (s + 15.36); eq. 18-19 with g = 9.81) and the
@@ -40,6 +42,7 @@ class Row:
     note: str
 
     def as_dict(self) -> dict:
+        """Plain JSON types (``--paper-tables --json``)."""
         return asdict(self)
 
 

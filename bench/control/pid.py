@@ -1,5 +1,9 @@
 """Cascade PID (paper Fig. 7; gains Tables 6 and 7).
 
+Usage: ``CascadePID("controller", inner={"kp": 0.05, "ki": 0.0, "kd": 0.0}, outer={"kp": 4.0,
+"ki": 0.0, "kd": 0.0}, rate_hz=100)`` (gains per rad and per rad/s of error); usually built from
+a controller file (``controllers/roll_pid.yaml``).
+
 Outer loop: angle error -> rate reference.  Inner loop: rate error -> normalised command.  Each
 loop is a discrete PID at ``rate_hz``:
 
@@ -45,6 +49,7 @@ class PID:
         self.reset()
 
     def reset(self) -> None:
+        """Back to the initial state: no integral, no derivative history."""
         self.i = 0.0          # integral term (already multiplied by ki)
         self.d = 0.0          # filtered derivative of the measurement
         self.m_prev = None    # previous measurement

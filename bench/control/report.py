@@ -1,5 +1,7 @@
 """``bench design CONTROLLER.yaml``: gains, poles and margins of one controller file.
 
+Usage: ``print(format_report(design_report(synthesize(load_controller(path)))))``.
+
 * closed-loop poles: eig(A - B K) of the augmented design model (LQ), or the poles of the loop
   closed around the eq. (28)-(31) model (PID, lead-lag);
 * Kalman poles: eig(A - L C) of the continuous design, and the discrete filter's poles mapped
