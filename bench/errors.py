@@ -1,10 +1,16 @@
 """One error tree for the whole bench.
 
+Usage: ``raise ConfigError(f"{where(path, line)}: delay_s: expected a number >= 0, got -1")``;
+``nearest(word, choices)`` gives the ``" (did you mean 'x'?)"`` tail.
+
 Every message says *what* went wrong, *where* (``file:line``, ``block.port`` or a field path),
 what was *expected* and what was *got*.  The CLI turns any :class:`BenchError` into one line on
 stderr and exit code 2; a traceback reaching a user is a bug.
 
-Each subclass also inherits the matching builtin so callers can keep catching ``ValueError`` etc.
+Decisions
+---------
+Each subclass also inherits the matching builtin (``ConfigError`` is a ``ValueError``,
+``HardwareError`` an ``OSError`` ...), so callers and libraries that catch the builtin keep working.
 """
 
 from __future__ import annotations

@@ -1,5 +1,8 @@
 """Load named signals from a record: a CSV file or a bench MCAP log.
 
+Usage: ``s = load_signals("flight.mcap", ["/plant/attitude:phi"])``; ``s.values(name)`` and
+``s.time_of(name)`` [s] give one signal's samples and times.
+
 One reader for every command that takes ``--data FILE`` (identify, diagnose, log compare):
 
 * CSV: one header row; the time column is ``time`` in seconds (``t`` accepted); a signal is a
@@ -61,9 +64,11 @@ class Signals:
                             f"available: {', '.join(self.columns)}") from None
 
     def values(self, name: str) -> np.ndarray:
+        """The samples of signal ``name`` (DataError naming the nearest one when absent)."""
         return self[name][1]
 
     def time_of(self, name: str) -> np.ndarray:
+        """The times [s] of signal ``name``'s samples."""
         return self[name][0]
 
 

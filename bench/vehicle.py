@@ -1,5 +1,8 @@
 """Vehicle parameters: one schema for plant, design, identification and test cases.
 
+Usage: ``v = load_vehicle("my_vehicle.yaml", {"mass_kg": 1.9})``; ``v.hover_command``,
+``v.axis_gain("roll")`` (2687 for the paper's vehicle, eq. 28).
+
 The paper's vehicle (Hong et al. 2023, Sec. 3.1) is ``fmus/quadrotor/params.yaml``;
 ``bench identify`` writes files of the same schema.  SI units, names carry their unit.
 

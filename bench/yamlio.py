@@ -1,5 +1,10 @@
 """YAML in, validated models out, with ``file:line`` in every error.
 
+Usage::
+
+    data = load_yaml("cases/roll_lqg.yaml")                 # LocDict: values plus their lines
+    case = validate(Case, data, source="cases/roll_lqg.yaml")  # every problem at once, file:line
+
 :func:`load_yaml` uses a safe loader that remembers the line of every mapping key and list item
 (:class:`LocDict`, :class:`LocList`); :func:`validate` runs a pydantic model and turns *all* its
 errors into one :class:`~bench.errors.ValidationErrors`, each line naming the file, the line, the
