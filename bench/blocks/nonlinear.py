@@ -68,7 +68,8 @@ class RateLimiter(Block):
     falling_per_s : float, optional
         Largest fall rate [unit of u per s], > 0; defaults to ``rate_per_s``.
     initial : float, optional
-        Output at the start; ``None`` (default) starts at the first input (no start transient).
+        Output at the start [unit of u]; ``None`` (default) starts at the first input (no start
+        transient).
     """
 
     inputs = (Port("u", "*"),)

@@ -98,9 +98,9 @@ def step_metrics(t, y, *, t0: float, r0: float, r1: float, t_end: float | None =
     u : array_like, shape (n,), optional
         Control command for effort and saturation metrics.
     u_ref : float
-        Reference level of ``u`` (hover command for altitude, 0 for attitude).
+        Reference level of ``u`` [unit of u] (hover command for altitude, 0 for attitude).
     u_limit : float, optional
-        Command limit |u - u_ref| <= u_limit for the saturation metrics.
+        Command limit |u - u_ref| <= u_limit [unit of u] for the saturation metrics.
     band : float
         Relative settling band (0.02 = 2 %).
     abs_tol : float

@@ -25,7 +25,7 @@ class Schedule(Block):
     changes : list of (time_s, value)
         Sorted by time; the value holds from that time on.
     initial : float
-        Value before the first change.
+        Value before the first change [``unit``].
     unit : str
         Unit of the output port ``y``.
     """

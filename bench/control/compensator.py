@@ -85,11 +85,11 @@ class CascadeCompensator(RateBlock):
     axis : {"roll", "pitch", "yaw", "altitude"}
         Port names/units (altitude: height, climb_rate [m, m/s]).
     limit : float
-        Limit of the command around ``offset`` (0.5).
+        Limit of the command around ``offset`` [1, normalised] (0.5).
     offset : float
-        Added to the limited command (altitude: the hover command, eq. 13).
+        Added to the limited command [1] (altitude: the hover command, eq. 13).
     rate_limit : float
-        Limit of the rate reference (ours; ``inf`` = none).
+        Limit of the rate reference [rad/s; altitude m/s] (ours; ``inf`` = none).
     method : {"tustin", "zoh", "matched"}
         Discretisation of each C(s).
 

@@ -39,7 +39,7 @@ class PID:
     tau : float
         Derivative filter time constant [s] (0: unfiltered backward difference).
     limit : float
-        Output limit (symmetric; ``inf`` for none).
+        Output limit [unit of the output] (symmetric; ``inf`` for none).
     """
 
     def __init__(self, kp: float, ki: float, kd: float, *, h: float, tau: float,
@@ -84,7 +84,7 @@ class CascadePID(RateBlock):
     inner, outer : dict
         ``{kp, ki, kd}`` of the rate loop and of the angle loop (Tables 6, 7).
     limit : float
-        Command limit (0.5).
+        Command limit [1, normalised] (0.5, Sec. 3.3.1).
     rate_limit : float
         Limit of the outer loop's rate reference [rad/s] (ours; ``inf`` = none).
     derivative_cutoff_hz : float

@@ -384,7 +384,7 @@ class HILBridge(Block):
     armed : bool
         False: every command sent is zero (dry run / pre-flight).
     max_command : float
-        Cap on M* (the ramp is the io's).
+        Cap on M* [1] (the ramp is the io's).
     imu_stale_s, esc_silent_s : float
         Watchdog thresholds [s].
     envelope : Envelope, optional

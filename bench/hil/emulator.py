@@ -141,7 +141,7 @@ class Rig:
     step_s : float
         Plant step [s] (1 ms).
     baud : int
-        Serial baud rate used to pace the BNO055 responses.
+        Serial baud rate [bit/s] that paces the BNO055 responses.
     """
 
     STATE = ("phi", "theta", "psi", "p", "q", "r", "acc_x", "acc_y", "acc_z")

@@ -165,7 +165,7 @@ def apply_static(name: str, value: float, u: np.ndarray, h: float) -> np.ndarray
     name : str
         Effect name.
     value : float
-        Its parameter.
+        Its parameter, in the unit of :attr:`EffectKind.unit` (``*``: the unit of ``u``).
     u : ndarray, shape (n,)
         Input samples.
     h : float

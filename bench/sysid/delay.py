@@ -84,7 +84,7 @@ def estimate_delay(t, u, y, *, integrators: int = 0, max_delay_s: float = 0.5,
     t : array_like, shape (n,)
         Time [s], uniformly sampled.
     u, y : array_like, shape (n,)
-        Command and response.
+        Command and response (any units).
     integrators : int
         N, integrators between command and response (0, 1 or 2).
     max_delay_s : float

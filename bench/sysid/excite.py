@@ -52,7 +52,7 @@ def excitation(kind: str, *, mean: float | None = None, amplitude: float | None 
     ----------
     kind : {"chirp", "square-chirp"}
     mean, amplitude : float, optional
-        M_cmd mean and amplitude (default: Table 2's first row for ``kind``).
+        M_cmd mean and amplitude [1] (default: Table 2's first row for ``kind``).
     f0, f1 : float
         Start and end frequency [Hz].
     duration : float
