@@ -23,9 +23,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.cosim.registry import make_block  # noqa: E402
 from bench.cosim.block import Block, Port  # noqa: E402
 from bench.cosim.master import Master  # noqa: E402
+from bench.cosim.registry import make_block  # noqa: E402
 from bench.cosim.system import System  # noqa: E402
 
 CHAIN = [

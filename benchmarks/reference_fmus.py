@@ -54,7 +54,8 @@ def compare(ours: Path, ref: Path, fmi_version: int) -> str:
     if missing or h1[0] != "time":
         return f"columns not in the reference: {missing or h1[:1]}"
     if len(r1) != len(r2):
-        return f"{len(r1)} rows, reference has {len(r2)} (last time {r1[-1][0] if r1 else '-'} vs {r2[-1][0]})"
+        last = r1[-1][0] if r1 else "-"
+        return f"{len(r1)} rows, reference has {len(r2)} (last time {last} vs {r2[-1][0]})"
     cols = [h2.index(c) for c in h1]
     for i, (a, b) in enumerate(zip(r1, r2)):
         for j, c in zip(range(len(h1)), cols):
@@ -105,7 +106,8 @@ def main(argv=None) -> int:
                 h, r = read_csv(out) if out.is_file() else ([], [])
                 failed += verdict != "pass"
                 rows.append((model, v, len(r), len(h), verdict))
-    print(f"{'model':13s} {'FMI':3s} {'rows':>5s} {'cols':>4s}  verdict (vs <Model>_out.csv, rel {REL_TOL:g})")
+    print(f"{'model':13s} {'FMI':3s} {'rows':>5s} {'cols':>4s}  "
+          f"verdict (vs <Model>_out.csv, rel {REL_TOL:g})")
     for model, v, n, c, verdict in rows:
         print(f"{model:13s} {v:<3d} {n!s:>5s} {c!s:>4s}  {verdict}")
     return 1 if failed else 0

@@ -21,7 +21,7 @@ and :class:`ChunkWriter` to write, :func:`index_chunk` to read a chunk's message
 
 **Writing.**  The ``mcap`` library's :class:`mcap.writer.Writer` builds a ``Message`` object and
 packs it with several ``struct`` calls for every message (about 6 µs each here), which alone would
-spend the recorder's whole budget (issue 6: ≤ 6 µs per message all-in).  :class:`ChunkWriter` keeps
+spend the recorder's whole budget (≤ 6 µs per message all-in).  :class:`ChunkWriter` keeps
 the library for every record it writes (header, schemas, channels, chunks, indexes, statistics,
 footer come from :mod:`mcap.records`) and packs only the *message records inside a chunk* itself,
 in one pass per chunk, with the message indexes built by numpy.

@@ -1,6 +1,6 @@
 """The MCAP recorder: an :class:`~bench.cosim.master.Observer` that logs every block output.
 
-Cost model (issue 6: ≤ 6 µs per message all-in).  The stepping loop only copies the master's
+Cost model (a budget of ≤ 6 µs per message all-in, ours).  The stepping loop only copies the master's
 signal buffer ``Y`` into a preallocated row of a chunk buffer (one numpy assignment per tick,
 whatever the number of topics).  When the buffer holds one chunk (``chunk_s`` of simulated time or
 about ``chunk_bytes`` of messages, whichever comes first), the chunk is encoded in one batch:

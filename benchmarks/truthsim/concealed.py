@@ -1,6 +1,8 @@
 """The concealed benchmark set: 41 records, frozen (specs and seeds) before any tuning on them.
 
-FROZEN 2026-12-14 03:32 UTC (burst limits set from a check that the effect is active only in the burst, before any diagnosis ran on them).  Do not edit the specs to improve a score: add a new set instead.
+FROZEN 2026-12-14 03:32 UTC (burst limits set from a check that the effect is active only in the
+burst, before any diagnosis ran on them).  Do not edit the specs to improve a score: add a new set
+instead.
 Tests use other seeds (tests/diagnose), never these.
 
 Categories (issue 9):
