@@ -4,10 +4,10 @@ Plant (paper eq. 22 / 28): ``phi' = p``, ``p' = a - c p - F sign(p)``, ``a' = -w
 with ``b = 2 r b_T w_m / Ixx = 2687`` and ``w_m = 15.36 rad/s``; ``c`` (viscous damping) and
 ``F`` (Coulomb friction) are hidden effects, zero when absent, and ``pole_error`` scales
 ``w_m`` (and ``b`` with it: the motor keeps unit DC gain) -- a wrong nominal parameter.
-The command ``u`` from the controller passes, every 1 ms, through: bias, gain, quantisation, transport delay
-(whole
-milliseconds), deadzone, backlash, saturation, rate limit, first-order actuator lag.  The
-measured roll angle may lag (sensor lag) and both measurements carry white noise.
+The command ``u`` from the controller passes, every 1 ms, through: bias, gain, quantisation,
+transport delay (whole milliseconds), deadzone, backlash, saturation, rate limit, first-order
+actuator lag.  The measured roll angle may lag (sensor lag) and both measurements carry white
+noise.
 
 Controller (paper Table 6, cascaded PID for roll at 200 Hz, ours): outer P on the
 angle (ours: 2, see KP_O), inner PID (0.066, 0.23, 0.0023) on the rate with the derivative on the
