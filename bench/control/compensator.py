@@ -46,12 +46,19 @@ def discretize(spec: dict, h: float, method: str):
     def c2d():
         import control
 
-        sysd = control.c2d(control.ss(zpk_tf(spec)), h, method=method)
+        tf = zpk_tf(spec)
+        # the matched pole-zero map is defined on a transfer function only (python-control
+        # refuses it on a state-space system): map the poles and zeros, then realise
+        sysd = control.ss(control.c2d(tf, h, method="matched")) if method == "matched" \
+            else control.c2d(control.ss(tf), h, method=method)
         return tuple(np.asarray(m, float) for m in (sysd.A, sysd.B, sysd.C, sysd.D))
 
     roots = [np.asarray(spec.get(k, ()), float) for k in ("zeros", "poles")]
     if roots[0].size > roots[1].size:  # checked before the cache: an improper C(s) has no entry
         zpk_tf(spec)
+    if method == "matched" and np.any(roots[1] == 0):  # the controller file refuses it at load
+        raise ConfigError("method: matched keeps the DC gain, which a compensator with a pole at "
+                          "s = 0 does not have; use tustin or zoh for it")
     return cached("c2d", (float(spec["gain"]), *roots, float(h), method), c2d,
                   libraries=("control",))
 

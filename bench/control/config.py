@@ -90,6 +90,14 @@ class CompensatorSection(_Strict):
     rate_limit: bounded(0.0, 1e4, "rad/s", low_open=True) | None = Field(
         None, description="limit of the rate reference")
 
+    @model_validator(mode="after")
+    def _matched_needs_a_dc_gain(self):
+        for part in ("inner", "outer"):
+            if self.method == "matched" and 0.0 in getattr(self, part).poles:
+                raise ValueError(f"method: matched keeps the DC gain, which {part} (a pole at s = 0) "
+                                 "does not have; use tustin or zoh")
+        return self
+
 
 class LQSection(_Strict):
     """LQ servo weights (Tables 8-10): state weights then the integral weight."""

@@ -152,3 +152,31 @@ def test_position_attitude_model_must_exist(tmp_path):
     msg = error_of(p)
     line = next(i for i, l in enumerate(text.splitlines(), 1) if "attitude_model:" in l)
     assert "\n" not in msg and msg.startswith(f"{p}:{line}: estimator.attitude_model: file not found")
+
+
+@pytest.mark.parametrize("method", ["tustin", "zoh", "matched"])
+def test_every_discretisation_the_file_accepts_builds_and_matches_python_control(tmp_path, method):
+    """``method: matched`` used to pass the file check and then crash the run with a traceback."""
+    import control
+    import numpy as np
+
+    inner = {"gain": 26, "zeros": [-4, -15, -18], "poles": [-1, -50, -50, -50]}  # no integrator
+    text = Path("controllers/roll_leadlag.yaml").read_text().replace("method: tustin", f"method: {method}")
+    text = text.replace("poles: [0, -50, -50, -50]", "poles: [-1, -50, -50, -50]")
+    blk = controller_block("ctrl", str(write(tmp_path, text)))
+    Ci = blk.Ci
+    got = control.ss(Ci.A, Ci.B[:, None], Ci.C[None, :], Ci.D, blk.h)
+    want = control.c2d(control.tf(26 * np.poly(inner["zeros"]), np.poly(inner["poles"])), blk.h,
+                       method=method)
+    for z in np.linspace(1.1, 3.0, 5):  # the same discrete transfer function off the unit circle
+        assert abs(complex(got(z)) - complex(want(z))) < 1e-9 * max(1.0, abs(complex(want(z))))
+
+
+def test_matched_discretisation_of_an_integrator_is_one_line(tmp_path, capsys):
+    from bench.cli import main
+
+    text = Path("controllers/roll_leadlag.yaml").read_text().replace("method: tustin", "method: matched")
+    assert main(["design", str(write(tmp_path, text))]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "pole at s = 0" in err and "Traceback" not in err
+    assert "c.yaml:11: compensator: method: matched" in err  # the section's line
