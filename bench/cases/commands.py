@@ -148,6 +148,7 @@ def regress(target, junit, html_out, baseline, update_baseline, workers, schedul
                   + (f"on {scheduler.address}" if scheduler else f"with {workers} worker(s)"))
 
     def progress(done, total, r):
+        """One line per finished case: count, ok/BAD/ERR, name, spec verdict, wall time [s]."""
         mark = "ok " if r.ok else ("ERR" if r.verdict == "error" else "BAD")
         console.print(f"[{done:>3}/{total}] {mark} {r.case:<28} specs {r.verdict:<5} {r.wall_s:6.1f} s"
                       + (f"  {r.error}" if r.error else ""))

@@ -11,6 +11,7 @@ class _CaseOrCommand(click.Group):
     """``bench hil CASE.yaml`` runs a session; ``bench hil motor-test ...`` is a subcommand."""
 
     def parse_args(self, ctx, args):
+        """A first argument that is no subcommand (nor an option) is a case file: a session."""
         if args and args[0] not in self.commands and not args[0].startswith("-"):
             args = ["session", *args]
         return super().parse_args(ctx, args)

@@ -19,7 +19,7 @@ KINDS_HELP = "pendulum, bifilar, period, thrust, drag, motor, delay"
 def _common(write_params: bool = True, long_name: str = "--output"):
     """Options every identification shares.
 
-    ``motor`` and ``delay`` use ``--output COL`` for the response signal (issue 8), so there the
+    ``motor`` and ``delay`` use ``--output COL`` for the response signal, so there the
     parameter file is ``-o/--params``.
     """
 
@@ -68,13 +68,22 @@ def identify():
 
 
 # -- moments of inertia ----------------------------------------------------------------------
+def _swing_options(length: str, period: str):
+    """The columns and mass a pendulum experiment reads (``length`` and ``period``: what they hold)."""
+
+    def deco(f):
+        f = click.option("--mass", type=float, help="Vehicle mass m [kg] (default: the base file's).")(f)
+        f = click.option("--period", "period_col", default="period", show_default=True,
+                         help=f"Column: {period} [s].")(f)
+        return click.option("--length", "length_col", default="length", show_default=True,
+                            help=f"Column: {length} [m].")(f)
+
+    return deco
+
+
 @identify.command()
 @_common()
-@click.option("--length", "length_col", default="length", show_default=True,
-              help="Column: wire length Δd [m].")
-@click.option("--period", "period_col", default="period", show_default=True,
-              help="Column: swing period T [s].")
-@click.option("--mass", type=float, help="Vehicle mass m [kg] (default: the base file's).")
+@_swing_options("wire length Δd", "swing period T")
 @click.option("--axis", type=click.Choice(["x", "y", "xy"]), default="xy", show_default=True,
               help="Which inertia -o writes (xy: both, the paper's symmetry).")
 def pendulum(data, length_col, period_col, mass, axis, params_out, base, as_json, plot):
@@ -100,11 +109,7 @@ def pendulum(data, length_col, period_col, mass, axis, params_out, base, as_json
 
 @identify.command()
 @_common()
-@click.option("--length", "length_col", default="length", show_default=True,
-              help="Column: wire length Δh [m].")
-@click.option("--period", "period_col", default="period", show_default=True,
-              help="Column: twist period T [s].")
-@click.option("--mass", type=float, help="Vehicle mass m [kg] (default: the base file's).")
+@_swing_options("wire length Δh", "twist period T")
 @click.option("--spacing", type=float, required=True,
               help="Wire spacing D [m] (the paper does not give it).")
 def bifilar(data, length_col, period_col, mass, spacing, params_out, base, as_json, plot):
