@@ -48,10 +48,11 @@ def measure(target=ROOT / "testcases", quick: bool = False) -> dict:
         t_dask, r3 = _timed(lambda: run_suite(paths, scheduler=cluster.scheduler_address, record=False))
     finally:
         cluster.close()
-    same = all(a.metrics == b.metrics == c.metrics for a, b, c in zip(r1, r2, r3))
+    differ = [a.case for a, b, c in zip(r1, r2, r3) if not a.metrics == b.metrics == c.metrics]
     return {"cases": len(paths), "serial_s": t_serial, "workers2_s": t_local, "dask2_s": t_dask,
             "speedup_workers2": t_serial / t_local, "dask_overhead": t_dask / t_local - 1,
-            "identical_metrics": same}
+            "identical_metrics": not differ, "differing_cases": differ,
+            "errors": sorted({f"{r.case}: {r.error}" for r in (*r1, *r2, *r3) if r.error})}
 
 
 def main(argv=None):
@@ -68,7 +69,10 @@ def main(argv=None):
           f"Dask 2 workers {r['dask2_s']:.1f} s")
     print(f"  speed-up with 2 workers : {r['speedup_workers2']:.2f} x  (target >= 1.6)")
     print(f"  Dask overhead over local: {100 * r['dask_overhead']:+.1f} %  (target <= 15 %)")
-    print(f"  identical metrics in all three: {r['identical_metrics']}")
+    print(f"  identical metrics in all three: {r['identical_metrics']}"
+          + (f" (differ: {', '.join(r['differing_cases'])})" if r["differing_cases"] else ""))
+    for e in r["errors"]:
+        print(f"  error: {e}")
 
 
 if __name__ == "__main__":

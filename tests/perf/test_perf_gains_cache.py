@@ -252,3 +252,16 @@ def test_compensator_discretisation_is_python_controls(cache):
         ref = control.c2d(control.ss(compensator.zpk_tf(spec)), 0.01, method=method)
         for mine, theirs in zip((A, B, C, D), (ref.A, ref.B, ref.C, ref.D)):
             assert np.array_equal(mine, theirs)
+
+
+def test_a_case_flies_the_same_with_a_cold_and_a_warm_cache(cache):
+    """Same case, same metrics, whether its gains were synthesised now or read back: a fresh
+    array and a parsed one must also have the same memory layout (a transposed gain multiplies
+    in another summation order: position_lqg_square differed in its 14th digit)."""
+    from bench.cases.regression import run_suite
+
+    case = [ROOT / "testcases" / "position_lqg_square.yaml"]
+    cold, = run_suite(case, workers=1, record=False)
+    assert any(cache.glob("*.json"))
+    warm, = run_suite(case, workers=1, record=False)
+    assert cold.error is None and cold.metrics == warm.metrics
