@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/diagnose.py            # all 41 records (~3-6 min on one core)
     .venv/bin/python benchmarks/diagnose.py -v         # plus one line per record
     .venv/bin/python benchmarks/diagnose.py --only clean
-    .venv/bin/python benchmarks/diagnose.py --vehicle [--dev K] [-v] [--out rows.json]
+    .venv/bin/python benchmarks/diagnose.py --vehicle [--dev K] [-v] [--out rows.json] [--jobs 2]
 
 Prints, per category: right effect set, false alarms, parameter errors (delay in ms, others in
 % of the truth), how many true parameters lie inside the reported 95 % profile interval,
@@ -66,13 +66,16 @@ def main(argv=None) -> int:
     ap.add_argument("--vehicle", action="store_true",
                     help="the whole-vehicle part: the vehicle truth's records (issue 15)")
     ap.add_argument("--out", help="--vehicle: write the per-record results (JSON) here")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="--vehicle: records diagnosed in parallel processes (CPU figures are "
+                         "per process)")
     args = ap.parse_args(argv)
     if args.vehicle:
         from benchmarks.diagnose_vehicle import run, table
         from benchmarks.vehicletruth import CONCEALED, dev_twins
 
         items = dev_twins(args.dev) if args.dev else CONCEALED
-        rows = run(items, verbose=args.verbose, only=args.only, out=args.out)
+        rows = run(items, verbose=args.verbose, only=args.only, out=args.out, jobs=args.jobs)
         print(table(rows))
         return 0
     rows = defaultdict(list)

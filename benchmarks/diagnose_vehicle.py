@@ -15,6 +15,7 @@ naming only the acceptable nearest entries is right, any other claim is a confid
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -139,30 +140,48 @@ def score(spec, expect, doc) -> dict:
     return res
 
 
-def run(items, *, verbose=False, only=None, out=None) -> list[dict]:
-    """Diagnose and score every (spec, expect); one dict per record."""
-    rows = []
-    for spec, expect in items:
-        if only and spec.category != only:
-            continue
-        rec = simulate(spec)
-        card = card_from_meta(rec.meta, rec.columns)
-        t0 = time.perf_counter()
-        doc = diagnose(card, signals_of(rec)).to_json()
-        s = score(spec, expect, doc)
-        s.update(name=spec.name, category=spec.category, kind=expect.kind, note=expect.note,
-                 cpu_s=doc["cpu_s"], wall_s=time.perf_counter() - t0,
-                 duration_s=spec.duration_s, rate_hz=spec.log_rate_hz)
-        rows.append(s)
-        if verbose:
-            print(f"{spec.name:<13} {spec.category:<11} {expect.note[:44]:<44} -> {s['verdict']:<18} "
-                  f"{', '.join(s['found'])[:70]:<70} {'OK' if s['right'] else 'MISS'}"
-                  f"{'' if s['params_ok'] in (None, True) else ' (params off)'} {s['errors']} "
-                  f"cpu {s['cpu_s']:.1f}", flush=True)
-        if out:
-            import json
+def diagnose_one(spec, expect) -> dict:
+    """Simulate, diagnose and score one record (a top-level function: worker processes run it)."""
+    rec = simulate(spec)
+    card = card_from_meta(rec.meta, rec.columns)
+    t0 = time.perf_counter()
+    doc = diagnose(card, signals_of(rec)).to_json()
+    s = score(spec, expect, doc)
+    s.update(name=spec.name, category=spec.category, kind=expect.kind, note=expect.note,
+             cpu_s=doc["cpu_s"], wall_s=time.perf_counter() - t0,
+             duration_s=spec.duration_s, rate_hz=spec.log_rate_hz)
+    return s
 
-            Path(out).write_text(json.dumps(rows, indent=1, default=str))
+
+def run(items, *, verbose=False, only=None, out=None, jobs: int = 1) -> list[dict]:
+    """Diagnose and score every (spec, expect); one dict per record, in the set's order.
+
+    ``jobs`` > 1 spreads the records over that many processes; each record's ``cpu_s`` is the
+    diagnosis' own process time, so the figures do not depend on it."""
+    items = [(spec, expect) for spec, expect in items if not only or spec.category == only]
+    if jobs > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
+        results = pool.map(diagnose_one, *zip(*items)) if items else iter(())
+    else:
+        pool = None
+        results = (diagnose_one(spec, expect) for spec, expect in items)
+    rows = []
+    try:
+        for s in results:
+            rows.append(s)
+            if verbose:
+                print(f"{s['name']:<13} {s['category']:<11} {s['note'][:44]:<44} -> {s['verdict']:<18} "
+                      f"{', '.join(s['found'])[:70]:<70} {'OK' if s['right'] else 'MISS'}"
+                      f"{'' if s['params_ok'] in (None, True) else ' (params off)'} {s['errors']} "
+                      f"cpu {s['cpu_s']:.1f}", flush=True)
+            if out:
+                Path(out).write_text(json.dumps(rows, indent=1, default=str))
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
     return rows
 
 
