@@ -127,7 +127,7 @@ def _table(doc: dict) -> None:
             e(f"    {eff['evidence']['summary']}", err=True)
         if eff["name"] == "pole_error" or "modelled" in eff["evidence"]:
             e(f"    {eff['evidence']['summary'].split(' -- ')[-1].split('; BIC')[0]}", err=True)
-        if "trend" in eff["evidence"]:
+        if eff["evidence"].get("trend", {}).get("drifts"):
             e(f"    drifts: {eff['evidence']['trend']['summary']}", err=True)
     for alt in doc["alternatives"]:
         names = " + ".join(x["evidence"].get("label", x["name"]) for x in alt["effects"])

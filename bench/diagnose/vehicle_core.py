@@ -60,7 +60,6 @@ class VehicleDiagnosis:
     nrmse_after: float
     runtime_s: float
     cpu_s: float
-    trends: dict = field(default_factory=dict)
     #: known quantities re-fitted within their stated accuracy (see :func:`refine_nominal`)
     refined: dict = field(default_factory=dict)
     #: predictions for the report: {"windowed": (before, after), "free_run": (before, after)},
@@ -94,8 +93,8 @@ class VehicleDiagnosis:
                   "label": e.label}
             if modelled is not None:
                 ev["modelled"] = modelled
-            if e.label in self.trends and c is ex.best:
-                ev["trend"] = self.trends[e.label]
+            if e.label in ex.trends and c is ex.best:
+                ev["trend"] = ex.trends[e.label]
             out.append({"name": e.name, "parameters": params,
                         "delta_bic": _round(c.member_delta_bic.get(e.label, c.delta_bic)),
                         "evidence": ev})

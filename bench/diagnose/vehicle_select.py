@@ -100,6 +100,8 @@ class VehicleExplanation:
     n_eff: np.ndarray
     entries: list
     negligible: dict = field(default_factory=dict)
+    #: windowed refits of the found effects (see :func:`drift`)
+    trends: dict = field(default_factory=dict)
 
 
 class Search:
@@ -446,8 +448,71 @@ def explain_vehicle(r: VehicleReplay, *, short: VehicleReplay | None = None,
         for lab, v in c.relevance.items():
             if v < RELEVANCE_MIN and c.member_delta_bic.get(lab, 0) > THRESHOLD:
                 negligible[lab] = min(v, negligible.get(lab, np.inf))
+    trends = drift(s, best) if best.effects else {}
     return VehicleExplanation(verdict, best, nominal, alternatives, allc, heldout, dropped,
-                              s.n_eval + n_eval, s.n_eff, entries, negligible)
+                              s.n_eval + n_eval, s.n_eff, entries, negligible, trends)
+
+
+#: segments of the windowed refits that look for a drift (ours)
+DRIFT_SEGMENTS = 4
+
+
+def drift(s: Search, best: VCandidate) -> dict:
+    """Windowed refits of the found effects: does a parameter change during the record?
+
+    The record's windows are cut into :data:`DRIFT_SEGMENTS` contiguous segments and the best
+    set is re-fitted on each (two Gauss-Newton passes from its estimate).  Per numeric
+    parameter, a straight line through the segment estimates against time; its slope is a drift
+    when it is both significant (|t| > 4 on the segment-to-segment scatter, ours) and relevant
+    (the parameter moves by more than 10 % of its value, or 5 ms for a delay, over the record:
+    the contract's accuracy).  Returns ``{label: {"segments": [[t, value], ...], "slope_per_s",
+    "drifts", "summary"}}``.
+    """
+    r = s.r
+    if r.nw < 4 * DRIFT_SEGMENTS:
+        return {}
+    edges = np.linspace(0, r.nw, DRIFT_SEGMENTS + 1).round().astype(int)
+    t_mid, fits = [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        mask = np.zeros(r.nw, bool)
+        mask[a:b] = True
+        sub = subset(r, mask)
+        (zs, _), = s.refine([(best.entries, best.z)], iterations=2, r=sub)
+        fits.append(zs)
+        t_mid.append(float(r.rec.t[r.starts[(a + b - 1) // 2] + r.L // 2]))
+    t = np.array(t_mid)
+    span = float(r.rec.t[r.used][-1] - r.rec.t[r.used][0])
+    out = {}
+    for m, e in enumerate(best.entries):
+        if e.nuisance:
+            continue
+        vals = [e.values(z[m]) for z in fits]
+        whole = e.values(best.z[m])
+        info = {"segments": {}, "drifts": False}
+        parts = []
+        for key in e.keys:
+            v = np.array([float(x[key]) for x in vals])
+            if not np.all(np.isfinite(v)):
+                continue
+            A = np.vstack([np.ones_like(t), t - t.mean()]).T
+            coef, res, *_ = np.linalg.lstsq(A, v, rcond=None)
+            dof = max(len(v) - 2, 1)
+            s2 = float(np.sum((v - A @ coef) ** 2)) / dof
+            se = np.sqrt(s2 / max(np.sum((t - t.mean()) ** 2), 1e-300))
+            slope = float(coef[1])
+            tstat = abs(slope) / se if se > 0 else np.inf
+            move = abs(slope) * span
+            tol = 0.005 if e.name == "input_delay" else 0.1 * max(abs(float(whole[key])), 1e-12)
+            drifts = bool(tstat > 4.0 and move > tol)
+            info["segments"][key] = [[round(float(ti), 3), round(float(vi), 9)] for ti, vi in zip(t, v)]
+            info[f"slope_per_s[{key}]"] = round(slope, 12)
+            if drifts:
+                info["drifts"] = True
+                parts.append(f"{key} {v[0]:.4g} at {t[0]:.0f} s -> {v[-1]:.4g} at {t[-1]:.0f} s "
+                             f"({slope:+.3g}/s)")
+        info["summary"] = "; ".join(parts) if parts else "no drift over the record"
+        out[e.label] = info
+    return out
 
 
 def _labels(entries) -> frozenset:
