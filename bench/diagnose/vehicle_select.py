@@ -44,6 +44,9 @@ from bench.diagnose.vehicle_replay import VehicleReplay, subset
 TOP_SINGLES = 8
 TOP_EXTENSIONS = 4
 FORWARD_FROM = 2
+#: the first (short-window) search only seeds the second: fewer singles, one forward step from
+#: the best, shorter refinement (ours)
+SEED_BUDGET = {"singles": 5, "extensions": 3, "forward_from": 1, "iterations": 2}
 MAX_EFFECTS = 3
 GN_ITERATIONS = 4
 #: the screen's sensitivities on every n-th window (ours)
@@ -107,8 +110,10 @@ class VehicleExplanation:
 class Search:
     """Batched evaluations, scores and Gauss-Newton refinement on one replay."""
 
-    def __init__(self, r: VehicleReplay):
+    def __init__(self, r: VehicleReplay, iterations: int | None = None):
         self.r = r
+        #: Gauss-Newton passes of :meth:`refine` unless told
+        self.iterations = iterations or GN_ITERATIONS
         self.n_eff = np.full(r.p, float(r.n_used))
         self.n_eval = 0
 
@@ -178,13 +183,14 @@ class Search:
             return -np.linalg.lstsq(J, r0, rcond=1e-10)[0]
 
     # -- refinement ---------------------------------------------------------------------------
-    def refine(self, sets: list[tuple[tuple, tuple]], *, iterations: int = GN_ITERATIONS,
+    def refine(self, sets: list[tuple[tuple, tuple]], *, iterations: int | None = None,
                r: VehicleReplay | None = None) -> list[tuple[tuple, np.ndarray]]:
         """Gauss-Newton (and local grids for non-smooth members) on several sets at once.
 
         Returns the refined coordinates and weighted residuals per set.
         """
         r = r or self.r
+        iterations = iterations or self.iterations
         if not sets:
             return []
         cur = [(tuple(ent), tuple(np.array(z, float) for z in zs)) for ent, zs in sets]
@@ -294,7 +300,7 @@ def _grid_singles(s: Search, entries: list[Entry], ll0: float, *, delays_only=Fa
 
 
 def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None,
-            max_effects: int = MAX_EFFECTS, nuisance=()):
+            max_effects: int = MAX_EFFECTS, nuisance=(), budget: dict | None = None):
     """Screen, refine and extend on one replay (see the module docstring).
 
     ``seeds``: sets ``(entries, z)`` found on another replay (the short windows), refined here
@@ -303,6 +309,10 @@ def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None
     re-fitted with every set (a stated sensor lag within its accuracy) and never counted as
     effects.  Returns (candidates by key, residual by key, nominal, grid results).
     """
+    budget = budget or {}
+    top_singles = budget.get("singles", TOP_SINGLES)
+    top_ext = budget.get("extensions", TOP_EXTENSIONS)
+    forward_from = budget.get("forward_from", FORWARD_FROM)
     nuisance = tuple(nuisance)
     nz = tuple(np.array(e.absent, float) for e in nuisance)
     if nuisance:
@@ -342,7 +352,7 @@ def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None
         have = {frozenset(e.label for e in ent if not e.nuisance) for ent, _ in start}
         singles = [(nuisance + (by_label[lab],), nominal.z + (np.asarray(z),))
                    for gain, lab, z in ranked if gain > THRESHOLD
-                   and frozenset((lab,)) not in have][:TOP_SINGLES]
+                   and frozenset((lab,)) not in have][:top_singles]
         start += singles
         fits += s.refine(singles)
     cands: dict[frozenset, VCandidate] = {nominal.key(): nominal}
@@ -358,7 +368,7 @@ def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None
     # -- forward steps from the best singles (and the seeded sets), then from the best pair
     frontier = sorted([c for c in cands.values() if c.effects and c.delta_bic > THRESHOLD
                        and not c.at_bound], key=lambda c: c.bic)
-    frontier = [c for c in frontier if len(c.effects) == 1][:FORWARD_FROM] + \
+    frontier = [c for c in frontier if len(c.effects) == 1][:forward_from] + \
         [c for c in frontier if len(c.effects) > 1 and c.valid][:1]
     for _ in range(2, max_effects + 1):
         new_sets = []
@@ -377,7 +387,7 @@ def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None
                 if gain > THRESHOLD and lab not in have and _compatible(base_c.entries, by_label[lab]):
                     best_ext.append((gain, lab, z))
             best_ext.sort(key=lambda x: -x[0])
-            for _, lab, z in best_ext[:TOP_EXTENSIONS]:
+            for _, lab, z in best_ext[:top_ext]:
                 key = frozenset(have | {lab})
                 if key in cands or any(_labels(x[0]) == key for x in new_sets):
                     continue
@@ -418,11 +428,13 @@ def explain_vehicle(r: VehicleReplay, *, short: VehicleReplay | None = None,
     n_eval = 0
     if short is not None:
         # every second short window: the first search looks for what is big
-        ss = Search(subset(short, np.arange(short.nw) % 2 == 0) if short.nw >= 16 else short)
-        cs, _, _, grid = _search(ss, entries, by_label, max_effects=2, nuisance=nuisance)
+        ss = Search(subset(short, np.arange(short.nw) % 2 == 0) if short.nw >= 16 else short,
+                    iterations=SEED_BUDGET["iterations"])
+        cs, _, _, grid = _search(ss, entries, by_label, max_effects=2, nuisance=nuisance,
+                                 budget=SEED_BUDGET)
         n_eval += ss.n_eval
         seeds = [(c.entries, c.z) for c in sorted(cs.values(), key=lambda c: c.bic)
-                 if c.effects and c.delta_bic > THRESHOLD][:TOP_SINGLES]
+                 if c.effects and c.delta_bic > THRESHOLD][:SEED_BUDGET["singles"]]
     s = Search(r)
     cands, residual_of, nominal, _ = _search(s, entries, by_label, seeds, grid, nuisance=nuisance)
     R0 = residual_of[nominal.key()]
