@@ -76,6 +76,9 @@ class Entry:
     #: a known quantity of the nominal model re-fitted with every set within its stated
     #: accuracy (a datasheet's sensor lag), never reported as an effect
     nuisance: bool = False
+    #: fitted keys that are not the effect's reported parameters (the gyro bias's fusion time
+    #: constants: evidence, and kept on the corrected card)
+    hidden: tuple = ()
 
     @property
     def label(self) -> str:
@@ -85,6 +88,10 @@ class Entry:
     @property
     def k(self) -> int:
         return len(self.keys)
+
+    def reported(self, z) -> dict:
+        """:meth:`values` without the hidden keys."""
+        return {k: v for k, v in self.values(z).items() if k not in self.hidden}
 
     @property
     def stage(self) -> str:
@@ -157,7 +164,8 @@ def _apply_one(fx: vm.Effects, e: Entry, z: np.ndarray) -> vm.Effects:
     if e.name == "imu_rotation":
         return replace(fx, imu_rotation=tuple(float(v) for v in z))
     if e.name == "gyro_bias":
-        return replace(fx, gyro_bias=tuple(float(v) for v in z))
+        return replace(fx, gyro_bias=tuple(float(v) for v in z[:3]),
+                       fusion_s=(float(z[3]), float(z[4])) if z.size > 3 else fx.fusion_s)
     if e.name == "accel_bias":
         return replace(fx, accel_bias=tuple(float(v) for v in z))
     if e.name == "input_delay":
@@ -234,8 +242,17 @@ def vehicle_entries(r) -> list[Entry]:
         E.append(Entry("imu_rotation", None, ("roll_rad", "pitch_rad", "yaw_rad"), (-0.2,) * 3,
                        (0.2,) * 3, (S, S, S), tuple(r.base.imu_rotation), (0.002,) * 3))
     if outs & {"p", "q", "r"}:
-        E.append(Entry("gyro_bias", None, ("p", "q", "r"), (-0.3,) * 3, (0.3,) * 3, (S, S, S),
-                       tuple(r.base.gyro_bias), (0.002,) * 3))
+        # with the attitude fusion's time constants (roll/pitch, yaw): a biased gyro offsets
+        # the fused angles by bias x constant; without fused angles in the record they are moot
+        fused = bool(outs & {"phi", "theta", "psi"})
+        extra = ("fusion_rp_s", "fusion_yaw_s") if fused else ()
+        E.append(Entry("gyro_bias", None, ("p", "q", "r") + extra,
+                       (-0.3,) * 3 + ((0.0, 0.0) if fused else ()),
+                       (0.3,) * 3 + ((5.0, 5.0) if fused else ()),
+                       (S, S, S) + (((True, False), (True, False)) if fused else ()),
+                       tuple(r.base.gyro_bias) + (tuple(r.base.fusion_s) if fused else ()),
+                       (0.002,) * 3 + ((0.05, 0.05) if fused else ()),
+                       hidden=("fusion_rp_s", "fusion_yaw_s")))
     if outs & {"acc_x", "acc_y", "acc_z"}:
         E.append(Entry("accel_bias", None, ("x", "y", "z"), (-3.0,) * 3, (3.0,) * 3, (S, S, S),
                        tuple(r.base.accel_bias), (0.02,) * 3))

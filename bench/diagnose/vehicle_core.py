@@ -80,7 +80,7 @@ class VehicleDiagnosis:
         for e, z in zip(c.entries, c.z):
             if e.nuisance:
                 continue
-            params = e.values(z)
+            params = e.reported(z)
             params = {k: (_round(v, 9) if isinstance(v, float) else v) for k, v in params.items()}
             modelled = _modelled(e, base, self.replay.vehicle, self.card)
             summary = _summary(e, params, modelled, c.member_delta_bic.get(e.label, c.delta_bic))
@@ -93,6 +93,9 @@ class VehicleDiagnosis:
                   "label": e.label}
             if modelled is not None:
                 ev["modelled"] = modelled
+            if e.hidden:
+                ev["fitted_with"] = {k: _round(v, 6) for k, v in e.values(z).items()
+                                     if k in e.hidden}
             if e.label in ex.trends and c is ex.best:
                 ev["trend"] = ex.trends[e.label]
             out.append({"name": e.name, "parameters": params,

@@ -483,8 +483,9 @@ class VehicleReplay:
             gb = np.repeat(np.array([fxs[j].gyro_bias for j in cands], float), nw, axis=0)
             ab = np.repeat(np.array([fxs[j].accel_bias for j in cands], float), nw, axis=0)
             cg = np.repeat(np.array([fxs[j].cg for j in cands], float), nw, axis=0)
+            eo = np.repeat(np.array([fxs[j].euler_offset() for j in cands], float), nw, axis=0)
             Y = vm.sensor_readings(Sg, Dg, Tg, self.vehicle, self.rig, mounts, gb, ab, cg,
-                                   self.names)  # {name: (L, cands x windows)}
+                                   self.names, eo)  # {name: (L, cands x windows)}
             for i, name in enumerate(self.names):
                 out[:, cands, i, :] = Y[name].reshape(L, len(cands), nw).transpose(2, 1, 0)
             for j in cands:

@@ -137,7 +137,10 @@ def effect_keys(name: str) -> list[set]:
     """The parameter-key sets effect ``name`` accepts (any one of them)."""
     if name in VEHICLE_CATALOGUE:
         k = VEHICLE_CATALOGUE[name]
-        return [set(k.keys) | ({k.selector} if k.selector else set())]
+        out = [set(k.keys) | ({k.selector} if k.selector else set())]
+        if name == "gyro_bias":  # with the fusion's time constants the diagnosis fitted
+            out.append(set(k.keys) | {"fusion_rp_s", "fusion_yaw_s"})
+        return out
     key = CATALOGUE[name].key
     out = [{key}]
     if name in AXIS_EFFECTS:

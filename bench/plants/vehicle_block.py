@@ -66,7 +66,8 @@ class VehicleBlock(Block):
         self.w = self.fx.cutoffs(v)
         self.eff = np.asarray(self.fx.efficiency, float)
         self._imu = (np.array([self.fx.imu_rotation]), np.array([self.fx.gyro_bias]),
-                     np.array([self.fx.accel_bias]), np.array([self.fx.cg]))
+                     np.array([self.fx.accel_bias]), np.array([self.fx.cg]),
+                     np.array([self.fx.euler_offset()]))
         self._lags = {a: self.fx.axis.get(a, {}).get("actuator_lag") for a in vm.AXES}
         self._reset()
 
@@ -130,9 +131,9 @@ class VehicleBlock(Block):
     def _outputs(self, t: float, s: np.ndarray, T: np.ndarray, first: bool = False) -> None:
         d = self.body(s, T[:, None])
         S, D = s[None], d[None]
-        mounts, gb, ab, cg = self._imu
+        mounts, gb, ab, cg, eo = self._imu
         sens = vm.sensor_outputs(S, D, T[None, :, None], self.vehicle, self.rig, mounts, gb, ab,
-                                 cg, _SENSOR_ORDER)[:, 0, 0]
+                                 cg, _SENSOR_ORDER, eo)[:, 0, 0]
         if self.body.f_w is not None and self.rig == "free":
             sens[6:9] += self.body.f_w[:, 0] / self.vehicle.mass_kg
         for i, name in enumerate(_SENSOR_ORDER):

@@ -100,6 +100,9 @@ class Effects:
         IMU mounting rotation (roll, pitch, yaw) [rad], ZYX.
     gyro_bias, accel_bias : tuple of 3 float
         [rad/s], [m/s^2].
+    fusion_s : tuple of 2 float
+        Time constants [s] of the attitude fusion (roll/pitch, yaw): a gyro bias b offsets the
+        fused angle by b x that constant.
     sensors : dict
         Output-side effects ``{output: {"sensor_lag": cutoff, "quantization": step}}``.
     """
@@ -114,6 +117,10 @@ class Effects:
     axis: dict = field(default_factory=dict)
     imu_rotation: tuple = (0.0, 0.0, 0.0)
     gyro_bias: tuple = (0.0, 0.0, 0.0)
+    #: what a biased gyro does to the fused Euler output: an attitude fusion that corrects the
+    #: gyro with the accelerometer (roll, pitch) settles at an offset of bias x its time
+    #: constant [s] (roll/pitch, yaw)
+    fusion_s: tuple = (0.0, 0.0)
     accel_bias: tuple = (0.0, 0.0, 0.0)
     sensors: dict = field(default_factory=dict)
     #: a test stand's bearing, per rotational axis and per unit inertia: viscous damping [1/s]
@@ -126,6 +133,11 @@ class Effects:
         d = vehicle.delay_s.model_dump()
         return np.array([d[DELAY_KEYS[a]] if v is None else float(v)
                          for a, v in zip(AXES, self.delay)])
+
+    def euler_offset(self) -> tuple:
+        """The fused Euler outputs' offset a biased gyro leaves [rad] (see ``fusion_s``)."""
+        b, (t_rp, t_y) = self.gyro_bias, self.fusion_s
+        return (b[0] * t_rp, b[1] * t_rp, b[2] * t_y)
 
     def cutoffs(self, vehicle) -> np.ndarray:
         w = vehicle.motor_cutoff_rad_s
@@ -447,16 +459,17 @@ def rotation_zyx(roll, pitch, yaw) -> np.ndarray:
 
 def sensor_outputs(S: np.ndarray, D: np.ndarray, T: np.ndarray, vehicle, rig: str,
                    mounts: np.ndarray, gyro_bias: np.ndarray, accel_bias: np.ndarray,
-                   cg: np.ndarray, names) -> np.ndarray:
+                   cg: np.ndarray, names, euler_offset: np.ndarray | None = None) -> np.ndarray:
     """The IMU's and height sensor's readings, shape (len(names), L, B) (see
     :func:`sensor_readings`)."""
-    out = sensor_readings(S, D, T, vehicle, rig, mounts, gyro_bias, accel_bias, cg, names)
+    out = sensor_readings(S, D, T, vehicle, rig, mounts, gyro_bias, accel_bias, cg, names,
+                          euler_offset)
     return np.stack([out[n] for n in names])
 
 
 def sensor_readings(S: np.ndarray, D: np.ndarray, T: np.ndarray, vehicle, rig: str,
                     mounts: np.ndarray, gyro_bias: np.ndarray, accel_bias: np.ndarray,
-                    cg: np.ndarray, names) -> dict:
+                    cg: np.ndarray, names, euler_offset: np.ndarray | None = None) -> dict:
     """The IMU's and height sensor's readings, ``{name: (L, B)}`` (views where they are states).
 
     Parameters
@@ -484,6 +497,9 @@ def sensor_readings(S: np.ndarray, D: np.ndarray, T: np.ndarray, vehicle, rig: s
             out["psi"] = np.arctan2(Ri[1, 0], Ri[0, 0])
         else:
             out["phi"], out["theta"], out["psi"] = S[:, 6], S[:, 7], S[:, 8]
+        if euler_offset is not None and np.any(euler_offset):  # a biased gyro's fusion offset
+            for k, n in enumerate(("phi", "theta", "psi")):
+                out[n] = out[n] + euler_offset[:, k][None]
     if {"p", "q", "r"} & set(names):
         w = S[:, 9:12]  # (L, 3, B)
         if rotated:
@@ -551,7 +567,8 @@ def effects_from_specs(specs, *, sensors: dict | None = None) -> Effects:
             fx = replace(fx, imu_rotation=(float(p["roll_rad"]), float(p["pitch_rad"]),
                                            float(p["yaw_rad"])))
         elif name == "gyro_bias":
-            fx = replace(fx, gyro_bias=(float(p["p"]), float(p["q"]), float(p["r"])))
+            fx = replace(fx, gyro_bias=(float(p["p"]), float(p["q"]), float(p["r"])),
+                         fusion_s=(float(p.get("fusion_rp_s", 0.0)), float(p.get("fusion_yaw_s", 0.0))))
         elif name == "accel_bias":
             fx = replace(fx, accel_bias=(float(p["x"]), float(p["y"]), float(p["z"])))
         elif name == "input_delay":
