@@ -167,7 +167,8 @@ def _apply_one(fx: vm.Effects, e: Entry, z: np.ndarray) -> vm.Effects:
         return replace(fx, gyro_bias=tuple(float(v) for v in z[:3]),
                        fusion_s=(float(z[3]), float(z[4])) if z.size > 3 else fx.fusion_s)
     if e.name == "accel_bias":
-        return replace(fx, accel_bias=tuple(float(v) for v in z))
+        return replace(fx, accel_bias=tuple(float(v) for v in z[:3]),
+                       accel_fusion=float(z[3]) if z.size > 3 else fx.accel_fusion)
     if e.name == "input_delay":
         return fx.with_value("delay", vm.AXES.index(sel[1]), float(max(z[0], 0.0)))
     if e.name in ("viscous_damping", "coulomb_friction"):
@@ -254,8 +255,13 @@ def vehicle_entries(r) -> list[Entry]:
                        (0.002,) * 3 + ((0.05, 0.05) if fused else ()),
                        hidden=("fusion_rp_s", "fusion_yaw_s")))
     if outs & {"acc_x", "acc_y", "acc_z"}:
-        E.append(Entry("accel_bias", None, ("x", "y", "z"), (-3.0,) * 3, (3.0,) * 3, (S, S, S),
-                       tuple(r.base.accel_bias), (0.02,) * 3))
+        # with the share of it the fused roll and pitch take up (their gravity reference tilts)
+        fused = bool(outs & {"phi", "theta"})
+        E.append(Entry("accel_bias", None, ("x", "y", "z") + (("fusion_share",) if fused else ()),
+                       (-3.0,) * 3 + ((0.0,) if fused else ()), (3.0,) * 3 + ((2.0,) if fused else ()),
+                       (S, S, S) + (((True, False),) if fused else ()),
+                       tuple(r.base.accel_bias) + ((r.base.accel_fusion,) if fused else ()),
+                       (0.02,) * 3 + ((0.05,) if fused else ()), hidden=("fusion_share",)))
     for i, ax in enumerate(vm.AXES):
         if ax not in axes:
             continue

@@ -483,7 +483,8 @@ class VehicleReplay:
             gb = np.repeat(np.array([fxs[j].gyro_bias for j in cands], float), nw, axis=0)
             ab = np.repeat(np.array([fxs[j].accel_bias for j in cands], float), nw, axis=0)
             cg = np.repeat(np.array([fxs[j].cg for j in cands], float), nw, axis=0)
-            eo = np.repeat(np.array([fxs[j].euler_offset() for j in cands], float), nw, axis=0)
+            g = self.vehicle.gravity_m_s2
+            eo = np.repeat(np.array([fxs[j].euler_offset(g) for j in cands], float), nw, axis=0)
             Y = vm.sensor_readings(Sg, Dg, Tg, self.vehicle, self.rig, mounts, gb, ab, cg,
                                    self.names, eo)  # {name: (L, cands x windows)}
             for i, name in enumerate(self.names):

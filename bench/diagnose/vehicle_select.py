@@ -537,26 +537,35 @@ def _compatible(entries: tuple, e: Entry) -> bool:
 
 
 def _fit_rests(s: Search, cands, residual_of, added, by_label) -> None:
-    """Fit every set-minus-one-member not fitted yet (a member's support needs it)."""
+    """Fit every set-minus-one-member a member's support needs: those not fitted yet, and those
+    fitted before whose BIC a set claims to beat by the threshold -- re-fitted from the set's own
+    estimate (a rest that converged elsewhere would credit the member with what the rest's own
+    parameters fit better: a 0.03 % yaw gain "supported" next to yaw drag)."""
     todo = []
     for c in added:
         if _hopeless(s, c, cands):
             continue
+        b = s.bic(c.sse, c.k)
         for m in range(len(c.entries)):
             if c.entries[m].nuisance:
                 continue
             ent = c.entries[:m] + c.entries[m + 1:]
             key = _labels(ent)
-            if key in cands or any(_labels(x[0]) == key for x in todo):
+            if any(_labels(x[0]) == key for x in todo):
                 continue
+            old = cands.get(key)
+            if old is not None and s.bic(old.sse, old.k) - b <= THRESHOLD:
+                continue  # already beats the set's claim: the member is not supported anyway
             todo.append((ent, c.z[:m] + c.z[m + 1:]))
     if not todo:
         return
     fits = s.refine(todo, iterations=3)
     for (ent, _), (zs, R) in zip(todo, fits):
         c = s.candidate(ent, zs, R)
-        cands[c.key()] = c
-        residual_of[c.key()] = R
+        old = cands.get(c.key())
+        if old is None or np.sum(c.sse / s.r.sigma ** 2) < np.sum(old.sse / s.r.sigma ** 2):
+            cands[c.key()] = c
+            residual_of[c.key()] = R
 
 
 def _hopeless(s: Search, c: VCandidate, cands) -> bool:
@@ -588,11 +597,41 @@ def relevance(r: VehicleReplay, R_with: np.ndarray, R_without: np.ndarray) -> fl
     return float(np.max(num / np.maximum(den, 1e-12)))
 
 
+def _held_key(c: VCandidate, e: Entry) -> tuple:
+    return (c.key(), e.label, tuple(float(v) for z in c.z for v in np.atleast_1d(z)))
+
+
+def _held(s: Search, cands: list[VCandidate], residual_of, cache: dict) -> None:
+    """Residuals of each supported multi-effect set with one member removed and the others held
+    at the set's values (for :func:`relevance`), batched and cached by (set, member)."""
+    todo, keys = [], []
+    for c in cands:
+        if len(c.effects) < 2 or c.delta_bic <= 0:
+            continue
+        for m, e in enumerate(c.entries):
+            if e.nuisance or _held_key(c, e) in cache:
+                continue
+            todo.append((c.entries[:m] + c.entries[m + 1:], c.z[:m] + c.z[m + 1:]))
+            keys.append(_held_key(c, e))
+    if todo:
+        for k, R in zip(keys, s.residuals(todo)):
+            cache[k] = R
+
+
 def _score(s: Search, cands: list[VCandidate], nominal: VCandidate, residual_of) -> None:
-    """BIC, support, relevance, bound and validity of every candidate."""
+    """BIC, support, relevance, bound and validity of every candidate.
+
+    A member's relevance is the smaller of the prediction's change against the set's rest
+    re-fitted (a pair that only re-parametrises one effect changes little) and against the
+    rest held at the set's own values (a sub-percent member that lets the rest move along a
+    flat valley changes little too)."""
     by_key = {c.key(): c for c in cands}
     for c in cands:
         c.bic = s.bic(c.sse, c.k)
+    for c in cands:
+        c.delta_bic = nominal.bic - c.bic
+    cache = s.__dict__.setdefault("_held_cache", {})
+    _held(s, cands, residual_of, cache)
     for c in cands:
         c.delta_bic = nominal.bic - c.bic
         c.member_delta_bic = {}
@@ -604,6 +643,10 @@ def _score(s: Search, cands: list[VCandidate], nominal: VCandidate, residual_of)
             if rest is not None and c.key() in residual_of and rest.key() in residual_of \
                     and c.member_delta_bic[e.label] > 0:
                 c.relevance[e.label] = relevance(s.r, residual_of[c.key()], residual_of[rest.key()])
+                held = cache.get(_held_key(c, e))
+                if held is not None:
+                    c.relevance[e.label] = min(c.relevance[e.label],
+                                               relevance(s.r, residual_of[c.key()], held))
         supported = all(v > THRESHOLD for v in c.member_delta_bic.values())
         low = [lab for lab, v in c.relevance.items() if v < RELEVANCE_MIN]
         if not c.effects:

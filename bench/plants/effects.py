@@ -140,6 +140,8 @@ def effect_keys(name: str) -> list[set]:
         out = [set(k.keys) | ({k.selector} if k.selector else set())]
         if name == "gyro_bias":  # with the fusion's time constants the diagnosis fitted
             out.append(set(k.keys) | {"fusion_rp_s", "fusion_yaw_s"})
+        if name == "accel_bias":  # with the share of it the fused roll and pitch took up
+            out.append(set(k.keys) | {"fusion_share"})
         return out
     key = CATALOGUE[name].key
     out = [{key}]

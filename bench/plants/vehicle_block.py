@@ -67,7 +67,7 @@ class VehicleBlock(Block):
         self.eff = np.asarray(self.fx.efficiency, float)
         self._imu = (np.array([self.fx.imu_rotation]), np.array([self.fx.gyro_bias]),
                      np.array([self.fx.accel_bias]), np.array([self.fx.cg]),
-                     np.array([self.fx.euler_offset()]))
+                     np.array([self.fx.euler_offset(self.vehicle.gravity_m_s2)]))
         self._lags = {a: self.fx.axis.get(a, {}).get("actuator_lag") for a in vm.AXES}
         self._reset()
 

@@ -121,6 +121,9 @@ class Effects:
     #: gyro with the accelerometer (roll, pitch) settles at an offset of bias x its time
     #: constant [s] (roll/pitch, yaw)
     fusion_s: tuple = (0.0, 0.0)
+    #: what a biased accelerometer does to the fused roll and pitch: the fusion's gravity
+    #: reference tilts by (-b_y / g, b_x / g), by this share (1: fully)
+    accel_fusion: float = 0.0
     accel_bias: tuple = (0.0, 0.0, 0.0)
     sensors: dict = field(default_factory=dict)
     #: a test stand's bearing, per rotational axis and per unit inertia: viscous damping [1/s]
@@ -134,10 +137,12 @@ class Effects:
         return np.array([d[DELAY_KEYS[a]] if v is None else float(v)
                          for a, v in zip(AXES, self.delay)])
 
-    def euler_offset(self) -> tuple:
-        """The fused Euler outputs' offset a biased gyro leaves [rad] (see ``fusion_s``)."""
+    def euler_offset(self, g: float = 9.81) -> tuple:
+        """The fused Euler outputs' offset biased inertial sensors leave [rad] (``fusion_s``,
+        ``accel_fusion``)."""
         b, (t_rp, t_y) = self.gyro_bias, self.fusion_s
-        return (b[0] * t_rp, b[1] * t_rp, b[2] * t_y)
+        a, k = self.accel_bias, self.accel_fusion
+        return (b[0] * t_rp - k * a[1] / g, b[1] * t_rp + k * a[0] / g, b[2] * t_y)
 
     def cutoffs(self, vehicle) -> np.ndarray:
         w = vehicle.motor_cutoff_rad_s
@@ -570,7 +575,8 @@ def effects_from_specs(specs, *, sensors: dict | None = None) -> Effects:
             fx = replace(fx, gyro_bias=(float(p["p"]), float(p["q"]), float(p["r"])),
                          fusion_s=(float(p.get("fusion_rp_s", 0.0)), float(p.get("fusion_yaw_s", 0.0))))
         elif name == "accel_bias":
-            fx = replace(fx, accel_bias=(float(p["x"]), float(p["y"]), float(p["z"])))
+            fx = replace(fx, accel_bias=(float(p["x"]), float(p["y"]), float(p["z"])),
+                         accel_fusion=float(p.get("fusion_share", 0.0)))
         elif name == "input_delay":
             fx = fx.with_value("delay", AXES.index(p["axis"]), float(p["delay_s"]))
         elif name in ("viscous_damping", "coulomb_friction") and "axis" in p:
