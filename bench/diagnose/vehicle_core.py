@@ -70,7 +70,30 @@ class VehicleDiagnosis:
     def verdict(self) -> str:
         if self.structure.get("unexplained"):
             return "unexplained"
+        if self.explanation.verdict == "no_missing_physics" and self.output_steps():
+            return "mismatch"  # the only finding: a device rounds an output the card says not
         return self.explanation.verdict
+
+    def output_steps(self) -> list[dict]:
+        """Output quantisation the record shows (its values lie on a lattice) where the card
+        states none or another step (model-free; the rounding error is counted as noise)."""
+        out = []
+        for o in self.replay.names:
+            q = self.replay.detected.get(o, {}).get("quantization")
+            known = self.card.sensors.get(o)
+            stated = known.quantization if known is not None else None
+            if not q or (stated and abs(q - stated) <= 0.1 * stated):
+                continue
+            ev = {"summary": f"output {o} takes values on multiples of {q:.6g} only"
+                             + (f" (the card states {stated:.6g})" if stated else "")
+                             + ": the device rounds it (its rounding error is counted as noise)",
+                  "ci95": None, "equivalent": [], "jointly_fitted_with": [],
+                  "label": f"quantization[output={o}]"}
+            if stated:
+                ev["modelled"] = stated
+            out.append({"name": "quantization", "parameters": {"output": o, "step": _round(q, 12)},
+                        "delta_bic": None, "evidence": ev})
+        return out
 
     # -- reporting ----------------------------------------------------------------------------
     def effect_dicts(self, c: VCandidate) -> list[dict]:
@@ -114,7 +137,7 @@ class VehicleDiagnosis:
                     for o, d in r.detected.items() if d}
         return {
             "verdict": self.verdict,
-            "effects": self.effect_dicts(best) if best.effects else [],
+            "effects": (self.effect_dicts(best) if best.effects else []) + self.output_steps(),
             "alternatives": alts,
             "nrmse_before": _round(self.nrmse_before, 6),
             "nrmse_after": _round(self.nrmse_after, 6),
@@ -177,12 +200,11 @@ class VehicleDiagnosis:
             effects = [x for x in effects if not (x.name == e.name and x.selector == e.selector)]
             effects.append(EffectSpec(name=e.name, parameters=params,
                                       delta_bic=float(best.member_delta_bic.get(e.label, 0.0))))
-        for o, d in self.replay.detected.items():  # the record's own sensor steps
-            if "quantization" in d and o not in card.sensors:
-                effects = [x for x in effects if not (x.name == "quantization"
-                                                      and x.selector == ("output", o))]
-                effects.append(EffectSpec(name="quantization",
-                                          parameters={"output": o, "step": float(d["quantization"])}))
+        for q in self.output_steps():  # the record's own sensor steps
+            o = q["parameters"]["output"]
+            effects = [x for x in effects if not (x.name == "quantization"
+                                                  and x.selector == ("output", o))]
+            effects.append(EffectSpec(name="quantization", parameters=dict(q["parameters"])))
         card.effects = effects
         card.overrides = overrides
         card.sensors = sensors
