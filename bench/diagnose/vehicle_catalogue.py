@@ -133,11 +133,11 @@ class Entry:
         return np.clip(np.atleast_1d(np.asarray(z, float)), self.lo, self.hi)
 
     def grid(self) -> np.ndarray:
-        """Grid values of a non-smooth (single-parameter) entry (geometric for a rate limit,
-        whose cost lives on a log scale)."""
-        if self.name == "rate_limit":
-            return np.geomspace(self.lo[0], self.hi[0], self.grid_n)
-        return np.linspace(self.lo[0], self.hi[0], self.grid_n)
+        """Grid values of a non-smooth (single-parameter) entry, geometric: a dead band, a play
+        or a quantiser is often a small fraction of the command's range, and its cost has a
+        narrow basin there (from 1e-3 of the range when the range starts at 0)."""
+        lo = self.lo[0] if self.lo[0] > 0 else 1e-3 * self.hi[0]
+        return np.geomspace(lo, self.hi[0], self.grid_n)
 
 
 def apply(entries, zs, base: vm.Effects) -> vm.Effects:
@@ -280,15 +280,15 @@ def vehicle_entries(r) -> list[Entry]:
                        ((True, False),), (0.0 if lag is None else 1.0 / lag,), (0.005,),
                        generic=True, transform="inv"))
         if ax != "collective":
-            E.append(Entry("saturation", ("axis", ax), ("limit",), (0.3 * umax,), (umax,), (S,),
-                           (np.inf,), (0.0,), smooth=False, generic=True, grid_n=7))
+            E.append(Entry("saturation", ("axis", ax), ("limit",), (0.05 * umax,), (umax,), ((False, True),),
+                           (np.inf,), (0.0,), smooth=False, generic=True, grid_n=10))
             E.append(Entry("deadzone", ("axis", ax), ("width",), (0.0,), (0.5 * us,),
-                           ((True, False),), (0.0,), (0.0,), smooth=False, generic=True, grid_n=7))
+                           ((True, False),), (0.0,), (0.0,), smooth=False, generic=True, grid_n=10))
             E.append(Entry("backlash", ("axis", ax), ("width",), (0.0,), (us,), ((True, False),),
-                           (0.0,), (0.0,), smooth=False, generic=True, grid_n=7))
+                           (0.0,), (0.0,), smooth=False, generic=True, grid_n=10))
         du = float(np.max(np.abs(np.diff(u))) / h) or 1.0
         E.append(Entry("rate_limit", ("axis", ax), ("rate_per_s",), (0.02 * du,), (du,), (S,),
-                       (np.inf,), (0.0,), smooth=False, generic=True, grid_n=7))
+                       (np.inf,), (0.0,), smooth=False, generic=True, grid_n=10))
         E.append(Entry("quantization", ("axis", ax), ("step",), (0.0,), (0.25 * us,),
                        ((True, False),), (0.0,), (0.0,), smooth=False, generic=True, grid_n=10))
     for o in r.names:

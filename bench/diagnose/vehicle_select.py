@@ -44,6 +44,8 @@ from bench.diagnose.vehicle_replay import VehicleReplay, subset
 TOP_SINGLES = 8
 TOP_EXTENSIONS = 4
 FORWARD_FROM = 2
+#: best grid-searched singles refined besides the top ones (ours)
+GRID_SINGLES = 3
 #: the first (short-window) search only seeds the second: fewer singles, one forward step from
 #: the best, shorter refinement (ours)
 SEED_BUDGET = {"singles": 5, "extensions": 3, "forward_from": 1, "iterations": 2}
@@ -208,11 +210,10 @@ class Search:
                     if e.smooth:
                         continue
                     g = e.grid()
-                    span = (g[1] - g[0]) if e.name != "rate_limit" else None
-                    if span is None:  # geometric: local factors
-                        vals = zs[m][0] * np.geomspace(0.8, 1.25, 5) ** (0.5 ** it)
-                    else:
-                        vals = zs[m][0] + span * (0.5 ** it) * np.linspace(-1, 1, 5)
+                    if not zs[m][0] > 0:
+                        continue
+                    ratio = g[1] / g[0]  # geometric grids: local factors, halved each pass
+                    vals = zs[m][0] * ratio ** (0.5 ** it * np.linspace(-1, 1, 5))
                     for v in e.clip(vals):
                         z2 = list(zs)
                         z2[m] = np.array([v])
@@ -350,9 +351,15 @@ def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None
                 ranked = [x for x in ranked if x[1] != lab] + [(gain, lab, z)]
         ranked.sort(key=lambda x: -x[0])
         have = {frozenset(e.label for e in ent if not e.nuisance) for ent, _ in start}
+        picked = [x for x in ranked if x[0] > THRESHOLD
+                  and frozenset((x[1],)) not in have][:top_singles]
+        # and the best grid entries (limits, play, quantisers), whose single-point gains a
+        # smooth effect's linearised fit tends to outrank (a deadzone reads as a gain at first)
+        nonsmooth = sorted(((g, lab, z) for lab, (g, z) in grid.items()
+                            if not by_label[lab].smooth and g > THRESHOLD), key=lambda x: -x[0])
+        picked += [x for x in nonsmooth if x not in picked][:GRID_SINGLES]
         singles = [(nuisance + (by_label[lab],), nominal.z + (np.asarray(z),))
-                   for gain, lab, z in ranked if gain > THRESHOLD
-                   and frozenset((lab,)) not in have][:top_singles]
+                   for gain, lab, z in picked]
         start += singles
         fits += s.refine(singles)
     cands: dict[frozenset, VCandidate] = {nominal.key(): nominal}
