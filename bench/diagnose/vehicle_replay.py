@@ -35,7 +35,7 @@ floor), and windows are projected with those weights.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -221,8 +221,7 @@ class VehicleReplay:
         #: the samples the windows cover
         self.used = slice(self.k0, self.k0 + self.n_used)
         known = {k: v.model_dump() for k, v in card.sensors.items()}
-        self.base = base if base is not None else vm.effects_from_specs(
-            [(e.name, e.parameters) for e in card.effects], sensors=known)
+        self.base = base if base is not None else vm.effects_of_card(card)
         # what the record itself says about its sensors (model-free): lattice steps, holds
         self.detected: dict[str, dict] = {}
         self.floor = np.empty(p)
@@ -632,13 +631,3 @@ def _input_key(fx: vm.Effects) -> tuple:
     """What the motor thrusts depend on."""
     return (fx.efficiency, fx.cutoff, fx.thrust_drift, fx.delay,
             tuple(sorted((a, tuple(sorted(e.items()))) for a, e in fx.axis.items())))
-
-
-def nominal_of(card) -> vm.Effects:
-    """The card's own effects and known sensors as :class:`Effects`."""
-    return vm.effects_from_specs([(e.name, e.parameters) for e in card.effects],
-                                 sensors={k: v.model_dump() for k, v in card.sensors.items()})
-
-
-__all__ = ["VehicleRecord", "VehicleReplay", "prepare_vehicle_record", "lattice", "hold_period",
-           "nominal_of", "replace"]

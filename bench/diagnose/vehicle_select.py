@@ -31,7 +31,6 @@ reported; the best set is confirmed on held-out alternate windows; other valid s
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -722,5 +721,3 @@ def _confirm(s: Search, best: VCandidate, cands, nominal, residual_of, by_label)
             best = nominal
     return {"sse_before": sse0, "sse_after": sse_best, "gain_chi2": gains}, best, dropped
 
-
-__all__ = ["explain_vehicle", "VehicleExplanation", "VCandidate", "Search", "itertools"]

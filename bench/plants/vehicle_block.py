@@ -52,8 +52,7 @@ class VehicleBlock(Block):
     def __init__(self, name: str, card, *, period_ticks: int = 1):
         self.card = card
         self.vehicle = card.vehicle_params()
-        self.fx = vm.effects_from_specs([(e.name, e.parameters) for e in card.effects],
-                                        sensors={k: v.model_dump() for k, v in card.sensors.items()})
+        self.fx = vm.effects_of_card(card)
         self.motors = card.inputs == list(vm.MOTOR_PORTS)
         v = self.vehicle
         self.hover = v.mass_kg * v.gravity_m_s2 / (4.0 * v.thrust_gain_n)

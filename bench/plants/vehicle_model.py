@@ -595,6 +595,12 @@ def effects_from_specs(specs, *, sensors: dict | None = None) -> Effects:
     return replace(fx, sensors=sens)
 
 
+def effects_of_card(card) -> Effects:
+    """A vehicle card's effects and known sensors as :class:`Effects`."""
+    return effects_from_specs([(e.name, e.parameters) for e in card.effects],
+                              sensors={k: v.model_dump() for k, v in card.sensors.items()})
+
+
 def apply_sensor(y: np.ndarray, t: np.ndarray, spec: dict, *, phase: float = 0.0,
                  quantize: bool = True) -> np.ndarray:
     """A sensor's own dynamics on a true output ``y`` (..., L) sampled at times ``t`` (L,):
