@@ -25,7 +25,12 @@ exactly what a wrong initial state can do -- a double integrator per axis (1, t)
 so a torque bias, a weak motor, a CG offset or battery sag is *not* absorbed (the test
 ``test_vehicle_windows_do_not_absorb_a_torque_bias`` holds this).  Input-side states (delay
 lines, motor thrusts) are functions of the recorded commands alone and come from one global
-simulation per candidate, so they cost no free parameters.
+simulation per candidate, so they cost no free parameters.  A sensor's own lag state is not: at
+a window start it holds the lag's response to what came before the window, which the window
+cannot know (a 5 rad/s height lag started from the window's steady ramp left a residual four
+times the noise at every window start, which a spurious collective lag then fitted); so each
+output's lag state is free per window too, its free response a^k (the first sample where the
+output has no lag, the limit of a^k, so every candidate has the same free states).
 
 Scoring: each output i keeps its own unknown noise variance, so the likelihood is concentrated
 to sum_i n_i ln(SSE_i / n_i) (no hand-set weights between radians, rad/s, m/s^2 and metres).
@@ -241,6 +246,7 @@ class VehicleReplay:
             self.floor[i] = max(s, 1e-9 * (np.std(y) + 1e-12))
         self._sensor_rates = self._sensor_rate_specs(known)
         self._thrust_cache: dict = {}
+        self._holds: dict = {}
         self.Yw = self._windows(record.Y)  # (p, nw, L)
         self.free = self._free_states()
         self.sigma = self.floor.copy()
@@ -401,16 +407,15 @@ class VehicleReplay:
         # outputs: angles and rates are states, height is -z; the accelerometer's lever arm is
         # second order (no free-response sensitivity)
         rows = {"phi": 6, "theta": 7, "psi": 8, "p": 9, "q": 10, "r": 11, "height": 2}
-        Jw = np.zeros((self.nw, self.p, self.L, nf))
+        Jw = np.zeros((self.nw, self.p, nf, self.L))
         for i, o in enumerate(self.names):
             st = rows.get(o)
             if st in pos:
-                Jw[:, i] = sens[:, :, pos[st], :] * (-1.0 if o == "height" else 1.0)
-        # the sensors' own lag and hold act on the free response too
-        for j in range(nf):
-            Jw[:, :, :, j] = self._sensors(np.ascontiguousarray(Jw[:, :, :, j]), self.base)
-        Jw = Jw / self.sigma[None, :, None, None]
-        self._set_basis(Jw.reshape(self.nw, self.p * self.L, nf))
+                Jw[:, i] = sens[:, :, pos[st], :].transpose(0, 2, 1) * (-1.0 if o == "height" else 1.0)
+        #: the body's free response at the outputs, before the sensors (nw, p, nf, L); the
+        #: sensors (each candidate's own lags) act on it in :meth:`_basis`
+        self._Jfree = Jw
+        self._bases = {}
 
     def state_trajectory(self, fx: vm.Effects) -> np.ndarray:
         """Body states of vehicle ``fx`` simulated from the anchors, window by window,
@@ -424,15 +429,56 @@ class VehicleReplay:
                                 Th[idx_h].transpose(0, 2, 1), h, body)
         return S[:L].transpose(1, 2, 0).reshape(12, nw * L)
 
-    def _set_basis(self, Jw: np.ndarray) -> None:
-        """Orthonormal bases of the windows' initial-state sensitivities (weighted)."""
-        U, s, Vt = np.linalg.svd(Jw, full_matrices=False)  # (nw, pL, nf), (nw, nf), (nw, nf, nf)
+    def _lag_key(self, fx: vm.Effects) -> tuple:
+        """Each output's sensor lag cutoff [rad/s] in ``fx`` (None: no lag)."""
+        return tuple(fx.sensors.get(o, {}).get("sensor_lag") for o in self.names)
+
+    def _basis(self, lags: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What each window's free initial state can do to the weighted outputs, for sensor lags
+        ``lags`` (per output): ``(V, Q, Qt)``.
+
+        ``V`` (nw, p, L): per output, the unit free response of its sensor's own state (a
+        first-order lag's a^k, a^k = exp(-w h k); without a lag the first sample, the limit of
+        a^k as w grows, so every candidate has the same free states and a lag earns no free
+        parameter).  A lag's state at a window start is as unknown as the body's: the lag's
+        response to what came before the window, which the window's simulation cannot know.
+        ``Q`` (nw, pL, r): an orthonormal basis of the body's free response through the
+        sensors (base delays and holds, these lags), orthogonal to ``V``; ``Qt`` its transpose.
+        Cached per ``lags``.
+        """
+        got = self._bases.get(lags)
+        if got is not None:
+            return got
+        nw, p, L = self.nw, self.p, self.L
+        J = self._Jfree.copy()  # (nw, p, nf, L)
+        V = np.zeros((nw, p, L))
+        for i, o in enumerate(self.names):
+            spec = self._spec(o, self.base)
+            spec.pop("sensor_lag", None)
+            w = lags[i]
+            if w is not None and np.isfinite(w):
+                spec["sensor_lag"] = w
+                V[:, i] = np.exp(-w * self.h * np.arange(L))[None, :]
+            else:
+                V[:, i, 0] = 1.0
+            if spec:
+                J[:, i] = self._sensor(J[:, i], spec, o)
+            hold = {"rate_hz": spec["rate_hz"]} if "rate_hz" in spec else {}
+            if hold:
+                V[:, i] = self._sensor(V[:, i], hold, o)
+        J /= self.sigma[None, :, None, None]
+        n = np.linalg.norm(V, axis=2, keepdims=True)
+        V = np.where(n > 0, V / np.where(n > 0, n, 1.0), 0.0)
+        J -= V[:, :, None, :] * np.sum(V[:, :, None, :] * J, axis=3, keepdims=True)
+        Jw = J.transpose(0, 1, 3, 2).reshape(nw, p * L, -1)
+        U, s, _ = np.linalg.svd(Jw, full_matrices=False)  # (nw, pL, nf), (nw, nf)
         keep = s > s[:, :1] * 1e-8
-        self.Q = np.ascontiguousarray(U * keep[:, None, :])
-        self.Qt = np.ascontiguousarray(self.Q.transpose(0, 2, 1))
-        # coef on Q -> state change: V diag(1/s) (only the kept directions)
-        inv = np.where(keep, 1.0 / np.where(keep, s, 1.0), 0.0)
-        self.Vinv = np.einsum("wrk,wr->wkr", Vt, inv)
+        Q = np.ascontiguousarray(U * keep[:, None, :])
+        got = (V, Q, np.ascontiguousarray(Q.transpose(0, 2, 1)))
+        if len(self._bases) >= 64:
+            self._bases.pop(next(iter(self._bases)))
+        self._bases[lags] = got
+        return got
 
     # -- simulation ---------------------------------------------------------------------------
     def simulate(self, fxs: list[vm.Effects], anchors: list[np.ndarray] | None = None) -> np.ndarray:
@@ -508,27 +554,57 @@ class VehicleReplay:
             self._thrust_cache[key] = got
         return got
 
-    def _sensors(self, Y: np.ndarray, fx: vm.Effects) -> np.ndarray:
-        """Each output's lag and update-rate hold on ``Y`` (nw, p, L), in place (the
-        quantisation is measurement noise here: rounding the prediction would make every
-        fit's cost a staircase)."""
-        tw = None
-        for i, o in enumerate(self.names):
-            spec = dict(fx.sensors.get(o, {}))
-            spec.pop("quantization", None)
+    def _spec(self, o: str, fx: vm.Effects) -> dict:
+        """Output ``o``'s sensor in ``fx`` for the replay: its delay, lag and the update rate
+        the card states or the record shows (no quantisation: rounding the prediction would
+        make every fit's cost a staircase; the rounding is measurement noise here)."""
+        spec = dict(fx.sensors.get(o, {}))
+        spec.pop("quantization", None)
+        rate = self._sensor_rates.get(o)
+        if rate is not None and "rate_hz" not in spec:
+            spec["rate_hz"] = rate["rate_hz"]
+        return spec
+
+    def _sensor(self, Y: np.ndarray, spec: dict, o: str) -> np.ndarray:
+        """Sensor ``spec`` of output ``o`` on ``Y`` (nw, ..., L), every window at once: delay and
+        lag (:func:`bench.plants.vehicle_model.apply_sensor`, which needs only the step), then the
+        hold between updates at the windows' absolute update instants."""
+        inner = {k: v for k, v in spec.items() if k != "rate_hz"}
+        if inner:
+            Y = vm.apply_sensor(Y, self.rec.t[:self.L], inner, quantize=False)
+        if "rate_hz" in spec:
+            lo, hi, frac = self._hold_index(o, spec["rate_hz"])
+            shape = (Y.shape[0],) + (1,) * (Y.ndim - 2) + (self.L,)
+            lo, hi, frac = lo.reshape(shape), hi.reshape(shape), frac.reshape(shape)
+            Y = (np.take_along_axis(Y, np.broadcast_to(lo, Y.shape), -1) * (1.0 - frac)
+                 + np.take_along_axis(Y, np.broadcast_to(hi, Y.shape), -1) * frac)
+        return Y
+
+    def _hold_index(self, o: str, rate_hz: float):
+        """Per window, the samples (and fraction between them) a held output shows: the last
+        update instant ``phase + j / rate_hz`` at or before each sample, (nw, L) each (as
+        :func:`bench.plants.vehicle_model.apply_sensor` holds)."""
+        key = (o, rate_hz)
+        got = self._holds.get(key)
+        if got is None:
             rate = self._sensor_rates.get(o)
-            if rate is not None and "rate_hz" not in spec:
-                spec["rate_hz"] = rate["rate_hz"]
-            if not spec:
-                continue
-            if tw is None:
-                tw = self.rec.t[self.starts[:, None] + np.arange(self.L)[None, :]]
             phase = rate["phase"] if rate else 0.0
-            if "rate_hz" in spec:  # per window, with the absolute update instants
-                for w in range(Y.shape[0]):
-                    Y[w, i] = vm.apply_sensor(Y[w, i], tw[w], spec, phase=phase, quantize=False)
-            else:
-                Y[:, i] = vm.apply_sensor(Y[:, i], tw[0], spec, quantize=False)
+            tw = self.rec.t[self.starts[:, None] + np.arange(self.L)[None, :]]
+            period = 1.0 / rate_hz
+            j = np.floor((tw - phase) / period + 1e-9)
+            tu = phase + j * period
+            idx = np.clip((tu - tw[:, :1]) / (tw[:, 1:2] - tw[:, :1]), 0.0, self.L - 1.0)
+            lo = np.floor(idx).astype(int)
+            got = (lo, np.minimum(lo + 1, self.L - 1), idx - lo)
+            self._holds[key] = got
+        return got
+
+    def _sensors(self, Y: np.ndarray, fx: vm.Effects) -> np.ndarray:
+        """Each output's sensor (:meth:`_spec`) on ``Y`` (nw, p, L), in place."""
+        for i, o in enumerate(self.names):
+            spec = self._spec(o, fx)
+            if spec:
+                Y[:, i] = self._sensor(Y[:, i], spec, o)
         return Y
 
     # -- scoring ------------------------------------------------------------------------------
@@ -537,9 +613,18 @@ class VehicleReplay:
         E = self.simulate(fxs)  # (nw, c, p, L): the prediction, turned into the residual in place
         np.subtract(self.Yw.transpose(1, 0, 2)[:, None], E, out=E)
         E *= (1.0 / self.sigma)[None, None, :, None]
-        E = E.reshape(self.nw, len(fxs), -1)
-        E -= (E @ self.Q) @ self.Qt  # batched over windows (BLAS)
-        return E.transpose(1, 0, 2)
+        groups: dict[tuple, list[int]] = {}
+        for j, fx in enumerate(fxs):
+            groups.setdefault(self._lag_key(fx), []).append(j)
+        for lags, idx in groups.items():
+            V, Q, Qt = self._basis(lags)
+            part = E if len(groups) == 1 else E[:, idx]
+            part -= np.sum(part * V[:, None], axis=3, keepdims=True) * V[:, None]
+            flat = part.reshape(self.nw, len(idx), -1)
+            flat -= (flat @ Q) @ Qt  # batched over windows (BLAS)
+            if len(groups) > 1:
+                E[:, idx] = part
+        return E.reshape(self.nw, len(fxs), -1).transpose(1, 0, 2)
 
     def sse_outputs(self, R: np.ndarray, windows: np.ndarray | None = None) -> np.ndarray:
         """Unweighted SSE per output, (c, p), optionally over some windows only."""
@@ -606,10 +691,10 @@ def subset(r: VehicleReplay, windows: np.ndarray) -> VehicleReplay:
     sub.n_used = sub.nw * r.L
     sub.Yw = r.Yw[:, w]
     sub.anchors = r.anchors[:, w]
-    sub.Q = r.Q[w]
-    sub.Qt = r.Qt[w]
+    sub._Jfree = r._Jfree[w]
+    sub._bases = {k: tuple(a[w] for a in v) for k, v in r._bases.items()}
+    sub._holds = {k: tuple(a[w] for a in v) for k, v in r._holds.items()}
     sub._thrust_cache = {}
-    sub.Vinv = r.Vinv[w]
     return sub
 
 
@@ -624,6 +709,9 @@ def replace_windows(r: VehicleReplay, m: int) -> VehicleReplay:
     big.used = slice(r.k0, r.k0 + big.n_used)
     big.Yw = big._windows(r.rec.Y)
     big._thrust_cache = {}
+    big._holds = {}
+    big._bases = {}
+    del big._Jfree  # no residuals on these windows (free runs only)
     return big
 
 
