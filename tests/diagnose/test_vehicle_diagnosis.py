@@ -12,7 +12,7 @@ from pathlib import Path
 
 import jsonschema
 import pytest
-from flights import flight
+from flights import Q16, flight
 
 from bench.cli import main
 from bench.diagnose import vehicle_select
@@ -22,7 +22,10 @@ from bench.plants import vehicle_model as vm
 from bench.plants.cards import ModelCard, load_card
 
 SCHEMA = json.loads((Path(__file__).parents[2] / "docs/schemas/diagnose_output.schema.json").read_text())
-CARD = ModelCard(kind="vehicle", name="paper_quad", output=list(vm.OUTPUTS))
+#: the flights' own sensors: BNO055 1/16 deg Euler steps (a card that omits them gets them
+#: reported as output quantisation, test_cli_vehicle_card_json_report_and_corrected_vehicle)
+CARD = ModelCard(kind="vehicle", name="paper_quad", output=list(vm.OUTPUTS),
+                 sensors={o: {"quantization": Q16} for o in ("phi", "theta", "psi")})
 
 
 def _found(doc):
@@ -118,7 +121,10 @@ def test_cli_vehicle_card_json_report_and_corrected_vehicle(tmp_path, capsys):
     assert code == 0, io.err
     doc = json.loads(io.out)
     jsonschema.validate(doc, SCHEMA)
-    assert set(_found(doc)) == {"motor_efficiency[motor=4]", "input_delay[axis=yaw]"}
+    # the card states no sensors: the record's own 1/16 deg Euler steps are found too
+    assert set(_found(doc)) == {"motor_efficiency[motor=4]", "input_delay[axis=yaw]",
+                                "quantization[output=phi]", "quantization[output=theta]",
+                                "quantization[output=psi]"}
     assert "free run" in io.err and "the card models 60 ms" in io.err
     fixed = load_card(out)
     assert fixed.overrides["delay_s"]["yaw"] == pytest.approx(0.08, abs=0.005)
