@@ -184,7 +184,7 @@ def _apply_one(fx: vm.Effects, e: Entry, z: np.ndarray) -> vm.Effects:
         if z[0] <= 0:
             return fx
         sens = {k: dict(v) for k, v in fx.sensors.items()}
-        sens.setdefault(sel[1], {})["sensor_lag"] = float(1.0 / z[0])
+        sens.setdefault(sel[1], {})["extra_lag"] = float(1.0 / z[0])  # after a stated lag
         return replace(fx, sensors=sens)
     # per-axis input effects (single-axis meaning)
     v = float(z[0])
@@ -292,7 +292,7 @@ def vehicle_entries(r) -> list[Entry]:
         E.append(Entry("quantization", ("axis", ax), ("step",), (0.0,), (0.25 * us,),
                        ((True, False),), (0.0,), (0.0,), smooth=False, generic=True, grid_n=10))
     for o in r.names:
-        lag = r.base.sensors.get(o, {}).get("sensor_lag")
+        lag = r.base.sensors.get(o, {}).get("extra_lag")  # a card's own sensor_lag effect
         E.append(Entry("sensor_lag", ("output", o), ("cutoff_rad_s",), (0.0,), (0.5,),
                        ((True, False),), (0.0 if lag is None else 1.0 / lag,), (0.003,),
                        transform="inv"))

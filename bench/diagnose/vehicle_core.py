@@ -105,7 +105,7 @@ class VehicleDiagnosis:
                 continue
             params = e.reported(z)
             params = {k: (_round(v, 9) if isinstance(v, float) else v) for k, v in params.items()}
-            modelled = _modelled(e, base, self.replay.vehicle, self.card)
+            modelled = _modelled(e, base, self.replay.vehicle)
             summary = _summary(e, params, modelled, c.member_delta_bic.get(e.label, c.delta_bic))
             ev = {"summary": summary,
                   "ci95": None,
@@ -213,12 +213,11 @@ class VehicleDiagnosis:
         return card
 
 
-def _modelled(e, base: vm.Effects, vehicle, card=None):
+def _modelled(e, base: vm.Effects, vehicle):
     """The card's value of a re-fitted entry (delays, and effects the card already had)."""
-    if e.name == "sensor_lag" and card is not None:
-        known = card.sensors.get(e.selector[1])
-        if known is not None and known.cutoff_rad_s:
-            return float(known.cutoff_rad_s)
+    if e.name == "sensor_lag":  # a lag the card already has as an effect (after a stated one)
+        lag = base.sensors.get(e.selector[1], {}).get("extra_lag")
+        return float(lag) if lag else None
     if e.name == "input_delay":
         return float(base.delays(vehicle)[vm.AXES.index(e.selector[1])])
     if e.name == "motor_lag":

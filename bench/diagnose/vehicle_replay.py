@@ -430,18 +430,21 @@ class VehicleReplay:
         return S[:L].transpose(1, 2, 0).reshape(12, nw * L)
 
     def _lag_key(self, fx: vm.Effects) -> tuple:
-        """Each output's sensor lag cutoff [rad/s] in ``fx`` (None: no lag)."""
-        return tuple(fx.sensors.get(o, {}).get("sensor_lag") for o in self.names)
+        """Each output's sensor lag cutoffs [rad/s] in ``fx``: (stated, effect's), None where
+        there is none."""
+        return tuple((fx.sensors.get(o, {}).get("sensor_lag"), fx.sensors.get(o, {}).get("extra_lag"))
+                     for o in self.names)
 
     def _basis(self, lags: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """What each window's free initial state can do to the weighted outputs, for sensor lags
         ``lags`` (per output): ``(V, Q, Qt)``.
 
         ``V`` (nw, p, L): per output, the unit free response of its sensor's own state (a
-        first-order lag's a^k, a^k = exp(-w h k); without a lag the first sample, the limit of
-        a^k as w grows, so every candidate has the same free states and a lag earns no free
-        parameter).  A lag's state at a window start is as unknown as the body's: the lag's
-        response to what came before the window, which the window's simulation cannot know.
+        first-order lag's a^k, a^k = exp(-w h k), of the slower of two lags in series; without
+        a lag the first sample, the limit of a^k as w grows, so every candidate has the same
+        free states and a lag earns no free parameter).  A lag's state at a window start is as
+        unknown as the body's: the lag's response to what came before the window, which the
+        window's simulation cannot know.
         ``Q`` (nw, pL, r): an orthonormal basis of the body's free response through the
         sensors (base delays and holds, these lags), orthogonal to ``V``; ``Qt`` its transpose.
         Cached per ``lags``.
@@ -455,10 +458,12 @@ class VehicleReplay:
         for i, o in enumerate(self.names):
             spec = self._spec(o, self.base)
             spec.pop("sensor_lag", None)
-            w = lags[i]
-            if w is not None and np.isfinite(w):
-                spec["sensor_lag"] = w
-                V[:, i] = np.exp(-w * self.h * np.arange(L))[None, :]
+            spec.pop("extra_lag", None)
+            ws = [w for w in lags[i] if w is not None and np.isfinite(w)]
+            spec.update({k: w for k, w in zip(("sensor_lag", "extra_lag"), lags[i])
+                         if w is not None and np.isfinite(w)})
+            if ws:
+                V[:, i] = np.exp(-min(ws) * self.h * np.arange(L))[None, :]
             else:
                 V[:, i, 0] = 1.0
             if spec:

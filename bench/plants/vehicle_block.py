@@ -147,17 +147,20 @@ class VehicleBlock(Block):
         y[20:24] = self.sat
 
     def _sensor(self, name: str, spec: dict, value: float, t: float, first: bool) -> float:
-        """One output's lag, update-rate hold and quantisation, streamed."""
+        """One output's lags (stated, then an effect's), update-rate hold and quantisation,
+        streamed."""
         st = self.sensor_state.setdefault(name, {})
-        w = spec.get("sensor_lag")
-        if w:
-            if first or "x" not in st:
-                st["x"], st["t"] = value, t
+        for key, x in (("sensor_lag", "x"), ("extra_lag", "x2")):
+            w = spec.get(key)
+            if not w:
+                continue
+            if first or x not in st:
+                st[x], st["t" + x] = value, t
             else:
-                dt = t - st["t"]
-                st["x"] = value + (st["x"] - value) * math.exp(-w * dt)
-                st["t"] = t
-            value = st["x"]
+                dt = t - st["t" + x]
+                st[x] = value + (st[x] - value) * math.exp(-w * dt)
+                st["t" + x] = t
+            value = st[x]
         rate = spec.get("rate_hz")
         if rate:
             if first or "held" not in st or t + 1e-9 >= st["next"]:

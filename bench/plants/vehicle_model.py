@@ -104,7 +104,10 @@ class Effects:
         Time constants [s] of the attitude fusion (roll/pitch, yaw): a gyro bias b offsets the
         fused angle by b x that constant.
     sensors : dict
-        Output-side effects ``{output: {"sensor_lag": cutoff, "quantization": step}}``.
+        Output-side effects ``{output: {"sensor_lag": cutoff, "extra_lag": cutoff,
+        "quantization": step}}``: ``sensor_lag`` the card's stated lag (a fusion lag),
+        ``extra_lag`` a ``sensor_lag`` effect, in series after it (missing physics adds to what
+        the card knows).
     """
 
     efficiency: tuple = (1.0, 1.0, 1.0, 1.0)
@@ -586,7 +589,8 @@ def effects_from_specs(specs, *, sensors: dict | None = None) -> Effects:
             fx = fx.with_value(field_, i, float(p[key]))
         elif "output" in p:
             key = "step" if name == "quantization" else "cutoff_rad_s"
-            sens.setdefault(p["output"], {})[name] = float(p[key])
+            slot = "extra_lag" if name == "sensor_lag" else name  # after the stated lag
+            sens.setdefault(p["output"], {})[slot] = float(p[key])
         elif "axis" in p:
             (key, v), = ((k, v) for k, v in p.items() if k != "axis")
             fx = fx.with_value("axis", (p["axis"], name), float(v))
@@ -604,9 +608,9 @@ def effects_of_card(card) -> Effects:
 def apply_sensor(y: np.ndarray, t: np.ndarray, spec: dict, *, phase: float = 0.0,
                  quantize: bool = True) -> np.ndarray:
     """A sensor's own dynamics on a true output ``y`` (..., L) sampled at times ``t`` (L,):
-    a latency ``delay_s``, a first-order lag (from the steady state of the first sample's
-    ramp), a hold between updates at ``rate_hz`` (update instants ``phase + j / rate_hz``),
-    then quantisation (``quantize``)."""
+    a latency ``delay_s``, first-order lags ``sensor_lag`` then ``extra_lag`` (each from the
+    steady state of the first sample's ramp), a hold between updates at ``rate_hz`` (update
+    instants ``phase + j / rate_hz``), then quantisation (``quantize``)."""
     out = y
     h = float(t[1] - t[0]) if t.size > 1 else 1.0
     d = spec.get("delay_s")
@@ -618,8 +622,9 @@ def apply_sensor(y: np.ndarray, t: np.ndarray, spec: dict, *, phase: float = 0.0
         pad = flat[:, :1] + (flat[:, 1:2] - flat[:, :1]) * np.arange(-(m + 1), 0)[None, :]
         ext = np.concatenate([pad, flat], axis=1)  # ext[k + m + 1] = y[k]
         out = (ext[:, 1:n + 1] * (1.0 - f) + ext[:, :n] * f).reshape(out.shape)
-    w = spec.get("sensor_lag")
-    if w is not None and np.isfinite(w) and out.shape[-1] > 1:
+    for w in (spec.get("sensor_lag"), spec.get("extra_lag")):
+        if w is None or not np.isfinite(w) or out.shape[-1] < 2:
+            continue
         # x' = w (y - x) with y linear between samples (exact for a first-order hold)
         a = float(np.exp(-w * h))
         c = 1.0 - (1.0 - a) / (w * h)
