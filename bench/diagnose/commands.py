@@ -1,4 +1,4 @@
-"""``bench diagnose``: find the physics a model leaves out (issue 9 interface, stable).
+"""``bench diagnose``: find the physics a model leaves out (a stable interface).
 
 Exit 0 when the diagnosis completed (whatever it found), 2 on error.
 """
@@ -12,7 +12,7 @@ from pathlib import Path
 import click
 
 # The diagnosis (scipy.signal, scipy.stats, the model cards) is imported when the command runs,
-# not with this module: ``bench diagnose --help`` must not pay for it (issue 18 item 5).
+# not with this module: ``bench diagnose --help`` must not pay for it.
 
 
 @click.command("diagnose")

@@ -24,7 +24,7 @@ from bench.diagnose.select import (
 )
 from bench.diagnose.structure import residual_structure
 from bench.diagnose.uncertainty import profile_interval
-from bench.diagnose.vehicle_core import FREE_RUN_S, diagnose_vehicle
+from bench.diagnose.vehicle_core import FREE_RUN_S, diagnose_vehicle, headline
 from bench.diagnose.vehicle_replay import lattice
 from bench.errors import ConfigError, nearest
 from bench.plants import lti
@@ -118,21 +118,10 @@ class Diagnosis:
                  "bic_gap": _round(c.score - best.score)} for c in ex.alternatives]
         table = sorted(ex.candidates, key=lambda c: c.bic)
         return {
-            "verdict": self.verdict,
-            "effects": (self.effect_dicts(best) if best.names else []) + self.output_steps(),
-            "alternatives": alts,
-            "nrmse_before": _round(self.nrmse_before, 6),
-            "nrmse_after": _round(self.nrmse_after, 6),
-            "fit_percent_before": _round(100.0 * (1.0 - self.nrmse_before), 3),
-            "fit_percent_after": _round(100.0 * (1.0 - self.nrmse_after), 3),
+            **headline(self, (self.effect_dicts(best) if best.names else []) + self.output_steps(),
+                       alts),
             "windows": self.windows,
             "bands": self.bands,
-            "runtime_s": _round(self.runtime_s, 3),
-            "cpu_s": _round(self.cpu_s, 3),
-            "fit": self.fit,
-            "unexplained": self.structure if self.structure and self.structure.get("unexplained")
-            else None,
-            "residual_structure": self.structure,
             "candidates": [{"effects": list(c.names),
                             "parameters": {n: _round(v, 9) for n, v in c.params.items()},
                             "delta_bic": _round(c.delta_bic), "valid": c.valid,
@@ -272,8 +261,8 @@ def diagnose(card: ModelCard, signals, *, input_name: str | None = None,
                           f"got {len(outs)} record signal(s): {', '.join(outs)}")
     rec = prepare_record(signals, input_name or card.input, list(outs))
     base = {**fixed, **card.effect_values}
-    # effects the card or case already models are searched again from their value (issue 15:
-    # a case's 60 ms against a record's 90 ms is a moved delay, not an extra lag)
+    # effects the card or case already models are searched again from their value (a
+    # case's 60 ms against a record's 90 ms is a moved delay, not an extra lag)
     names = list(effects or CATALOGUE)
     if effects:
         for n in effects:

@@ -18,8 +18,8 @@ from scipy import optimize
 
 from bench.diagnose.replay import Replay
 
-#: an estimate this close to a search bound (fraction of the range) does not fit (ours; issue 15:
-#: "the motor pole is at 4.6 rad/s" on its 0.3 bound was a catch-all, not a finding)
+#: an estimate this close to a search bound (fraction of the range) does not fit (ours: "the
+#: motor pole is at 4.6 rad/s" on its 0.3 bound was a catch-all, not a finding)
 BOUND_MARGIN = 0.02
 
 
@@ -34,7 +34,7 @@ class Coord:
     grid_n: int
     smooth: bool = True  # Brent refinement makes sense
     #: whether each end is physical (an estimate may sit there: a delay of 0, a limit never
-    #: reached) or only where the search stops (an estimate there does not fit: issue 15)
+    #: reached) or only where the search stops (an estimate there does not fit)
     physical: tuple = (False, False)
 
     def value(self, z: float) -> float:

@@ -74,7 +74,7 @@ class Candidate:
     relevance: dict[str, float] = field(default_factory=dict)
     #: BIC of the set refined within the nominal model's accuracy (ranking score, see _score)
     score: float = 0.0
-    #: members whose estimate sits at a search bound: the effect does not fit (issue 15)
+    #: members whose estimate sits at a search bound: the effect does not fit
     at_bound: list = field(default_factory=list)
 
 
@@ -272,7 +272,7 @@ NOMINAL_PARAMETERS = ("pole_error",)
 
 
 def _prefer_physics(valid: list[Candidate]) -> list[Candidate]:
-    """A nominal-parameter fit may not stand in for physics another entry names (issue 15):
+    """A nominal-parameter fit may not stand in for physics another entry names:
     a set with ``pole_error`` ranks first only when it beats every valid set without one by
     more than ``TIE``; otherwise the physical set leads (and the nominal one stays a tied
     alternative when within ``TIE``)."""

@@ -15,7 +15,7 @@ window's free initial state absorbs).  Each correlation is judged on its effecti
 the signal), ``z = |c| sqrt(n_eff)``.  An output whose largest ``z`` is above ``UNEXPLAINED_Z``
 and whose structured part (``|c| ||e||``) is at least ``RELEVANCE_MIN`` of its own variation --
 significant *and* relevant, the rule every effect must pass too -- makes the verdict
-``unexplained`` (issue 15).
+``unexplained``.
 
 Decisions (ours): ``UNEXPLAINED_Z`` = 8 -- with a few hundred correlations per record the
 largest |z| of pure noise is about 4; the clean development twins gave at most the figure the

@@ -11,12 +11,12 @@ roll axis's delay, the phi output's lag ...), with its numeric parameters search
 coordinate ``z`` (linear, or the time constant 1/cutoff for lags so that "absent" is z = 0)
 between bounds.  Bounds are *physical* where the effect cannot go further (a delay or a drag
 below 0, a lag faster than the log can show) and *search* bounds elsewhere; an estimate within
-``BOUND_MARGIN`` of a search bound is refused as "does not fit" (issue 15, honesty rule).
+``BOUND_MARGIN`` of a search bound is refused as "does not fit" (an honesty rule).
 
 Which entries a record gets: every vehicle-level one (``bench.plants.effects.VEHICLE_CATALOGUE``)
 that acts on the rig's moving axes and on the recorded outputs, the per-axis input effects
-(issue 9's, on each moving axis), the output-side lag on each output; the per-axis delay of every
-axis is searched from the vehicle's own value (so a modelled 60 ms is re-fitted: issue 15 item 4).
+(the single-axis ones, on each moving axis), the output-side lag on each output; the per-axis delay of every
+axis is searched from the vehicle's own value (so a modelled 60 ms is re-fitted).
 Not searched on a vehicle (ours): ``pole_error`` (a per-motor ``motor_lag`` names the physics
 it stood in for), ``viscous_damping`` (``rotational_drag``'s linear term), ``coulomb_friction``,
 and output quantisation, which the record's own values reveal without a fit

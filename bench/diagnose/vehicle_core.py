@@ -3,10 +3,10 @@
 Usage::
 
     d = diagnose_vehicle(card, signals)          # card: kind: vehicle
-    d.to_json()                                  # the stable output (schema: issue 9, extended)
+    d.to_json()                                  # the stable output (the single-axis schema, extended)
     d.corrected_card()                           # the vehicle with the found effects (-o)
 
-What is left (issue 15, honesty): after the best set the residual of every output is tested
+What is left (honesty): after the best set the residual of every output is tested
 for structure a missing effect would leave -- correlation with what the vehicle did (the
 commands, the motor commands, the predicted attitude, rates and height and their products
 and squares, time), each correlation on its effective sample size (Bartlett: the residual's
@@ -136,20 +136,10 @@ class VehicleDiagnosis:
         detected = {o: {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
                     for o, d in r.detected.items() if d}
         return {
-            "verdict": self.verdict,
-            "effects": (self.effect_dicts(best) if best.effects else []) + self.output_steps(),
-            "alternatives": alts,
-            "nrmse_before": _round(self.nrmse_before, 6),
-            "nrmse_after": _round(self.nrmse_after, 6),
-            "fit_percent_before": _round(100.0 * (1.0 - self.nrmse_before), 3),
-            "fit_percent_after": _round(100.0 * (1.0 - self.nrmse_after), 3),
-            "fit": self.fit,
+            **headline(self, (self.effect_dicts(best) if best.effects else []) + self.output_steps(),
+                       alts),
             "windows": self.windows,
             "bands": [],
-            "runtime_s": _round(self.runtime_s, 3),
-            "cpu_s": _round(self.cpu_s, 3),
-            "unexplained": self.structure if self.structure.get("unexplained") else None,
-            "residual_structure": self.structure,
             "candidates": [{"effects": list(c.labels),
                             "parameters": {e.label: e.values(z) for e, z in zip(c.entries, c.z)
                                            if not e.nuisance},
@@ -242,6 +232,26 @@ def _summary(e, params: dict, modelled, dbic) -> str:
         if modelled is not None:
             s += f" (the card models {modelled:.4g})"
     return s + f"; BIC drops by {dbic:.1f} when it is added"
+
+
+def headline(d, effects: list, alternatives: list) -> dict:
+    """The fields a diagnosis document starts with, single-axis or vehicle (``d`` has
+    ``verdict``, ``nrmse_before/after``, ``runtime_s``, ``cpu_s``, ``fit`` and ``structure``;
+    schema: docs/schemas/diagnose_output.schema.json)."""
+    return {
+        "verdict": d.verdict,
+        "effects": effects,
+        "alternatives": alternatives,
+        "nrmse_before": _round(d.nrmse_before, 6),
+        "nrmse_after": _round(d.nrmse_after, 6),
+        "fit_percent_before": _round(100.0 * (1.0 - d.nrmse_before), 3),
+        "fit_percent_after": _round(100.0 * (1.0 - d.nrmse_after), 3),
+        "fit": d.fit,
+        "runtime_s": _round(d.runtime_s, 3),
+        "cpu_s": _round(d.cpu_s, 3),
+        "unexplained": d.structure if d.structure and d.structure.get("unexplained") else None,
+        "residual_structure": d.structure,
+    }
 
 
 def _round(v, nd: int = 3):

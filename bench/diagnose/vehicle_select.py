@@ -5,7 +5,7 @@ Usage::
 
     ex = explain_vehicle(replay)      # VehicleExplanation: verdict, best, alternatives, table
 
-Speed (issue 15: 30 s of CPU for a 60 s, 200 Hz flight): most candidates change few
+Speed (the budget: 30 s of CPU for a 60 s, 200 Hz flight): most candidates change few
 parameters, so every step is one *batch* simulation of many perturbed vehicles at once
 (:meth:`VehicleReplay.simulate`, vectorised over vehicles x windows):
 

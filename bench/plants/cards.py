@@ -39,14 +39,14 @@ from bench.plants.vehicle_model import AXES, COMMAND_PORTS, MOTOR_PORTS, OUTPUTS
 from bench.vehicle import load_vehicle
 from bench.yamlio import bounded, load_yaml, validate
 
-#: a model coefficient: finite, |x| <= 1e12 (issue 14: range-checked at load; tiny values are
-#: round-off of a linearisation and stay)
+#: a model coefficient: finite, |x| <= 1e12 (range-checked at load; tiny values are round-off
+#: of a linearisation and stay)
 Coef = bounded(-1e12, 1e12)
 
 EffectName = Literal["input_delay", "actuator_lag", "saturation", "rate_limit", "deadzone",
                      "input_bias", "gain_error", "viscous_damping", "sensor_lag",
                      "coulomb_friction", "backlash", "quantization", "pole_error",
-                     # vehicle level (issue 15), on vehicle cards
+                     # vehicle level, on vehicle cards
                      "motor_efficiency", "cg_offset", "imu_rotation", "gyro_bias", "accel_bias",
                      "thrust_drift", "rotational_drag", "motor_lag"]
 
@@ -59,8 +59,8 @@ _POSITIVE = ("actuator_lag", "sensor_lag", "saturation", "rate_limit", "gain_err
 
 
 class EffectSpec(BaseModel):
-    """One effect of an augmented card (issue 9 names and parameter keys; on a vehicle card
-    also the vehicle-level effects of issue 15 and an ``axis``/``output``/``motor`` key)."""
+    """One effect of an augmented card (the single-axis names and parameter keys; on a vehicle
+    card also the vehicle-level effects and an ``axis``/``output``/``motor`` key)."""
 
     model_config = ConfigDict(extra="forbid")
 
@@ -381,7 +381,7 @@ def card_block(name: str, card_or_path: ModelCard | str | Path, *, rig: str | No
             if isinstance(exc, ConfigError):
                 raise
             # a card that validates but has no usable model (ragged D, a gain without poles and
-            # an effect on its state, ...): one line, not a traceback (issue 14)
+            # an effect on its state, ...): one line, not a traceback
             where = f"{card._path}: " if card._path else ""
             raise ConfigError(f"{where}model card {card.name!r}: cannot build its {card.kind} "
                               f"model: {' '.join(str(exc).split())[:160]}") from None
