@@ -13,7 +13,7 @@ axis: roll
 plant:
   python: linear_axis
 controller: {root}/controllers/roll_lqg.yaml
-delay_s: paper
+delay_s: {delay}
 sensors:
   rate_hz: 100
   seed: 7
@@ -39,7 +39,7 @@ den: [1.0, 15.36, 0.0, 0.0]
 @pytest.mark.slow
 def test_case_record_against_its_own_model_and_a_card_without_the_delay(tmp_path, capsys):
     case = tmp_path / "case.yaml"
-    case.write_text(CASE.format(root=ROOT, tmp=tmp_path))
+    case.write_text(CASE.format(root=ROOT, delay="paper"))
     from bench.cases.runner import run_case
 
     run_case(case, record=True, write_json=False, log_dir=tmp_path)
@@ -57,3 +57,26 @@ def test_case_record_against_its_own_model_and_a_card_without_the_delay(tmp_path
     assert [e["name"] for e in doc["effects"]] == ["input_delay"]
     # record at 100 Hz; the controller's hold adds up to one sample of its own
     assert abs(doc["effects"][0]["parameters"]["delay_s"] - 0.06) <= 0.005
+
+
+def test_a_delay_the_case_models_is_searched_again_and_reported_as_moved(tmp_path, capsys):
+    """A vehicle whose delay is 90 ms against a case that models the paper's 60 ms: the case's
+    delay is re-fitted from its value and reported as moved, not explained by another effect."""
+    from bench.cases.runner import run_case
+
+    real = tmp_path / "real.yaml"
+    real.write_text(CASE.format(root=ROOT, delay=0.09))
+    run_case(real, record=True, write_json=False, log_dir=tmp_path)
+    case = tmp_path / "case.yaml"
+    case.write_text(CASE.format(root=ROOT, delay="paper"))
+    capsys.readouterr()
+    assert main(["diagnose", "--case", str(case), "--data", str(tmp_path / "diag_roll.mcap"),
+                 "--json"]) == 0
+    io = capsys.readouterr()
+    doc = json.loads(io.out)
+    assert doc["verdict"] == "mismatch"
+    (delay,) = doc["effects"]
+    assert delay["name"] == "input_delay" and delay["evidence"]["modelled"] == 0.06
+    # 100 Hz log: the controller's hold adds up to one sample of its own
+    assert abs(delay["parameters"]["delay_s"] - 0.09) <= 0.005
+    assert "the model has 60.0 ms; this record says" in io.err
