@@ -5,7 +5,7 @@
 
 The card comes from the record's sidecar (what the user knows: the vehicle file, the delays, the
 BNO055's fusion rate and lag, the output steps they know) -- never from the hidden effects.
-Scoring follows /work/team/VEHICLE_CONTRACT.md: ``no_missing_physics`` on clean records;
+Scoring follows docs/vehicle_truth.md: ``no_missing_physics`` on clean records;
 ``mismatch`` with exactly the expected effects (names and motor/axis/output) on in-catalogue
 ones, parameters within 10 % (delays +-5 ms; a vector's dominant component within 10 %, the
 others within 10 % of its magnitude); a tie is right when ``indistinguishable`` lists the truth

@@ -6,7 +6,7 @@
     expect = Expect(kind="set", effects=spec.effects)
 
 ``effects`` maps an effect name to its parameters (the catalogue vocabulary of
-``/work/team/VEHICLE_CONTRACT.md``, or one of :data:`OUT_OF_CATALOGUE`); a name that occurs more
+``docs/vehicle_truth.md``, or one of :data:`OUT_OF_CATALOGUE`); a name that occurs more
 than once (three quantised Euler outputs) maps to a list of parameter dicts.
 
 Decisions
