@@ -121,9 +121,13 @@ class Entry:
         return np.array(out)
 
     def at_bound(self, z) -> bool:
-        """True when an estimate sits within the margin of a *search* bound."""
+        """True when an estimate of a reported key sits within the margin of a *search* bound
+        (a hidden key is not the effect: the fusion's yaw time constant of a gyro bias with no
+        yaw part is unidentified, and sits anywhere)."""
         z = np.atleast_1d(np.asarray(z, float))
-        for zi, lo, hi, (plo, phi) in zip(z, self.lo, self.hi, self.physical):
+        for key, zi, lo, hi, (plo, phi) in zip(self.keys, z, self.lo, self.hi, self.physical):
+            if key in self.hidden:
+                continue
             m = BOUND_MARGIN * (hi - lo)
             if (not plo and zi <= lo + m) or (not phi and zi >= hi - m):
                 return True

@@ -30,7 +30,15 @@ a window start it holds the lag's response to what came before the window, which
 cannot know (a 5 rad/s height lag started from the window's steady ramp left a residual four
 times the noise at every window start, which a spurious collective lag then fitted); so each
 output's lag state is free per window too, its free response a^k (the first sample where the
-output has no lag, the limit of a^k, so every candidate has the same free states).
+output has no lag, the limit of a^k, so every candidate has the same free states).  Those free
+directions differ in shape between candidates, so each soaked up a different bit of noise (about
++-16 chi^2 over 89 windows, which a spurious fast accelerometer lag won).  So every window's first
+``ANCHOR_S`` (ours: 0.1 s, the stretch its anchor is read from) is a burn-in, for every output
+and candidate alike: the free states are fitted on the whole window but only the samples after
+it are scored, where a fast lag's free response has died out and absorbs nothing; and each
+output's SSE is divided by its residual degrees of freedom (scored samples less the trace of
+the free states' projection on them), so a slow lag's free response, still alive there, earns
+no systematic share of the noise.
 
 Scoring: each output i keeps its own unknown noise variance, so the likelihood is concentrated
 to sum_i n_i ln(SSE_i / n_i) (no hand-set weights between radians, rad/s, m/s^2 and metres).
@@ -221,6 +229,8 @@ class VehicleReplay:
             raise DataError(f"record of {record.n} samples is shorter than four {window_s:g} s "
                             f"windows")
         self.n_used = self.nw * L
+        #: samples at each window start that anchor its states and are not scored (ANCHOR_S)
+        self.burn = int(min(max(round(ANCHOR_S / record.h), 5), L // 2))
         #: first sample of each window (a subset of windows keeps its own)
         self.starts = self.k0 + np.arange(self.nw) * L
         #: the samples the windows cover
@@ -435,9 +445,9 @@ class VehicleReplay:
         return tuple((fx.sensors.get(o, {}).get("sensor_lag"), fx.sensors.get(o, {}).get("extra_lag"))
                      for o in self.names)
 
-    def _basis(self, lags: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _basis(self, lags: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """What each window's free initial state can do to the weighted outputs, for sensor lags
-        ``lags`` (per output): ``(V, Q, Qt)``.
+        ``lags`` (per output): ``(V, Q, Qt, m)``.
 
         ``V`` (nw, p, L): per output, the unit free response of its sensor's own state (a
         first-order lag's a^k, a^k = exp(-w h k), of the slower of two lags in series; without
@@ -447,7 +457,8 @@ class VehicleReplay:
         window's simulation cannot know.
         ``Q`` (nw, pL, r): an orthonormal basis of the body's free response through the
         sensors (base delays and holds, these lags), orthogonal to ``V``; ``Qt`` its transpose.
-        Cached per ``lags``.
+        ``m`` (nw, p): what the two absorb of each output's scored samples (the projection's trace
+        after the burn-in).  Cached per ``lags``.
         """
         got = self._bases.get(lags)
         if got is not None:
@@ -479,7 +490,12 @@ class VehicleReplay:
         U, s, _ = np.linalg.svd(Jw, full_matrices=False)  # (nw, pL, nf), (nw, nf)
         keep = s > s[:, :1] * 1e-8
         Q = np.ascontiguousarray(U * keep[:, None, :])
-        got = (V, Q, np.ascontiguousarray(Q.transpose(0, 2, 1)))
+        # what the free states absorb of each output's scored samples: the projection's trace
+        # there, per window (nw, p)
+        b = self.burn
+        m = np.sum(V[:, :, b:] ** 2, axis=2) + np.sum(
+            Q.reshape(nw, p, L, -1)[:, :, b:] ** 2, axis=(2, 3))
+        got = (V, Q, np.ascontiguousarray(Q.transpose(0, 2, 1)), m)
         if len(self._bases) >= 64:
             self._bases.pop(next(iter(self._bases)))
         self._bases[lags] = got
@@ -614,19 +630,25 @@ class VehicleReplay:
 
     # -- scoring ------------------------------------------------------------------------------
     def residuals(self, fxs: list[vm.Effects]) -> np.ndarray:
-        """Weighted residual after each window's free initial state, (c, nw, p L)."""
+        """Weighted residual after each window's free initial state, (c, nw, p L): zero on each
+        window's burn-in, each output scaled by sqrt(scored / (scored - absorbed))."""
         E = self.simulate(fxs)  # (nw, c, p, L): the prediction, turned into the residual in place
+        b, L = self.burn, self.L
         np.subtract(self.Yw.transpose(1, 0, 2)[:, None], E, out=E)
         E *= (1.0 / self.sigma)[None, None, :, None]
         groups: dict[tuple, list[int]] = {}
         for j, fx in enumerate(fxs):
             groups.setdefault(self._lag_key(fx), []).append(j)
         for lags, idx in groups.items():
-            V, Q, Qt = self._basis(lags)
+            V, Q, Qt, m = self._basis(lags)
+            n = float(self.nw * (L - b))
+            dof = np.sqrt(n / np.maximum(n - np.sum(m, axis=0), 1.0))  # (p,)
             part = E if len(groups) == 1 else E[:, idx]
             part -= np.sum(part * V[:, None], axis=3, keepdims=True) * V[:, None]
             flat = part.reshape(self.nw, len(idx), -1)
             flat -= (flat @ Q) @ Qt  # batched over windows (BLAS)
+            part[..., :b] = 0.0
+            part *= dof[None, None, :, None]
             if len(groups) > 1:
                 E[:, idx] = part
         return E.reshape(self.nw, len(fxs), -1).transpose(1, 0, 2)
@@ -639,13 +661,15 @@ class VehicleReplay:
         return np.sum(Rw * Rw, axis=(1, 3)) * self.sigma[None] ** 2
 
     def series(self, R: np.ndarray) -> np.ndarray:
-        """Unweighted residual per output, (p, n_used), of one candidate's ``R`` (nw, p L)."""
+        """Unweighted residual per output, (p, n_used), of one candidate's ``R`` (nw, p L) (zero
+        on the burn-ins, with its degrees-of-freedom scale, see :meth:`residuals`)."""
         Rw = R.reshape(self.nw, self.p, self.L) * self.sigma[None, :, None]
         return Rw.transpose(1, 0, 2).reshape(self.p, self.n_used)
 
     @property
-    def n_per_output(self) -> int:
-        return self.n_used
+    def n_scored(self) -> int:
+        """Scored samples per output (every window's after its burn-in)."""
+        return self.nw * (self.L - self.burn)
 
     # -- free run -----------------------------------------------------------------------------
     def free_run(self, fx: vm.Effects, segment_s: float = 10.0) -> np.ndarray:

@@ -115,7 +115,7 @@ class Search:
         self.r = r
         #: Gauss-Newton passes of :meth:`refine` unless told
         self.iterations = iterations or GN_ITERATIONS
-        self.n_eff = np.full(r.p, float(r.n_used))
+        self.n_eff = np.full(r.p, float(r.n_scored))
         self.n_eval = 0
 
     # -- evaluation ---------------------------------------------------------------------------
@@ -450,7 +450,7 @@ def explain_vehicle(r: VehicleReplay, *, short: VehicleReplay | None = None,
     # misspecification guard: effective sample size per output from the best set's residual
     rho = _lag1(r, residual_of.get(best.key(), R0))
     if np.any(rho > RHO_MIN):
-        s.n_eff = r.n_used * (1 - np.clip(rho, 0, 0.99)) / (1 + np.clip(rho, 0, 0.99))
+        s.n_eff = r.n_scored * (1 - np.clip(rho, 0, 0.99)) / (1 + np.clip(rho, 0, 0.99))
         _score(s, allc, nominal, residual_of)
         best = _best(allc, nominal)
     heldout, best, dropped = _confirm(s, best, cands, nominal, residual_of, by_label)
