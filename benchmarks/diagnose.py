@@ -21,11 +21,14 @@ import sys
 import time
 from collections import defaultdict
 from dataclasses import replace
+from pathlib import Path
 
-from bench.diagnose.core import diagnose
-from bench.plants.cards import ModelCard
-from benchmarks.truthsim import simulate_signals
-from benchmarks.truthsim.concealed import SET, Concealed
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script from anywhere
+
+from bench.diagnose.core import diagnose  # noqa: E402
+from bench.plants.cards import ModelCard  # noqa: E402
+from benchmarks.truthsim import simulate_signals  # noqa: E402
+from benchmarks.truthsim.concealed import SET, Concealed  # noqa: E402
 
 CARD = ModelCard(kind="transfer_function", name="roll_axis", input="u", output="roll",
                  num=[2687.0], den=[1.0, 15.36, 0.0, 0.0])
