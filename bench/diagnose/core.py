@@ -24,7 +24,7 @@ from bench.diagnose.select import (
 )
 from bench.diagnose.structure import residual_structure
 from bench.diagnose.uncertainty import profile_interval
-from bench.diagnose.vehicle_core import FREE_RUN_S, diagnose_vehicle, headline
+from bench.diagnose.vehicle_core import FREE_RUN_S, diagnose_vehicle, headline, json_round
 from bench.diagnose.vehicle_replay import lattice
 from bench.errors import ConfigError, nearest
 from bench.plants import lti
@@ -75,7 +75,7 @@ class Diagnosis:
         out = []
         for name, q in zip(self.record.output_names, self.steps or []):
             if q:
-                out.append({"name": "quantization", "parameters": {"output": name, "step": _round(q, 12)},
+                out.append({"name": "quantization", "parameters": {"output": name, "step": json_round(q, 12)},
                             "delta_bic": None,
                             "evidence": {"summary": f"output {name} takes values on multiples of "
                                                     f"{q:.6g} only: the device rounds its output "
@@ -97,16 +97,16 @@ class Diagnosis:
                             f"{w:.4g} rad/s is at {w * cand.params[name]:.4g} rad/s")
             ev = {
                 "summary": summary,
-                "ci95": [_round(ci[0], 9), _round(ci[1], 9)] if ci else None,
-                "heldout_gain_chi2": _round(ex.heldout.get("gain_chi2", {}).get(name))
+                "ci95": [json_round(ci[0], 9), json_round(ci[1], 9)] if ci else None,
+                "heldout_gain_chi2": json_round(ex.heldout.get("gain_chi2", {}).get(name))
                 if cand is ex.best else None,
                 "equivalent": EQUIVALENT.get(name, []),
                 "jointly_fitted_with": [n for n in cand.names if n != name],
             }
             if name in self.replay.base:
-                ev["modelled"] = _round(self.replay.base[name], 9)
-            out.append({"name": name, "parameters": {k: _round(cand.params[name], 9)},
-                        "delta_bic": _round(cand.member_delta_bic.get(name, cand.delta_bic)),
+                ev["modelled"] = json_round(self.replay.base[name], 9)
+            out.append({"name": name, "parameters": {k: json_round(cand.params[name], 9)},
+                        "delta_bic": json_round(cand.member_delta_bic.get(name, cand.delta_bic)),
                         "evidence": ev})
         return out
 
@@ -114,8 +114,8 @@ class Diagnosis:
         """The ``--json`` document (schema: docs/schemas/diagnose_output.schema.json)."""
         ex = self.explanation
         best = ex.best
-        alts = [{"effects": self.effect_dicts(c), "delta_bic": _round(c.delta_bic),
-                 "bic_gap": _round(c.score - best.score)} for c in ex.alternatives]
+        alts = [{"effects": self.effect_dicts(c), "delta_bic": json_round(c.delta_bic),
+                 "bic_gap": json_round(c.score - best.score)} for c in ex.alternatives]
         table = sorted(ex.candidates, key=lambda c: c.bic)
         return {
             **headline(self, (self.effect_dicts(best) if best.names else []) + self.output_steps(),
@@ -123,14 +123,14 @@ class Diagnosis:
             "windows": self.windows,
             "bands": self.bands,
             "candidates": [{"effects": list(c.names),
-                            "parameters": {n: _round(v, 9) for n, v in c.params.items()},
-                            "delta_bic": _round(c.delta_bic), "valid": c.valid,
+                            "parameters": {n: json_round(v, 9) for n, v in c.params.items()},
+                            "delta_bic": json_round(c.delta_bic), "valid": c.valid,
                             "status": _status(c),
-                            "relevance": {n: _round(v, 6) for n, v in c.relevance.items()}}
+                            "relevance": {n: json_round(v, 6) for n, v in c.relevance.items()}}
                            for c in table],
             "residual_checks": {"before": self.checks_before, "after": self.checks_after},
             "dropped_on_heldout": ex.dropped,
-            "negligible": {k: _round(v, 6) for k, v in ex.negligible.items()},
+            "negligible": {k: json_round(v, 6) for k, v in ex.negligible.items()},
             "model": {"name": self.card.name, "kind": self.card.kind,
                       "input": self.record.input_name, "outputs": self.record.output_names,
                       **(self.model_info or {})},
@@ -195,15 +195,6 @@ def _status(c: Candidate) -> str:
     if any(v < RELEVANCE_MIN for v in c.relevance.values()):
         return "negligible"
     return "unsupported"
-
-
-def _round(v, nd: int = 3):
-    if v is None:
-        return None
-    v = float(v)
-    if not np.isfinite(v):
-        return None
-    return round(v, nd)
 
 
 def _summary(name: str, cand: Candidate, ex: Explanation, ci=None, modelled=None) -> str:

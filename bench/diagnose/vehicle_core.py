@@ -91,7 +91,7 @@ class VehicleDiagnosis:
                   "label": f"quantization[output={o}]"}
             if stated:
                 ev["modelled"] = stated
-            out.append({"name": "quantization", "parameters": {"output": o, "step": _round(q, 12)},
+            out.append({"name": "quantization", "parameters": {"output": o, "step": json_round(q, 12)},
                         "delta_bic": None, "evidence": ev})
         return out
 
@@ -104,12 +104,12 @@ class VehicleDiagnosis:
             if e.nuisance:
                 continue
             params = e.reported(z)
-            params = {k: (_round(v, 9) if isinstance(v, float) else v) for k, v in params.items()}
+            params = {k: (json_round(v, 9) if isinstance(v, float) else v) for k, v in params.items()}
             modelled = _modelled(e, base, self.replay.vehicle)
             summary = _summary(e, params, modelled, c.member_delta_bic.get(e.label, c.delta_bic))
             ev = {"summary": summary,
                   "ci95": None,
-                  "heldout_gain_chi2": _round(ex.heldout.get("gain_chi2", {}).get(e.label))
+                  "heldout_gain_chi2": json_round(ex.heldout.get("gain_chi2", {}).get(e.label))
                   if c is ex.best else None,
                   "equivalent": [],
                   "jointly_fitted_with": [x.label for x in c.entries if x is not e],
@@ -117,12 +117,12 @@ class VehicleDiagnosis:
             if modelled is not None:
                 ev["modelled"] = modelled
             if e.hidden:
-                ev["fitted_with"] = {k: _round(v, 6) for k, v in e.values(z).items()
+                ev["fitted_with"] = {k: json_round(v, 6) for k, v in e.values(z).items()
                                      if k in e.hidden}
             if e.label in ex.trends and c is ex.best:
                 ev["trend"] = ex.trends[e.label]
             out.append({"name": e.name, "parameters": params,
-                        "delta_bic": _round(c.member_delta_bic.get(e.label, c.delta_bic)),
+                        "delta_bic": json_round(c.member_delta_bic.get(e.label, c.delta_bic)),
                         "evidence": ev})
         return out
 
@@ -130,8 +130,8 @@ class VehicleDiagnosis:
         ex = self.explanation
         r = self.replay
         best = ex.best
-        alts = [{"effects": self.effect_dicts(a), "delta_bic": _round(a.delta_bic),
-                 "bic_gap": _round(a.bic - best.bic)} for a in ex.alternatives]
+        alts = [{"effects": self.effect_dicts(a), "delta_bic": json_round(a.delta_bic),
+                 "bic_gap": json_round(a.bic - best.bic)} for a in ex.alternatives]
         table = sorted(ex.candidates, key=lambda c: c.bic)
         detected = {o: {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
                     for o, d in r.detected.items() if d}
@@ -143,13 +143,13 @@ class VehicleDiagnosis:
             "candidates": [{"effects": list(c.labels),
                             "parameters": {e.label: e.values(z) for e, z in zip(c.entries, c.z)
                                            if not e.nuisance},
-                            "delta_bic": _round(c.delta_bic), "valid": c.valid,
+                            "delta_bic": json_round(c.delta_bic), "valid": c.valid,
                             "status": c.status,
-                            "relevance": {k: _round(v, 6) for k, v in c.relevance.items()}}
+                            "relevance": {k: json_round(v, 6) for k, v in c.relevance.items()}}
                            for c in table[:40]],
             "residual_checks": {"after": {"white": not self.structure.get("unexplained")}},
             "dropped_on_heldout": ex.dropped,
-            "negligible": {k: _round(v, 6) for k, v in ex.negligible.items()},
+            "negligible": {k: json_round(v, 6) for k, v in ex.negligible.items()},
             "model": {"name": self.card.name, "kind": "vehicle", "rig": r.rig,
                       "inputs": self.card.inputs, "outputs": r.names,
                       "vehicle": self.card.vehicle or "paper", "nominal_refined": self.refined},
@@ -242,19 +242,20 @@ def headline(d, effects: list, alternatives: list) -> dict:
         "verdict": d.verdict,
         "effects": effects,
         "alternatives": alternatives,
-        "nrmse_before": _round(d.nrmse_before, 6),
-        "nrmse_after": _round(d.nrmse_after, 6),
-        "fit_percent_before": _round(100.0 * (1.0 - d.nrmse_before), 3),
-        "fit_percent_after": _round(100.0 * (1.0 - d.nrmse_after), 3),
+        "nrmse_before": json_round(d.nrmse_before, 6),
+        "nrmse_after": json_round(d.nrmse_after, 6),
+        "fit_percent_before": json_round(100.0 * (1.0 - d.nrmse_before), 3),
+        "fit_percent_after": json_round(100.0 * (1.0 - d.nrmse_after), 3),
         "fit": d.fit,
-        "runtime_s": _round(d.runtime_s, 3),
-        "cpu_s": _round(d.cpu_s, 3),
+        "runtime_s": json_round(d.runtime_s, 3),
+        "cpu_s": json_round(d.cpu_s, 3),
         "unexplained": d.structure if d.structure and d.structure.get("unexplained") else None,
         "residual_structure": d.structure,
     }
 
 
-def _round(v, nd: int = 3):
+def json_round(v, nd: int = 3):
+    """``v`` rounded to ``nd`` decimals for the JSON document; None when absent or not finite."""
     if v is None:
         return None
     v = float(v)
