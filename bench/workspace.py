@@ -52,6 +52,10 @@ def spec_table_file(start: str | os.PathLike) -> Path:
     return shipped("testcases/specs.yaml")
 
 
+#: ``--log-dir`` of every command that writes logs
+LOG_DIR_HELP = "Log folder (default: ./logs, or $BENCH_LOG_DIR)."
+
+
 def log_dir(override: str | os.PathLike | None = None) -> Path:
     """The log folder: ``override`` (``--log-dir``), else ``$BENCH_LOG_DIR``, else ``./logs``."""
     chosen = override or os.environ.get("BENCH_LOG_DIR") or "logs"

@@ -11,9 +11,6 @@ import click
 from bench import workspace
 from bench.cases.scheduler import scheduler_options
 
-#: ``--log-dir`` of every command that writes logs
-LOG_DIR_HELP = "Log folder (default: ./logs, or $BENCH_LOG_DIR)."
-
 
 def _console():
     from rich.console import Console
@@ -59,7 +56,7 @@ def print_result(result, console=None) -> None:
 @click.option("--no-record", is_flag=True, help="Do not write the MCAP log.")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="Also write the result JSON here.")
 @click.option("--check", "check_only", is_flag=True, help="Validate and build the case, do not run it.")
-@click.option("--log-dir", type=click.Path(file_okay=False), help=LOG_DIR_HELP)
+@click.option("--log-dir", type=click.Path(file_okay=False), help=workspace.LOG_DIR_HELP)
 def run(case_file, as_json, no_record, output, check_only, log_dir):
     """Run CASE_FILE against its specs (exit 0 pass, 1 spec failure, 2 error)."""
     from bench.cases.runner import run_case
@@ -106,7 +103,7 @@ def run(case_file, as_json, no_record, output, check_only, log_dir):
 @click.option("--compare", is_flag=True, help="Print the paper's controller comparisons (Fig. 44-46).")
 @click.option("--no-record", is_flag=True, help="Do not write MCAP logs.")
 @click.option("--json", "as_json", is_flag=True, help="Print all results as JSON on stdout.")
-@click.option("--log-dir", type=click.Path(file_okay=False), help=LOG_DIR_HELP)
+@click.option("--log-dir", type=click.Path(file_okay=False), help=workspace.LOG_DIR_HELP)
 def regress(target, junit, html_out, baseline, update_baseline, workers, scheduler, tls_ca, tls_cert,
             tls_key, timeout_s, keyword, exitfirst, last_failed, compare, no_record, as_json, log_dir):
     """Run every case under TARGET; exit 0 when each meets its expectation, 1 otherwise, 2 on error.

@@ -6,6 +6,8 @@ import json
 
 import click
 
+from bench.workspace import LOG_DIR_HELP
+
 
 class _CaseOrCommand(click.Group):
     """``bench hil CASE.yaml`` runs a session; ``bench hil motor-test ...`` is a subcommand."""
@@ -61,11 +63,13 @@ def _print(out, as_json: bool) -> None:
 @click.option("--duration", type=float, help="Session length [s] (default: hil.duration_s or the case's).")
 @click.option("--no-record", is_flag=True, help="Do not write the MCAP log.")
 @click.option("--json", "as_json", is_flag=True, help="Print the session result JSON on stdout.")
-def session(case_file, arm, duration, no_record, as_json):
+@click.option("--log-dir", type=click.Path(file_okay=False), help=LOG_DIR_HELP)
+def session(case_file, arm, duration, no_record, as_json, log_dir):
     """Run CASE_FILE against the hardware (exit 0 pass, 1 spec failure or failsafe, 2 error)."""
     from bench.hil.session import run_session
 
-    _print(run_session(case_file, arm=arm, record=not no_record, duration_s=duration), as_json)
+    _print(run_session(case_file, arm=arm, record=not no_record, duration_s=duration,
+                       log_dir=log_dir), as_json)
 
 
 @hil.command("motor-test")
@@ -73,8 +77,9 @@ def session(case_file, arm, duration, no_record, as_json):
 @click.option("--arm", is_flag=True, help="Required: this spins a motor.")
 @click.option("--motor", type=int, required=True, help="Motor 1..4 (eq. 10 numbering).")
 @click.option("--json", "as_json", is_flag=True)
-def motor_test(case_file, arm, motor, as_json):
+@click.option("--log-dir", type=click.Path(file_okay=False), help=LOG_DIR_HELP)
+def motor_test(case_file, arm, motor, as_json, log_dir):
     """Spin one motor at a low command (hil.motor_test) for a few seconds."""
     from bench.hil.session import run_motor_test
 
-    _print(run_motor_test(case_file, motor=motor, arm=arm), as_json)
+    _print(run_motor_test(case_file, motor=motor, arm=arm, log_dir=log_dir), as_json)

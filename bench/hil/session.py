@@ -202,8 +202,9 @@ class Session:
     """Devices, recorder, safety state of one ``bench hil`` run (use :func:`run_session`)."""
 
     def __init__(self, case_file, *, arm: bool, record: bool = True, duration_s: float | None = None,
-                 log=None, log_suffix: str = "_hil"):
+                 log=None, log_suffix: str = "_hil", log_dir=None):
         self.case_file = Path(case_file)
+        self.log_dir = log_dir  # None: bench.workspace.log_dir()
         if not self.case_file.exists():
             raise ConfigError(f"{case_file}: case file not found")
         self.case = load_case(case_file)
@@ -266,7 +267,7 @@ class Session:
             # a name from the case file, so only inside the log folder
             log_path = log_file(self.case_file, ".jsonl" if cfg.emulator.log else "_rig.jsonl",
                                 name=cfg.emulator.log and cfg.emulator.log.removesuffix(".jsonl"),
-                                field="hil.emulated.log")
+                                field="hil.emulated.log", folder=self.log_dir)
             if log_path.exists():
                 log_path.unlink()
             self.rig = RigProcess(cfg.emulator, log_path=log_path, baud=cfg.imu.baud,
@@ -319,7 +320,7 @@ class Session:
         self.io.start()
 
     def _open_recorder(self) -> None:
-        path = record_path(self.case, self.case_file)
+        path = record_path(self.case, self.case_file, self.log_dir)
         if path is None:
             return
         if not str(self.case.record).endswith(".mcap"):
@@ -590,10 +591,10 @@ class Session:
 
 
 def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s: float | None = None,
-                log=None, system_factory=None, keep=None) -> SessionResult:
+                log=None, system_factory=None, keep=None, log_dir=None) -> SessionResult:
     """Run ``bench hil CASE.yaml [--arm]``; see the module docstring.  Never raises after the
     devices are open without first sending zero commands for ``failsafe_s``."""
-    s = Session(case_file, arm=arm, record=record, duration_s=duration_s, log=log)
+    s = Session(case_file, arm=arm, record=record, duration_s=duration_s, log=log, log_dir=log_dir)
     s._signals()
     reason = detail = None
     switch = sys.getswitchinterval()
@@ -653,13 +654,13 @@ def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s
     return s.out
 
 
-def run_motor_test(case_file, *, motor: int, arm: bool, log=None) -> SessionResult:
+def run_motor_test(case_file, *, motor: int, arm: bool, log=None, log_dir=None) -> SessionResult:
     """Spin motor ``motor`` (1..4) at ``hil.motor_test.command`` for its duration, then zero."""
     if not 1 <= motor <= 4:
         raise ConfigError(f"--motor: expected 1..4, got {motor}")
     if not arm:
         raise ConfigError("motor-test spins a motor: it needs --arm")
-    s = Session(case_file, arm=arm, record=True, log=log, log_suffix="_motor_test")
+    s = Session(case_file, arm=arm, record=True, log=log, log_suffix="_motor_test", log_dir=log_dir)
     s._signals()
     reason = detail = None
     try:

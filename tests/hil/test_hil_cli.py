@@ -75,3 +75,16 @@ def test_emulate_rig_prints_its_devices_as_one_json_line(tmp_path):
     assert info["command_delay_s"] == pytest.approx(0.06 - 0.005 - 30 * 10 / 115200)
     p = _bench("emulate", "rig", "--fault", "gremlins@1", "--duration", "0.1")
     assert p.returncode == 2 and "expected one of" in p.stderr
+
+
+def test_log_dir_puts_the_session_and_rig_logs_there(tmp_path):
+    """`--log-dir` wins over $BENCH_LOG_DIR (here tmp_path), as for `bench run`."""
+    case = write_case(tmp_path / "dry.yaml", {"rate_hz": 100, "emulated": True})
+    for folder, args in (("session", ["hil", str(case), "--duration", "1"]),
+                         ("motor", ["hil", "motor-test", str(case), "--arm", "--motor", "1"])):
+        logs = tmp_path / folder
+        p = _bench(*args, "--log-dir", str(logs))
+        assert p.returncode == 0, p.stderr
+        written = {f.name for f in logs.iterdir()}
+        assert "dry_rig.jsonl" in written and any(n.endswith(".mcap") for n in written), written
+    assert not list(tmp_path.glob("*.mcap")) and not list(tmp_path.glob("*.jsonl"))
