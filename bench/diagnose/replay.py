@@ -59,6 +59,30 @@ class Record:
         return self.t.size
 
 
+def time_base(signals, name: str, *, min_samples: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(t_ref, t, h)``: signal ``name``'s time stamps [s], the uniform base the replay runs on
+    (``t_ref`` itself, or resampled onto its median step ``h`` [s] when a step is more than 1 %
+    off it).
+
+    Raises
+    ------
+    DataError
+        Fewer than ``min_samples`` samples, or time that does not increase (one line).
+    """
+    t_ref, _ = signals[name]
+    if t_ref.size < min_samples:
+        raise DataError(f"{signals.source}: signal {name!r} has {t_ref.size} samples, "
+                        f"expected at least {min_samples}")
+    dt = np.diff(t_ref)
+    h = float(np.median(dt))
+    if not h > 0:
+        raise DataError(f"{signals.source}: time must increase")
+    t = t_ref
+    if np.max(np.abs(dt - h)) > 0.01 * h:
+        t = t_ref[0] + h * np.arange(int(np.floor((t_ref[-1] - t_ref[0]) / h + 1e-9)) + 1)
+    return t_ref, t, h
+
+
 def prepare_record(signals, input_name: str, output_names: list[str]) -> Record:
     """Put the input and outputs of a :class:`bench.signals.Signals` on one uniform time base.
 
@@ -66,17 +90,7 @@ def prepare_record(signals, input_name: str, output_names: list[str]) -> Record:
     last command at or before each sample: that is what the actuator saw); other outputs are
     interpolated linearly.  A non-uniform reference base is resampled onto its median step.
     """
-    t_ref, y0 = signals[output_names[0]]
-    if t_ref.size < 50:
-        raise DataError(f"{signals.source}: signal {output_names[0]!r} has {t_ref.size} samples, "
-                        f"expected at least 50")
-    dt = np.diff(t_ref)
-    h = float(np.median(dt))
-    if h <= 0:
-        raise DataError(f"{signals.source}: time must increase")
-    t = t_ref
-    if np.max(np.abs(dt - h)) > 0.01 * h:
-        t = t_ref[0] + h * np.arange(int(np.floor((t_ref[-1] - t_ref[0]) / h + 1e-9)) + 1)
+    t_ref, t, h = time_base(signals, output_names[0], min_samples=50)
     Y = []
     for name in output_names:
         ti, yi = signals[name]

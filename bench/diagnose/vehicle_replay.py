@@ -52,7 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bench.diagnose.replay import noise_sigma
+from bench.diagnose.replay import noise_sigma, time_base
 from bench.errors import DataError
 from bench.plants import vehicle_model as vm
 
@@ -106,17 +106,7 @@ def prepare_vehicle_record(signals, card) -> VehicleRecord:
     as a zero-order hold: the last value at or before each sample; outputs interpolated)."""
     outs = card.outputs
     cols = [card.column(o) for o in outs]
-    t_ref, _ = signals[cols[0]]
-    if t_ref.size < 100:
-        raise DataError(f"{signals.source}: {cols[0]!r} has {t_ref.size} samples, expected at "
-                        f"least 100")
-    dt = np.diff(t_ref)
-    h = float(np.median(dt))
-    if not h > 0:
-        raise DataError(f"{signals.source}: time must increase")
-    t = t_ref
-    if np.max(np.abs(dt - h)) > 0.01 * h:
-        t = t_ref[0] + h * np.arange(int(np.floor((t_ref[-1] - t_ref[0]) / h + 1e-9)) + 1)
+    _, t, h = time_base(signals, cols[0], min_samples=100)
 
     def on_base(name, hold):
         ti, yi = signals[name]
