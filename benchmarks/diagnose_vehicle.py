@@ -164,7 +164,7 @@ def run(items, *, verbose=False, only=None, out=None, jobs: int = 1) -> list[dic
         from concurrent.futures import ProcessPoolExecutor
 
         pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
-        results = pool.map(diagnose_one, *zip(*items)) if items else iter(())
+        results = pool.map(diagnose_one, [i[0] for i in items], [i[1] for i in items])
     else:
         pool = None
         results = (diagnose_one(spec, expect) for spec, expect in items)

@@ -73,16 +73,20 @@ def cached(what: str, inputs: Sequence, compute: Callable[[], Sequence[np.ndarra
     tuple of ndarray
     """
     key = _key(what, inputs, compute.__code__.co_filename, tuple(libraries))
-    # C order, as a parsed entry has: a transposed gain multiplies in another summation order,
-    # and a cold run would then differ from a warm one in the last digits
+
+    def fresh():
+        # C order, as a parsed entry has: a transposed gain multiplies in another summation
+        # order, and a cold run would then differ from a warm one in the last digits
+        return tuple(np.asarray(a, order="C") for a in compute())
+
     try:
         path = cache_dir("gains") / f"{what}-{key[:32]}.json"
     except OSError:  # no usable cache folder: synthesise every time
-        return tuple(np.asarray(a, order="C") for a in compute())
+        return fresh()
     hit = _read(path, key)
     if hit is not None:
         return hit
-    arrays = tuple(np.asarray(a, order="C") for a in compute())
+    arrays = fresh()
     _write(path, key, what, arrays)
     return arrays
 
