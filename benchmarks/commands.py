@@ -38,7 +38,8 @@ Decisions
 A speed-up needs cores: when ``--workers 2`` misses 1.6x, :func:`why_workers_missed` says how many
 cores the two workers got (CPU seconds over wall seconds; 1.6x needs at least 1.6 plus their
 start-up) and the load average.  The gains cache and ``BENCH_LOG_DIR`` are left as the user has
-them: the warm-up round is a user's first run, the timed rounds are the runs after it.
+them: the warm-up round is a user's first run, the timed rounds are the runs after it.  So is
+Python's bytecode cache (:func:`process_environment`): an installation has its modules compiled.
 """
 
 from __future__ import annotations
@@ -95,11 +96,29 @@ class Entry:
     env: dict = field(default_factory=dict)
 
 
+def process_environment(pycache: Path, environ=None) -> dict:
+    """The environment of the timed processes: ``environ`` (default ``os.environ``) with
+    Python's bytecode cache on, in ``pycache`` when the caller's switches it off.
+
+    pip compiles a wheel's modules when it installs them, and Python caches a module's bytecode
+    at its first import; ``PYTHONDONTWRITEBYTECODE`` (set on this machine) makes every process
+    compile each module whose cache is missing or stale again -- every bench module of a fresh
+    checkout, ~0.05-0.1 s of a 1 s ``bench run``, a cost no installed bench pays.  Then the
+    timed processes cache their bytecode under ``pycache`` (``PYTHONPYCACHEPREFIX``; the
+    checkout is not written): the warm-up round compiles, as a user's first run does, and the
+    timed rounds read it -- the references (the import floor, FMPy) alike.
+    """
+    env = dict(os.environ if environ is None else environ)
+    if env.pop("PYTHONDONTWRITEBYTECODE", None) is not None:
+        env["PYTHONPYCACHEPREFIX"] = str(pycache)
+    return env
+
+
 def _run(argv, cwd, env) -> tuple[float, float]:
     """(wall, CPU) seconds of one process (CPU: user + system of the child and its children)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.run(argv, cwd=cwd, env={**os.environ, **env}, stdout=subprocess.DEVNULL,
+    proc = subprocess.run(argv, cwd=cwd, env=env, stdout=subprocess.DEVNULL,
                           stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -138,21 +157,29 @@ def time_processes(entries: list[Entry], *, runs: int = 5, warmup: int = 1,
         (median - offset) / reference median, or the median in seconds), ``ok``,
         ``load_before``, ``load_after``; or ``error`` when a process failed.
     """
+    with tempfile.TemporaryDirectory(prefix="bench-pycache-") as pycache:
+        out = _time_entries(entries, runs, warmup, process_environment(Path(pycache)))
+    print_table(out, runs, stream)
+    return out
+
+
+def _time_entries(entries: list[Entry], runs: int, warmup: int, environ: dict) -> list[dict]:
     out = []
     for e in entries:
         cwd = e.cwd or ROOT
+        env = {**environ, **e.env}
         load = _load()
         argvs = {"": e.command, **e.references}
         print(f"  {e.name} ...", file=sys.stderr, flush=True)
         try:
             for _ in range(warmup):
                 for argv in argvs.values():
-                    _run(argv, cwd, e.env)
+                    _run(argv, cwd, env)
             walls = {key: [] for key in argvs}
             cpus = {key: [] for key in argvs}
             for _ in range(runs):
                 for key, argv in argvs.items():
-                    wall, cpu = _run(argv, cwd, e.env)
+                    wall, cpu = _run(argv, cwd, env)
                     walls[key].append(wall)
                     cpus[key].append(cpu)
         except RuntimeError as exc:
@@ -181,7 +208,6 @@ def time_processes(entries: list[Entry], *, runs: int = 5, warmup: int = 1,
                         "value": (cmd["median_s"] - e.offset_s) / r["median_s"],
                         "ok": None if limit is None else cmd["median_s"] <= limit,
                         "load_before": load, "load_after": _load()})
-    print_table(out, runs, stream)
     return out
 
 

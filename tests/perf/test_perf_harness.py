@@ -1,6 +1,7 @@
 """The benchmark harness's plumbing (never its timings): verdicts, misses, and one real child part."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -103,3 +104,22 @@ def test_time_processes_limits_and_summary(tmp_path):
     slow = {**s, "regress_speedup_workers2": 1.2, "regress_workers2_cores": 1.1}
     assert why_workers_missed(slow).startswith("--workers 2 gave 1.20x: the two workers got 1.10 of")
     assert why_workers_missed({**s, "regress_speedup_workers2": 1.7}) is None
+
+
+def test_timed_processes_cache_bytecode_outside_the_checkout(tmp_path):
+    """Under PYTHONDONTWRITEBYTECODE (this machine) the timed processes still cache their
+    bytecode, under the given folder, as an installation has it; without it the environment
+    is left as it is."""
+    from benchmarks.commands import process_environment
+
+    mod = tmp_path / "src" / "probe_mod.py"
+    mod.parent.mkdir()
+    mod.write_text("X = 1\n")
+    env = process_environment(tmp_path / "pyc", {**os.environ, "PYTHONDONTWRITEBYTECODE": "1",
+                                                 "PYTHONPATH": str(mod.parent)})
+    assert "PYTHONDONTWRITEBYTECODE" not in env
+    subprocess.run([sys.executable, "-c", "import probe_mod"], env=env, check=True)
+    assert list((tmp_path / "pyc").rglob("probe_mod*.pyc"))  # cached, under the folder given
+    assert not (mod.parent / "__pycache__").exists()  # the source tree is not written
+    plain = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    assert process_environment(tmp_path / "other", plain) == plain
