@@ -114,13 +114,52 @@ def process_environment(pycache: Path, environ=None) -> dict:
     return env
 
 
+def adopt_orphans() -> bool:
+    """Make this process the reaper of its orphaned descendants (Linux ``PR_SET_CHILD_SUBREAPER``);
+    False where that is not available.
+
+    ``RUSAGE_CHILDREN`` counts the processes this one has reaped, with what they reaped: a
+    process that outlives the command it was started by -- ``multiprocessing``'s fork server of
+    ``bench regress --workers``, which exits just after its parent, and the workers it forked
+    -- was counted nowhere, and the workers' cores came out near 0.
+    """
+    try:
+        import ctypes
+
+        return ctypes.CDLL(None, use_errno=True).prctl(36, 1, 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _children() -> set[int]:
+    """This process's children (Linux; empty elsewhere)."""
+    out: set[int] = set()
+    for f in Path("/proc/self/task").glob("*/children"):
+        out |= {int(pid) for pid in f.read_text().split()}
+    return out
+
+
+def _reap_adopted(known: set[int]) -> None:
+    """Wait for the children this process adopted (not in ``known``) from the command just run,
+    and for those they leave in turn: they exit with it (each held its stderr, now at end)."""
+    while adopted := _children() - known:
+        for pid in adopted:
+            try:
+                os.waitpid(pid, 0)
+            except ChildProcessError:
+                pass
+
+
 def _run(argv, cwd, env) -> tuple[float, float]:
-    """(wall, CPU) seconds of one process (CPU: user + system of the child and its children)."""
+    """(wall, CPU) seconds of one process (CPU: user + system of the child and all its
+    descendants, those that outlive it included: :func:`adopt_orphans`)."""
+    known = _children()
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run(argv, cwd=cwd, env=env, stdout=subprocess.DEVNULL,
                           stderr=subprocess.PIPE, text=True)
     wall = time.perf_counter() - t0
+    _reap_adopted(known)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
@@ -157,6 +196,7 @@ def time_processes(entries: list[Entry], *, runs: int = 5, warmup: int = 1,
         (median - offset) / reference median, or the median in seconds), ``ok``,
         ``load_before``, ``load_after``; or ``error`` when a process failed.
     """
+    adopt_orphans()
     with tempfile.TemporaryDirectory(prefix="bench-pycache-") as pycache:
         out = _time_entries(entries, runs, warmup, process_environment(Path(pycache)))
     print_table(out, runs, stream)

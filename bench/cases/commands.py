@@ -121,6 +121,8 @@ def regress(target, junit, html_out, baseline, update_baseline, workers, schedul
     from bench.errors import ConfigError, OutputError
 
     scheduler = from_options(scheduler, tls_ca, tls_cert, tls_key)
+    if workers > 1 and scheduler is None:
+        rg.start_local_workers()  # the workers' imports run while the cases are found
     selected = rg.keyword_filter(keyword) if keyword is not None else None
     console = _console()
     skipped: list = []

@@ -9,7 +9,10 @@ Usage::
 
 Cases run in local worker processes (``workers``) or on an existing Dask distributed cluster
 (``scheduler``: its address).  Each case is independent (its own master, plant and seed), so the
-suite parallelises perfectly; the cost that remains is process start-up and FMU loading.
+suite parallelises perfectly; the cost that remains is process start-up and FMU loading.  Local
+workers are forked from one fork server that has imported what a case needs
+(:func:`local_context`), and the longest simulated cases start first, so that no worker is
+left with a long case at the end while the other idles.
 
 Outputs: JUnit XML (one ``testcase`` per case *and* per spec, the Jenkins JUnit layout), an HTML
 summary, and a baseline JSON ``{case: {metric: value}}``.  A metric that moved by more than its
@@ -254,8 +257,47 @@ def _trusted_call(trust, func, *args):
         return func(*args)
 
 
+#: what a case imports on its first run: the local workers' fork server imports it once
+WORKER_PRELOAD = ("bench.cases.runner", "bench.control.design", "bench.blocks.fmu",
+                  "bench.recording.recorder")
+
+
+def local_context():
+    """The :mod:`multiprocessing` context local workers start in.
+
+    A fork server where the platform has one (Linux, macOS): a fresh process that imports
+    :data:`WORKER_PRELOAD` and does nothing else (no FMU loaded, no thread started) forks each
+    worker, so a worker starts with bench imported instead of importing it again (~0.6 s of
+    CPU each; two workers on two cores paid it twice while the cases waited).  Elsewhere
+    spawn.  Never a fork of this process: it may hold loaded FMUs and threads.
+    """
+    import multiprocessing
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(list(WORKER_PRELOAD))
+    return ctx
+
+
+def start_local_workers() -> None:
+    """Start the fork server of :func:`local_context` now, so that its imports run while this
+    process is still finding and checking the cases (``bench regress --workers N``)."""
+    if local_context().get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        forkserver.ensure_running()
+
+
+def _take_environment(environ: dict) -> None:
+    """A local worker's initializer: this process's environment at the pool's start (a worker
+    forked from the fork server would otherwise have the server's, from its own start)."""
+    os.environ.clear()
+    os.environ.update(environ)
+
+
 def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None = None,
-                 progress=None, stop=None) -> list:
+                 progress=None, stop=None, order: list[int] | None = None) -> list:
     """``[func(*item) for item in items]`` on local processes or a Dask cluster, in input order.
 
     Every task carries the trust in force here (:func:`bench.blocks.trust.current`): a worker
@@ -277,6 +319,9 @@ def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None =
     stop : callable(value) -> bool, optional
         When it returns True for a finished item, the items not yet finished are cancelled and
         come back as ``None`` (``bench regress -x``).
+    order : list of int, optional
+        The order in which workers (local or Dask) start the items, e.g. longest first (default:
+        input order).  Serially the items run in input order.
     """
     from bench.blocks.trust import current
 
@@ -288,6 +333,7 @@ def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None =
         if progress:
             progress(len(out), len(items), i, value)
 
+    first = list(range(len(items))) if order is None else list(order)
     if scheduler is not None:
         from distributed import as_completed
 
@@ -297,8 +343,8 @@ def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None =
         sched = scheduler if isinstance(scheduler, Scheduler) else parse_scheduler(scheduler)
         client = sched.client()
         try:
-            futs = {client.submit(_trusted_call, trust, func, *args, pure=False): i
-                    for i, args in enumerate(items)}
+            futs = {client.submit(_trusted_call, trust, func, *items[i], pure=False): i
+                    for i in first}
             for fut in as_completed(futs):
                 done(futs[fut], fut.result())
                 if stop is not None and stop(out[futs[fut]]):
@@ -307,13 +353,12 @@ def parallel_map(func, items: list, *, workers: int = 1, scheduler: str | None =
         finally:
             client.close()
     elif workers > 1 and len(items) > 1:
-        import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
         from concurrent.futures import as_completed as done_iter
 
-        ctx = multiprocessing.get_context("spawn")  # fork + threads (BLAS, FMUs) is unsafe
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futs = {pool.submit(_trusted_call, trust, func, *args): i for i, args in enumerate(items)}
+        with ProcessPoolExecutor(max_workers=workers, mp_context=local_context(),
+                                 initializer=_take_environment, initargs=(dict(os.environ),)) as pool:
+            futs = {pool.submit(_trusted_call, trust, func, *items[i]): i for i in first}
             for fut in done_iter(futs):
                 done(futs[fut], fut.result())
                 if stop is not None and stop(out[futs[fut]]):
@@ -341,10 +386,24 @@ def run_suite(paths: list[Path], *, workers: int = 1, scheduler=None, record: bo
     log_owners(paths, log_dir)
     folder = str(workspace.log_dir(log_dir))
     cb = (lambda d, n, i, v: progress(d, n, CaseResult.from_dict(v))) if progress else None
+    longest_first = sorted(range(len(paths)), key=lambda i: -simulated_s(paths[i]))
     res = parallel_map(run_case_dict, [(str(Path(p).resolve()), record, timeout_s, folder) for p in paths],
                        workers=workers, scheduler=scheduler, progress=cb,
-                       stop=(lambda v: not v["ok"]) if exitfirst else None)
+                       stop=(lambda v: not v["ok"]) if exitfirst else None, order=longest_first)
     return [CaseResult.from_dict(r) for r in res if r is not None]
+
+
+def simulated_s(path: str | Path) -> float:
+    """A case file's ``duration_s`` [s] (how long its run takes, roughly); 0 when it does not
+    read as a case (its run reports why)."""
+    from bench.yamlio import load_yaml
+
+    try:
+        data = load_yaml(path)
+        t = float(data.get("duration_s", 0.0)) if isinstance(data, dict) else 0.0
+    except (ConfigError, TypeError, ValueError):
+        return 0.0
+    return t if math.isfinite(t) else 0.0
 
 
 # -- baseline and drift ------------------------------------------------------------------------

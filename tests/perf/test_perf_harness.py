@@ -123,3 +123,18 @@ def test_timed_processes_cache_bytecode_outside_the_checkout(tmp_path):
     assert not (mod.parent / "__pycache__").exists()  # the source tree is not written
     plain = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     assert process_environment(tmp_path / "other", plain) == plain
+
+
+def test_cpu_of_a_descendant_that_outlives_the_command_is_counted(tmp_path):
+    """A fork server (``bench regress --workers``) outlives the command by a moment: its CPU
+    time and its workers' are the command's.  The grandchild burns a fixed amount of CPU time."""
+    from benchmarks.commands import Entry, adopt_orphans, time_processes
+
+    if not adopt_orphans():
+        pytest.skip("no PR_SET_CHILD_SUBREAPER here")
+    burn = ("import time\nwhile time.process_time() < 0.3:\n    pass\n")
+    orphaning = [sys.executable, "-c",
+                 f"import subprocess, sys; subprocess.Popen([sys.executable, '-c', {burn!r}])"]
+    rows = time_processes([Entry("orphaning", orphaning, {"plain": [sys.executable, "-c", "pass"]})],
+                          runs=1, warmup=0, stream=open(tmp_path / "log", "w"))
+    assert rows[0]["command"]["cpu_median_s"] >= 0.3
