@@ -34,7 +34,6 @@ import zipfile
 from pathlib import Path
 
 from bench.errors import FMUError
-from bench.fmi.scratch import Scratch
 from bench.resources import cache_dir, shipped
 
 #: the shared framework, next to the model folders
@@ -166,6 +165,10 @@ def build_fmu(src_dir: str | os.PathLike, *, fmi_version: int = 2, out: str | os
     cc = cc or os.environ.get("CC", "gcc")
     if shutil.which(cc) is None:
         raise FMUError(f"C compiler {cc!r} not found on PATH (set CC or install gcc)")
+
+    # here, not at the top: importing bench.fmi imports fmpy, which shared_library()'s users
+    # (the friction kernel of a diagnosis) do not need
+    from bench.fmi.scratch import Scratch
 
     scratch = Scratch.create(prefix="bench-fmu-build-")  # reaped by the next run if we are killed
     try:

@@ -28,7 +28,6 @@ from bench.diagnose.vehicle_core import FREE_RUN_S, diagnose_vehicle, headline, 
 from bench.diagnose.vehicle_replay import lattice
 from bench.errors import ConfigError, nearest
 from bench.plants import lti
-from bench.plants.card_linearize import linearize_card
 from bench.plants.cards import EffectSpec, ModelCard
 from bench.plants.effects import CATALOGUE
 
@@ -245,6 +244,10 @@ def diagnose(card: ModelCard, signals, *, input_name: str | None = None,
     if card.kind in ("transfer_function", "state_space"):
         model = card.linear_model()
     else:  # fmu / python: replayed through the plant's linearisation (plant_cards.py)
+        # imported here: it brings bench.fmi and fmpy, which a linear card's diagnosis (the
+        # usual one, started from the command line) does not need
+        from bench.plants.card_linearize import linearize_card
+
         model, fixed, info = linearize_card(card)
     outs = output_names or card.outputs
     if len(outs) != model.n_outputs:
