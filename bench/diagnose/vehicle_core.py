@@ -111,7 +111,7 @@ class VehicleDiagnosis:
                   "ci95": None,
                   "heldout_gain_chi2": json_round(ex.heldout.get("gain_chi2", {}).get(e.label))
                   if c is ex.best else None,
-                  "equivalent": [],
+                  "equivalent": ex.equivalent.get(e.label, []) if c is ex.best else [],
                   "jointly_fitted_with": [x.label for x in c.entries if x is not e],
                   "label": e.label}
             if modelled is not None:

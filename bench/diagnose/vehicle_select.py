@@ -106,6 +106,8 @@ class VehicleExplanation:
     negligible: dict = field(default_factory=dict)
     #: windowed refits of the found effects (see :func:`drift`)
     trends: dict = field(default_factory=dict)
+    #: best-set members the record cannot tell from other entries: {label: [labels]}
+    equivalent: dict = field(default_factory=dict)
 
 
 class Search:
@@ -117,6 +119,8 @@ class Search:
         self.iterations = iterations or GN_ITERATIONS
         self.n_eff = np.full(r.p, float(r.n_scored))
         self.n_eval = 0
+        #: entries this record cannot tell apart from a ranked one: {kept label: [labels]}
+        self.equivalent: dict[str, list[str]] = {}
 
     # -- evaluation ---------------------------------------------------------------------------
     def residuals(self, sets: list[tuple[tuple, tuple]], r: VehicleReplay | None = None):
@@ -349,6 +353,7 @@ def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None
             if prev is None or gain > prev[0]:
                 ranked = [x for x in ranked if x[1] != lab] + [(gain, lab, z)]
         ranked.sort(key=lambda x: -x[0])
+        ranked = _distinct(ranked, lin, by_label, s.equivalent)
         have = {frozenset(e.label for e in ent if not e.nuisance) for ent, _ in start}
         picked = [x for x in ranked if x[0] > THRESHOLD
                   and frozenset((x[1],)) not in have][:top_singles]
@@ -393,6 +398,7 @@ def _search(s: Search, entries: list[Entry], by_label: dict, seeds=(), grid=None
                 if gain > THRESHOLD and lab not in have and _compatible(base_c.entries, by_label[lab]):
                     best_ext.append((gain, lab, z))
             best_ext.sort(key=lambda x: -x[0])
+            best_ext = _distinct(best_ext, ext, by_label, s.equivalent)
             for _, lab, z in best_ext[:top_ext]:
                 key = frozenset(have | {lab})
                 if key in cands or any(_labels(x[0]) == key for x in new_sets):
@@ -442,6 +448,8 @@ def explain_vehicle(r: VehicleReplay, *, short: VehicleReplay | None = None,
         seeds = [(c.entries, c.z) for c in sorted(cs.values(), key=lambda c: c.bic)
                  if c.effects and c.delta_bic > THRESHOLD][:SEED_BUDGET["singles"]]
     s = Search(r)
+    if short is not None:
+        s.equivalent = ss.equivalent
     cands, residual_of, nominal, _ = _search(s, entries, by_label, seeds, grid, nuisance=nuisance)
     R0 = residual_of[nominal.key()]
     allc = list(cands.values())
@@ -459,8 +467,10 @@ def explain_vehicle(r: VehicleReplay, *, short: VehicleReplay | None = None,
         alternatives = [c for c in allc if c.valid and c is not best and c.effects
                         and c.bic - best.bic < TIE and not (c.key() < best.key())
                         and not (c.key() > best.key())]
+    # a member the record cannot tell from another entry (identical screens) is a tie too
+    equivalent = {lab: s.equivalent[lab] for lab in best.labels if s.equivalent.get(lab)}
     verdict = "no_missing_physics" if not best.effects else (
-        "indistinguishable" if alternatives else "mismatch")
+        "indistinguishable" if alternatives or equivalent else "mismatch")
     negligible = {}
     for c in allc:
         for lab, v in c.relevance.items():
@@ -468,7 +478,7 @@ def explain_vehicle(r: VehicleReplay, *, short: VehicleReplay | None = None,
                 negligible[lab] = min(v, negligible.get(lab, np.inf))
     trends = drift(s, best) if best.effects else {}
     return VehicleExplanation(verdict, best, nominal, alternatives, allc, heldout, dropped,
-                              s.n_eval + n_eval, s.n_eff, entries, negligible, trends)
+                              s.n_eval + n_eval, s.n_eff, entries, negligible, trends, equivalent)
 
 
 #: segments of the windowed refits that look for a drift (ours)
@@ -531,6 +541,32 @@ def drift(s: Search, best: VCandidate) -> dict:
         info["summary"] = "; ".join(parts) if parts else "no drift over the record"
         out[e.label] = info
     return out
+
+
+def _distinct(ranked: list, lin: dict, by_label: dict, equivalent: dict) -> list:
+    """Drop from ``ranked`` (gain, label, z) each entry whose screen is identical to a better
+    one of the same kind (a lag on motor 1 or on motor 2 of an altitude rig flown on the
+    collective alone): the record cannot tell them apart, so they would only crowd the others
+    out of the refined singles.  The dropped labels go to ``equivalent`` under the kept one."""
+    out, seen = [], []
+    for gain, lab, z in ranked:
+        e = by_label[lab]
+        sig = (e.name, gain, lin[lab][2] if lab in lin else None, np.atleast_1d(z))
+        twin = next((k for k, sg in seen if sg[0] == sig[0] and _same(sg[1], sig[1])
+                     and (sg[2] is None) == (sig[2] is None)
+                     and (sig[2] is None or _same(sg[2], sig[2]))
+                     and sg[3].shape == sig[3].shape and np.allclose(sg[3], sig[3], rtol=1e-6)),
+                    None)
+        if twin is None:
+            seen.append((lab, sig))
+            out.append((gain, lab, z))
+        else:
+            equivalent.setdefault(twin, []).append(lab)
+    return out
+
+
+def _same(a: float, b: float, rtol: float = 1e-6) -> bool:
+    return abs(a - b) <= rtol * max(abs(a), abs(b), 1e-12)
 
 
 def _labels(entries) -> frozenset:

@@ -11,6 +11,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import jsonschema
+import numpy as np
 import pytest
 from flights import Q16, flight
 
@@ -133,3 +134,24 @@ def test_cli_vehicle_card_json_report_and_corrected_vehicle(tmp_path, capsys):
     assert {e.parameters["output"] for e in fixed.effects if e.name == "quantization"} == \
         {"phi", "theta", "psi"}  # the record's own 1/16 deg steps
     assert (rep / "index.html").read_text().count("data:image/png;base64") >= 2
+
+
+def test_entries_the_record_cannot_tell_apart_count_once_and_are_named_equivalent():
+    from bench.diagnose.vehicle_select import _distinct
+
+    class E:
+        def __init__(self, name):
+            self.name = name
+
+    by_label = {"lag[m1]": E("motor_lag"), "lag[m2]": E("motor_lag"), "drag": E("drag"),
+                "eff[m1]": E("motor_efficiency")}
+    lin = {"lag[m1]": (0.0, None, 5.0), "lag[m2]": (0.0, None, 5.0 * (1 + 1e-9)),
+           "drag": (0.0, None, 5.0), "eff[m1]": (0.0, None, 4.0)}
+    ranked = [(100.0, "lag[m1]", np.array([0.3])), (100.0, "lag[m2]", np.array([0.3])),
+              (100.0, "drag", np.array([0.3])), (100.0, "eff[m1]", np.array([0.3]))]
+    equivalent = {}
+    kept = _distinct(ranked, lin, by_label, equivalent)
+    # the same kind with the same screen is one candidate; another kind, or another
+    # sensitivity, is not
+    assert [x[1] for x in kept] == ["lag[m1]", "drag", "eff[m1]"]
+    assert equivalent == {"lag[m1]": ["lag[m2]"]}

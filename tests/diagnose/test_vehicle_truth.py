@@ -114,3 +114,16 @@ def test_recheck_flies_the_cases_on_the_diagnosed_weak_motor(tmp_path, capsys):
     row, = doc["recheck"]
     assert row["before"]["verdict"] == "pass" and row["after"]["verdict"] == "fail"
     assert "roll_lqg: pass -> fail" in io.err
+
+
+@pytest.mark.slow
+def test_collective_lag_on_an_altitude_rig_is_not_crowded_out_by_the_four_motors():
+    """Flown on the collective alone, a lag on motor 1, 2, 3 or 4 screens identically; the four
+    must count as one candidate, or they fill the refined singles and the collective's own lag
+    is never tried (the diagnosis then named a delay plus a 3.4 rad/s lag on "motor 1")."""
+    doc = _diagnose({"actuator_lag": {"axis": "collective", "cutoff_rad_s": 8.0}}, seed=40,
+                    duration_s=40.0, style="steps", kind="stand_altitude", log_rate_hz=200)
+    found = _found(doc)
+    assert doc["verdict"] == "mismatch", (doc["verdict"], found)
+    assert list(found) == ["actuator_lag[axis=collective]"], found
+    assert found["actuator_lag[axis=collective]"]["cutoff_rad_s"] == pytest.approx(8.0, rel=0.1)
