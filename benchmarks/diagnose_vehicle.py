@@ -147,12 +147,12 @@ def diagnose_one(spec, expect) -> dict:
     t0 = time.perf_counter()
     doc = diagnose(card, signals_of(rec)).to_json()
     s = score(spec, expect, doc)
-    labels = {e["evidence"]["label"] for e in doc["effects"]}
+    labels = {e["evidence"].get("label", e["name"]) for e in doc["effects"]}
     rel = next((c["relevance"] for c in doc["candidates"] if set(c["effects"]) == labels), {})
     # what the selection saw of each reported effect (to calibrate its rules on the twins)
-    s["evidence"] = {e["evidence"]["label"]: {"delta_bic": e["delta_bic"],
-                                              "relevance": rel.get(e["evidence"]["label"]),
-                                              "heldout": e["evidence"]["heldout_gain_chi2"]}
+    s["evidence"] = {e["evidence"].get("label", e["name"]): {"delta_bic": e.get("delta_bic"),
+                                              "relevance": rel.get(e["evidence"].get("label")),
+                                              "heldout": e["evidence"].get("heldout_gain_chi2")}
                      for e in doc["effects"]}
     s.update(name=spec.name, category=spec.category, kind=expect.kind, note=expect.note,
              cpu_s=doc["cpu_s"], wall_s=time.perf_counter() - t0,

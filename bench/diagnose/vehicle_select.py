@@ -25,8 +25,11 @@ effective sample size of each output once the best set is known; every member of
 be worth ``THRESHOLD``; a member that changes the prediction by less than ``RELEVANCE_MIN`` of
 the window's signal in every window is negligible; an estimate within the margin of a search
 bound does not fit (:data:`bench.diagnose.vehicle_catalogue.BOUND_MARGIN`) and is never
-reported; the best set is confirmed on held-out alternate windows; other valid sets within
-``TIE`` make the verdict ``indistinguishable``.
+reported; a member must explain at least :data:`SHARE_MIN` of the support of the set's strongest
+other member (an entry's approximation of a big effect leaves a structured remainder that another
+entry can always fit a little of); the best set is confirmed on held-out alternate windows;
+other valid sets within ``TIE`` make the verdict ``indistinguishable``, and so do entries the
+record cannot tell apart (identical screens: :func:`_distinct`).
 """
 
 from __future__ import annotations
@@ -54,6 +57,14 @@ GN_ITERATIONS = 4
 SCREEN_EVERY = 2
 #: window of the first, robust search [s] (ours)
 SHORT_WINDOW_S = 0.25
+#: smallest share of the strongest other member's support (BIC drop) that a member of a set must
+#: explain (ours).  No entry reproduces the truth's physics exactly (a limit or play acts
+#: between samples, a friction model is smoothed, the truth integrates at 1 kHz), and what it
+#: leaves is structured and scales with the effect, so some other entry always picks a little
+#: of it up.  Calibrated on the vehicle truth's development twins (never the concealed set):
+#: spurious companions of a dominant effect explained 0.02-4.3 % of its support (6 of 8 below
+#: 1 %), true second effects 4.2-8 % and more.
+SHARE_MIN = 0.02
 
 
 @dataclass
@@ -699,8 +710,18 @@ def _score(s: Search, cands: list[VCandidate], nominal: VCandidate, residual_of)
             c.valid, c.status = False, "unsupported"
         elif low:
             c.valid, c.status = False, "negligible"
+        elif _subordinate(c.member_delta_bic):
+            c.valid, c.status = False, "subordinate"
         else:
             c.valid, c.status = True, "valid"
+
+
+def _subordinate(support: dict) -> list:
+    """Members whose support is below :data:`SHARE_MIN` of the strongest other member's."""
+    if len(support) < 2:
+        return []
+    return [lab for lab, v in support.items()
+            if v < SHARE_MIN * max(w for m, w in support.items() if m != lab)]
 
 
 def _best(cands: list[VCandidate], nominal: VCandidate) -> VCandidate:

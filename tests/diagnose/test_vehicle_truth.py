@@ -127,3 +127,18 @@ def test_collective_lag_on_an_altitude_rig_is_not_crowded_out_by_the_four_motors
     assert doc["verdict"] == "mismatch", (doc["verdict"], found)
     assert list(found) == ["actuator_lag[axis=collective]"], found
     assert found["actuator_lag[axis=collective]"]["cutoff_rad_s"] == pytest.approx(8.0, rel=0.1)
+
+
+@pytest.mark.slow
+def test_a_dominant_effect_is_reported_without_a_companion_fitting_its_approximation():
+    """Yaw play on a full flight: our backlash acts on the log's samples, the truth's between
+    them at 1 kHz, and the small structured difference is worth a BIC of ~50 to an input bias
+    (or a deadzone) -- 0.3 % of the play's own support.  A member must explain at least
+    SHARE_MIN of the strongest other member's support, so the play is reported alone."""
+    doc = _diagnose({"backlash": {"axis": "yaw", "width": 0.02}}, seed=41)
+    found = _found(doc)
+    assert doc["verdict"] == "mismatch", (doc["verdict"], found)
+    assert list(found) == ["backlash[axis=yaw]"], found
+    assert found["backlash[axis=yaw]"]["width"] == pytest.approx(0.02, rel=0.1)
+    subordinate = [c for c in doc["candidates"] if c["status"] == "subordinate"]
+    assert any(set(c["effects"]) > {"backlash[axis=yaw]"} for c in subordinate), doc["candidates"]
