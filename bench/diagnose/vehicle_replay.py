@@ -711,10 +711,29 @@ def subset(r: VehicleReplay, windows: np.ndarray) -> VehicleReplay:
     sub.Yw = r.Yw[:, w]
     sub.anchors = r.anchors[:, w]
     sub._Jfree = r._Jfree[w]
-    sub._bases = {k: tuple(a[w] for a in v) for k, v in r._bases.items()}
-    sub._holds = {k: tuple(a[w] for a in v) for k, v in r._holds.items()}
+    sub._bases = _WindowSlice(r._bases, w)
+    sub._holds = _WindowSlice(r._holds, w)
     sub._thrust_cache = {}
     return sub
+
+
+class _WindowSlice(dict):
+    """A parent replay's per-window cache (tuples of arrays indexed by window first), sliced to
+    some windows on first use: a fold or a segment needs a few of the parent's bases, and
+    copying all of them (up to 64 of a few MB) cost more than the refits on the subset."""
+
+    def __init__(self, parent: dict, windows: np.ndarray):
+        super().__init__()
+        self.parent, self.windows = parent, windows
+
+    def get(self, key, default=None):
+        if key in self:
+            return self[key]
+        got = self.parent.get(key)
+        if got is None:
+            return default
+        got = self[key] = tuple(a[self.windows] for a in got)
+        return got
 
 
 def replace_windows(r: VehicleReplay, m: int) -> VehicleReplay:
