@@ -62,8 +62,8 @@ SHORT_WINDOW_S = 0.25
 #: between samples, a friction model is smoothed, the truth integrates at 1 kHz), and what it
 #: leaves is structured and scales with the effect, so some other entry always picks a little
 #: of it up.  Calibrated on the vehicle truth's development twins (never the concealed set):
-#: spurious companions of a dominant effect explained 0.02-4.3 % of its support (6 of 8 below
-#: 1 %), true second effects 4.2-8 % and more.
+#: spurious companions of a dominant effect explained 0.02-4.6 % of its support (6 of 9 below
+#: 1 %), true second effects 4.2-8.2 % or far more (docs/diagnose.md).
 SHARE_MIN = 0.02
 
 
