@@ -128,6 +128,10 @@ class Entry:
         for key, zi, lo, hi, (plo, phi) in zip(self.keys, z, self.lo, self.hi, self.physical):
             if key in self.hidden:
                 continue
+            if not self.smooth and lo > 0 and zi > 0:
+                # searched on a geometric grid: near a bound on the search's own (log) scale (a
+                # rate limit's range spans three decades; 2 % of it in rad/s is 20 x its start)
+                zi, lo, hi = np.log(zi), np.log(lo), np.log(hi)
             m = BOUND_MARGIN * (hi - lo)
             if (not plo and zi <= lo + m) or (not phi and zi >= hi - m):
                 return True
@@ -290,9 +294,14 @@ def vehicle_entries(r) -> list[Entry]:
                            ((True, False),), (0.0,), (0.0,), smooth=False, generic=True, grid_n=10))
             E.append(Entry("backlash", ("axis", ax), ("width",), (0.0,), (us,), ((True, False),),
                            (0.0,), (0.0,), smooth=False, generic=True, grid_n=10))
-        du = float(np.max(np.abs(np.diff(u))) / h) or 1.0
-        E.append(Entry("rate_limit", ("axis", ax), ("rate_per_s",), (0.02 * du,), (du,), (S,),
-                       (np.inf,), (0.0,), smooth=False, generic=True, grid_n=10))
+        # from 1 % of the command's typical fast rate (its 99th percentile: a closed-loop
+        # command's largest step is a noise spike, 10-50 times that) to its fastest change,
+        # above which a limit does nothing
+        rates = np.abs(np.diff(u)) / h
+        du = float(np.max(rates)) or 1.0
+        du_lo = 0.01 * (float(np.percentile(rates, 99)) or du)
+        E.append(Entry("rate_limit", ("axis", ax), ("rate_per_s",), (min(du_lo, 0.02 * du),), (du,),
+                       (S,), (np.inf,), (0.0,), smooth=False, generic=True, grid_n=12))
         E.append(Entry("quantization", ("axis", ax), ("step",), (0.0,), (0.25 * us,),
                        ((True, False),), (0.0,), (0.0,), smooth=False, generic=True, grid_n=10))
     for o in r.names:

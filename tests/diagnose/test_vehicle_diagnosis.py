@@ -155,3 +155,17 @@ def test_entries_the_record_cannot_tell_apart_count_once_and_are_named_equivalen
     # sensitivity, is not
     assert [x[1] for x in kept] == ["lag[m1]", "drag", "eff[m1]"]
     assert equivalent == {"lag[m1]": ["lag[m2]"]}
+
+
+def test_a_limit_searched_on_a_geometric_grid_is_at_its_bound_on_that_scale():
+    from bench.diagnose.vehicle_catalogue import Entry
+
+    rate = Entry("rate_limit", ("axis", "yaw"), ("rate_per_s",), (0.02,), (50.0,),
+                 ((False, False),), (np.inf,), (0.0,), smooth=False, grid_n=12)
+    # 0.8 /s is 40 x the search's start and far inside its three decades (in rad/s it lies
+    # within 2 % of the range: the linear rule refused the truth's yaw rate limit)
+    assert not rate.at_bound([0.8])
+    assert rate.at_bound([0.0203]) and rate.at_bound([49.0])
+    lag = Entry("actuator_lag", ("axis", "yaw"), ("tau_s",), (0.0,), (0.5,), ((True, False),),
+                (0.0,), (0.005,))
+    assert lag.at_bound([0.495]) and not lag.at_bound([0.4])

@@ -142,3 +142,14 @@ def test_a_dominant_effect_is_reported_without_a_companion_fitting_its_approxima
     assert found["backlash[axis=yaw]"]["width"] == pytest.approx(0.02, rel=0.1)
     subordinate = [c for c in doc["candidates"] if c["status"] == "subordinate"]
     assert any(set(c["effects"]) > {"backlash[axis=yaw]"} for c in subordinate), doc["candidates"]
+
+
+@pytest.mark.slow
+def test_a_yaw_rate_limit_far_below_the_commands_fastest_spike_is_found():
+    """A closed-loop command's fastest step is a noise spike tens of times its typical fast rate;
+    a search starting at 2 % of that spike could not reach the truth's 0.8 /s."""
+    doc = _diagnose({"rate_limit": {"axis": "yaw", "rate_per_s": 0.8}}, seed=43)
+    found = _found(doc)
+    assert doc["verdict"] == "mismatch", (doc["verdict"], found)
+    assert list(found) == ["rate_limit[axis=yaw]"], found
+    assert found["rate_limit[axis=yaw]"]["rate_per_s"] == pytest.approx(0.8, rel=0.1)
