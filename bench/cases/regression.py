@@ -257,8 +257,10 @@ def _trusted_call(trust, func, *args):
         return func(*args)
 
 
-#: what a case imports on its first run: the local workers' fork server imports it once
-WORKER_PRELOAD = ("bench.cases.runner", "bench.control.design", "bench.blocks.fmu",
+#: what a case imports on its first run, and what the ``bench`` script imports (a worker runs
+#: its parent's main script again, as ``__mp_main__``): the local workers' fork server imports it
+#: once
+WORKER_PRELOAD = ("bench.cli", "bench.cases.runner", "bench.control.design", "bench.blocks.fmu",
                   "bench.recording.recorder")
 
 
@@ -267,9 +269,9 @@ def local_context():
 
     A fork server where the platform has one (Linux, macOS): a fresh process that imports
     :data:`WORKER_PRELOAD` and does nothing else (no FMU loaded, no thread started) forks each
-    worker, so a worker starts with bench imported instead of importing it again (~0.6 s of
-    CPU each; two workers on two cores paid it twice while the cases waited).  Elsewhere
-    spawn.  Never a fork of this process: it may hold loaded FMUs and threads.
+    worker, so a worker starts with bench imported instead of importing it again (~0.5 CPU s
+    per spawned worker, paid by each before its first case).  Elsewhere spawn.  Never a fork of
+    this process: it may hold loaded FMUs and threads.
     """
     import multiprocessing
 
