@@ -139,15 +139,18 @@ def _children() -> set[int]:
     return out
 
 
-def _reap_adopted(known: set[int]) -> None:
-    """Wait for the children this process adopted (not in ``known``) from the command just run,
-    and for those they leave in turn: they exit with it (each held its stderr, now at end)."""
-    while adopted := _children() - known:
+def _reap_adopted(known: set[int], timeout_s: float = 10.0) -> None:
+    """Reap the children this process adopted (not in ``known``) from the command just run, and
+    those they leave in turn: they exit with it (each held its stderr, now at its end).  Bounded:
+    an unrelated orphan adopted meanwhile (in a test session) is left after ``timeout_s`` [s]."""
+    end = time.monotonic() + timeout_s
+    while (adopted := _children() - known) and time.monotonic() < end:
         for pid in adopted:
             try:
-                os.waitpid(pid, 0)
+                os.waitpid(pid, os.WNOHANG)
             except ChildProcessError:
                 pass
+        time.sleep(0.002)
 
 
 def _run(argv, cwd, env) -> tuple[float, float]:
