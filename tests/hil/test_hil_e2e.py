@@ -186,14 +186,24 @@ def test_sigterm_is_an_operator_stop_with_a_clean_log(tmp_path):
     rig_log = tmp_path / "rig.jsonl"
     done = threading.Event()
 
+    def flying_now() -> bool:
+        # the motors spin in the rig's current run: the log is appended to, and a run that a
+        # starved host ended in imu_stale is retried (hil_helpers.retry_if_starved)
+        events = read_rig_log(rig_log) if rig_log.exists() else []
+        last_stop = max((i for i, e in enumerate(events) if e["event"] == "rig_stop"), default=-1)
+        return any(e["event"] == "cmd" and any(e["cmd"]) for e in events[last_stop + 1:])
+
     def terminate_once_flying():
         # SIGTERM only while the session's handler is installed and the motors spin
-        flying = wait_for(lambda: done.is_set() or (
-            rig_log.exists() and any(e["event"] == "cmd" and any(e["cmd"]) for e in read_rig_log(rig_log))),
-            30)
-        time.sleep(0.5)
-        if flying and not done.is_set() and signal.getsignal(signal.SIGTERM) not in (signal.SIG_DFL, None):
-            os.kill(os.getpid(), signal.SIGTERM)
+        t_end = time.monotonic() + 60
+        while not done.is_set() and time.monotonic() < t_end:
+            if flying_now():
+                time.sleep(0.5)
+                if flying_now() and not done.is_set() and \
+                        signal.getsignal(signal.SIGTERM) not in (signal.SIG_DFL, None):
+                    os.kill(os.getpid(), signal.SIGTERM)
+                    return
+            time.sleep(0.05)
 
     killer = threading.Thread(target=terminate_once_flying, daemon=True)
     killer.start()
