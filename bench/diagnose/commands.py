@@ -156,6 +156,8 @@ def _table(doc: dict) -> None:
     why = {"valid": "", "unsupported": "  (not significant)",
            "negligible": f"  (negligible: < {100 * doc['settings']['relevance_min']:g} % of the signal)"}
     why["at_bound"] = "  (at its search bound: does not fit)"
+    why["subordinate"] = (f"  (subordinate: < {100 * doc['settings'].get('share_min', 0):g} % of its "
+                          "strongest member)")
     for c in doc["candidates"][:8]:
         label = " + ".join(c["effects"]) or "(nominal)"
         e(f"  {label:<48} ΔBIC {c['delta_bic']:>10.1f}{why.get(c['status'], '')}", err=True)

@@ -29,6 +29,7 @@ from bench.diagnose.structure import UNEXPLAINED_Z, residual_structure
 from bench.diagnose.vehicle_catalogue import Entry
 from bench.diagnose.vehicle_replay import VehicleReplay, prepare_vehicle_record
 from bench.diagnose.vehicle_select import (
+    SHARE_MIN,
     SHORT_WINDOW_S,
     VCandidate,
     VehicleExplanation,
@@ -159,6 +160,7 @@ class VehicleDiagnosis:
                        "detected": detected},
             "settings": {"window_s": r.L * r.h, "short_window_s": SHORT_WINDOW_S,
                          "bic_threshold": THRESHOLD, "tie": TIE, "relevance_min": RELEVANCE_MIN,
+                         "share_min": SHARE_MIN,
                          "unexplained_z": UNEXPLAINED_Z, "free_run_segment_s": FREE_RUN_S,
                          "evaluations": ex.n_eval},
         }
