@@ -300,8 +300,8 @@ def vehicle_entries(r) -> list[Entry]:
         rates = np.abs(np.diff(u)) / h
         du = float(np.max(rates)) or 1.0
         du_lo = 0.01 * (float(np.percentile(rates, 99)) or du)
-        E.append(Entry("rate_limit", ("axis", ax), ("rate_per_s",), (min(du_lo, 0.02 * du),), (du,),
-                       (S,), (np.inf,), (0.0,), smooth=False, generic=True, grid_n=12))
+        E.append(Entry("rate_limit", ("axis", ax), ("rate_per_s",), (du_lo,), (du,), (S,),
+                       (np.inf,), (0.0,), smooth=False, generic=True, grid_n=12))
         E.append(Entry("quantization", ("axis", ax), ("step",), (0.0,), (0.25 * us,),
                        ((True, False),), (0.0,), (0.0,), smooth=False, generic=True, grid_n=10))
     for o in r.names:
