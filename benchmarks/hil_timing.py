@@ -1,4 +1,4 @@
-"""HIL loop timing: ``python benchmarks/hil_timing.py [--duration 5] [--rates 100 250 1000]``.
+"""HIL loop timing: ``python benchmarks/hil_timing.py [--duration 5] [--rates 100 250 1000] [--unrecorded]``.
 
 Prints (never asserts), per loop rate, the **misses by the timing rule** (a period that starts
 more than half a period after its deadline, whatever the cause; the first 10 periods apart), the
@@ -9,7 +9,9 @@ the recording's dropped messages, for
 * **emulated rig**: a full armed HIL session: the PD roll loop (bench.hil.loops) through the
   HIL bridge, DroneCAN RawCommand over slcan on a pty, the BNO055 read at its 100 Hz fusion
   rate over a pty paced at 115200 baud by the emulated rig in its own process, recording to
-  MCAP on the writer thread.
+  MCAP in the writer process (bench.recording.writer_process), and
+* with ``--unrecorded``, **rig, no log**: the same session without the recorder (what the
+  recording still costs the loop).
 
 The figures depend on the host's load (printed: the load average before and after) and on
 whether SCHED_FIFO was granted (printed).
@@ -42,7 +44,7 @@ def pacer_only(rate_hz: float, duration_s: float):
     return p.stats(rate_hz), {}
 
 
-def emulated(rate_hz: float, duration_s: float, tmp: Path):
+def emulated(rate_hz: float, duration_s: float, tmp: Path, record: bool = True):
     import yaml
 
     from bench.hil.loops import pd_roll_system
@@ -57,7 +59,7 @@ def emulated(rate_hz: float, duration_s: float, tmp: Path):
         "duration_s": duration_s, "specs": "roll", "record": f"hil_timing_{int(rate_hz)}.mcap",
         "hil": {"rate_hz": rate_hz, "emulated": {"log": "rig.jsonl", "command_delay_s": 0.0}}}))
     os.environ["BENCH_LOG_DIR"] = str(tmp)  # the session's MCAP and rig log stay in the temp folder
-    out = run_session(case, arm=True, log=lambda m: None,
+    out = run_session(case, arm=True, log=lambda m: None, record=record,
                       system_factory=lambda b: pd_roll_system(b, rate_hz=rate_hz))
     st = TimingStats(**out.timing)
     return st, {"failsafe": out.reason, "rec_dropped": out.recording.get("dropped"),
@@ -69,11 +71,14 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=5.0, help="seconds per rate")
     ap.add_argument("--rates", type=float, nargs="+", default=[100.0, 250.0, 1000.0])
     ap.add_argument("--rig-only", action="store_true", help="skip the pacer-only rows")
+    ap.add_argument("--unrecorded", action="store_true", help="add the rig session without a log")
     args = ap.parse_args(argv)
     rows = []
     notes = set()
     load0 = os.getloadavg()
     loops = [("emulated rig", lambda r, tmp: emulated(r, args.duration, tmp))]
+    if args.unrecorded:
+        loops.append(("rig, no log", lambda r, tmp: emulated(r, args.duration, tmp, record=False)))
     if not args.rig_only:
         loops.insert(0, ("pacer only", lambda r, tmp: pacer_only(r, args.duration)))
     with tempfile.TemporaryDirectory() as tmp:

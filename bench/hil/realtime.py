@@ -213,10 +213,6 @@ class RealtimePacer:
         self._gc_was_enabled = False
         self._prepared = False
         self._saved_sched = None
-        #: True while the loop waits for its next deadline (and when it does not run): other
-        #: threads of the process do their GIL-holding work then (the recording writer).  A
-        #: plain attribute, not an Event: setting it must cost the loop no lock
-        self.idle = True
 
     def prepare(self) -> None:
         """One full collection, then the GC off (idempotent; nothing when the caller holds it off).
@@ -247,7 +243,6 @@ class RealtimePacer:
 
     def stop(self) -> None:
         """Re-enable the garbage collector and restore the thread's scheduling (idempotent)."""
-        self.idle = True
         restore_scheduling(self._saved_sched)
         self._saved_sched = None
         self._prepared = False
@@ -270,14 +265,10 @@ class RealtimePacer:
         deadline = self.t0_ns + j * self.period_ns
         if now < deadline:
             if deadline - now > self.spin_ns:
-                self.idle = True
                 self.sleep((deadline - now - self.spin_ns) * 1e-9)
-            self.idle = False  # the period is near: the others' next work waits for the next wait
             while clock() < deadline:
                 pass
             now = clock()
-        else:
-            self.idle = False
         late = now - deadline
         if i < self.lateness.size:
             self.lateness[i] = late

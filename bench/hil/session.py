@@ -23,20 +23,20 @@ set to 0 and the sensor noise to none (the hardware has its own), and the master
 loop period (1 / hil.rate_hz).  The session records to MCAP like a simulation (wall-clock log
 times), plus raw CAN frames (``/hil/can``), raw serial bytes (``/hil/serial``), per-period timing
 (``/hil/timing/period``), the timing summary (``/hil/timing``) and the events ``preflight``,
-``armed``, ``first_nonzero_command``, ``failsafe`` / ``session_end``; every recorder call runs on
-a writer thread (:mod:`bench.recording.background`) that never makes the loop wait.
+``armed``, ``first_nonzero_command``, ``failsafe`` / ``session_end``; the recorder runs in a writer
+process (:mod:`bench.recording.writer_process`): the loop and the links' threads only write
+pre-packed records to its pipe, never wait for it and never share their GIL with its encoding.
 
 Decisions
 ---------
 While the devices are open the collector is held off (:class:`~bench.hil.realtime.GcHold`) and
-every thread holds a real-time priority (main 20, writer 30, zero stream 44, I/O 45, loop 50):
-a collection, or a thread preempted by another process while it holds the GIL, stalls the
-threads that keep the ESCs fed for longer than their 100 ms command timeout.
+every thread holds a real-time priority (main 20, zero stream 44, I/O 45, loop 50; the writer
+process 30): a collection, or a thread preempted by another process while it holds the GIL,
+stalls the threads that keep the ESCs fed for longer than their 100 ms command timeout.
 """
 
 from __future__ import annotations
 
-import base64
 import json
 import math
 import os
@@ -63,18 +63,22 @@ from bench.hil.dbc_esc import DbcEscCodec
 from bench.hil.dronecan_esc import DroneCanCodec
 from bench.hil.realtime import GcHold, RealtimePacer, current_scheduling, restore_scheduling, try_realtime
 from bench.hil.serial_link import SerialLink
-from bench.recording.background import BackgroundRecorder, BackgroundWriter
-from bench.recording.recorder import Recorder
+from bench.recording.writer_process import BUFFER_BYTES, PIPE_BYTES, RecordingProcess
 from bench.workspace import log_file
 
 #: the interpreter's thread switch interval during a session [s] (Python's default: 5 ms): a
 #: thread waiting for the GIL (the loop, woken at its deadline) gets it within this long from a
-#: thread in the middle of a long step (the writer encoding a chunk); 0.1 ms is a fifth of the
+#: thread in the middle of a step (the I/O thread decoding a burst); 0.1 ms is a fifth of the
 #: miss tolerance at 1 kHz (ours)
 SWITCH_INTERVAL_S = 0.0001
-#: capacity of the recording queue [items]: ~5 s of a 1 kHz session; beyond it items are dropped
-#: and counted (SessionResult.recording), never waited for
-RECORD_QUEUE_ITEMS = 20_000
+#: the recording's pipe and the writer process's buffer behind it [bytes] (~1.5 s and ~100 s of
+#: a 1 kHz session); beyond them records are dropped and counted (SessionResult.recording),
+#: never waited for
+RECORD_PIPE_BYTES = PIPE_BYTES
+RECORD_BUFFER_BYTES = BUFFER_BYTES
+#: SCHED_FIFO priority of the writer process: below the loop (50), the I/O thread (45), the zero
+#: stream (44) and the emulated rig (40), above every normal process (a starved writer drops)
+WRITER_PRIORITY = 30
 
 
 @dataclass
@@ -157,44 +161,35 @@ class RigProcess:
 
 # -- raw-frame recording --------------------------------------------------------------------------
 class RawFrames:
-    """The links' hooks: raw CAN frames (``/hil/can``) and serial bytes (``/hil/serial``) queued
-    to the recording writer, encoded there (the I/O and loop threads only append to a queue).
+    """The links' hooks: raw CAN frames (``/hil/can``) and serial bytes (``/hil/serial``) written
+    to the recording's pipe as packed records (encoded in the writer process).
 
     Serial bytes are recorded one message per direction and transaction: the bytes read between
     two requests are joined (a paced 26-byte response arrives in many small reads).
     """
 
-    def __init__(self, writer: BackgroundWriter, rec, mono0_ns: int):
-        self.writer, self.rec, self.mono0_ns = writer, rec, mono0_ns
+    def __init__(self, recorder: RecordingProcess):
+        self.recorder = recorder
+        self.can_hook = recorder.can_frame  #: the CAN link's frame hook (any thread)
         self._rx = bytearray()
         self._rx_t = 0
 
-    def can_hook(self, direction, t_ns, can_id, data):
-        """The CAN link's frame hook: queue the frame for ``/hil/can``."""
-        self.writer.submit(self._write, "/hil/can", t_ns, {"dir": direction, "id": can_id}, data,
-                           label="/hil/can")
-
     def serial_hook(self, direction, t_ns, data):
         # called from the I/O thread only (the BNO055 driver's requests and reads)
-        """The serial link's byte hook: join received bytes, queue each request for ``/hil/serial``."""
+        """The serial link's byte hook: join received bytes, write each request for ``/hil/serial``."""
         if direction == "rx":
             if not self._rx:
                 self._rx_t = t_ns
             self._rx += data
             return
         self.flush_rx()
-        self.writer.submit(self._write, "/hil/serial", t_ns, {"dir": "tx"}, data, label="/hil/serial")
+        self.recorder.serial_bytes("tx", t_ns, data)
 
     def flush_rx(self) -> None:
-        """Queue the received bytes joined so far as one ``/hil/serial`` message."""
+        """Write the received bytes joined so far as one ``/hil/serial`` message."""
         if self._rx:
             data, self._rx = bytes(self._rx), bytearray()
-            self.writer.submit(self._write, "/hil/serial", self._rx_t, {"dir": "rx"}, data,
-                               label="/hil/serial")
-
-    def _write(self, topic, t_ns, msg, data):  # on the writer thread
-        msg["data"] = base64.b64encode(data).decode()
-        self.rec.write(topic, max(0, t_ns - self.mono0_ns), msg)
+            self.recorder.serial_bytes("rx", self._rx_t, data)
 
 
 # -- the session ---------------------------------------------------------------------------------
@@ -216,8 +211,7 @@ class Session:
         self.stop_flag = threading.Event()
         self.rig: RigProcess | None = None
         self.can = self.serial = self.io = None
-        self.rec = None          # Recorder of the session log
-        self.writer = None       # BackgroundWriter: every recorder call once the log is open
+        self.recorder = None     # RecordingProcess: the session log, written by a writer process
         self.raw = None          # RawFrames (the links' hooks)
         self.mono0_ns = time.monotonic_ns()
         self.out = SessionResult(case=self.case.name, armed=arm, exit_code=0)
@@ -239,11 +233,8 @@ class Session:
 
     def event(self, kind: str, **fields) -> None:
         """Record a session event now (from any thread; never waits)."""
-        if self.writer is not None:
-            self.writer.submit(self._event, self.t_rel(), kind, fields, label="/bench/events")
-
-    def _event(self, t_s: float, kind: str, fields: dict) -> None:  # on the writer thread
-        self.rec.event(t_s, kind, **fields)
+        if self.recorder is not None:
+            self.recorder.event(self.t_rel(), kind, **fields)
 
     # -- setup -------------------------------------------------------------------------------
     def _signals(self) -> None:
@@ -327,18 +318,18 @@ class Session:
             path = path.with_name(path.stem + self.log_suffix + ".mcap")
         meta = {"case": self.case.name, "case_file": str(self.case_file), "mode": "hil",
                 "armed": str(self.arm), "hil": self.cfg.model_dump_json()}
-        # small chunks (100 loop periods, at most 0.2 s, 64 KiB; ours): a flush runs on the writer
-        # thread but holds the GIL in stretches the loop feels, so each stays short; a killed
-        # session loses at most one chunk
+        # small chunks (100 loop periods, at most 0.2 s, 64 KiB; ours): the data a killed writer
+        # loses stays small, and so does the writer's memory
         chunk_s = min(0.2, max(0.01, 100.0 / self.cfg.rate_hz))
-        self.rec = Recorder(path, metadata=meta, attachments={self.case_file.name: self.case_file},
-                            wall_clock=True, chunk_s=chunk_s, chunk_bytes=64 * 1024)
-        self.mono0_ns = time.monotonic_ns()  # recorder wall0 ~ now: event log times are wall-clock
-        # the writer holds the GIL while it encodes: at a real-time priority below the loop's (50)
-        # and the I/O thread's (45), other processes cannot preempt it while the loop waits for it
-        prio = (lambda: try_realtime(priority=30)) if self.cfg.realtime_priority else None
-        self.writer = BackgroundWriter(RECORD_QUEUE_ITEMS, thread_init=prio)
-        self.raw = RawFrames(self.writer, self.rec, self.mono0_ns)
+        # the session's clock origin: events and raw frames are timed from it, their log time is
+        # the wall clock taken with it
+        self.mono0_ns, wall0_ns = time.monotonic_ns(), time.time_ns()
+        self.recorder = RecordingProcess(
+            path, metadata=meta, attachments={self.case_file.name: self.case_file}, wall_clock=True,
+            chunk_s=chunk_s, chunk_bytes=64 * 1024, mono0_ns=self.mono0_ns, wall0_ns=wall0_ns,
+            priority=WRITER_PRIORITY if self.cfg.realtime_priority else None,
+            pipe_bytes=RECORD_PIPE_BYTES, buffer_bytes=RECORD_BUFFER_BYTES)
+        self.raw = RawFrames(self.recorder)
         self.out.record = str(path)
 
     # -- pre-flight --------------------------------------------------------------------------
@@ -430,38 +421,36 @@ class Session:
     def recording_summary(self) -> dict:
         """What the log holds and what it lost: items dropped per topic with their time range [s].
 
-        Raises the recording's own error (disk full, I/O error) if it failed."""
-        w = self.writer
-        if w is None:
+        Raises the recording's own error (disk full, I/O error, the writer process died) if it
+        failed."""
+        r = self.recorder
+        if r is None:
             return {}
-        w.flush()
+        st = r.sync()
 
         def rel(ns):  # [s] since the session's clock origin
             return round((ns - self.mono0_ns) * 1e-9, 6)
 
         dropped = {k: {"count": d["count"], "first_s": rel(d["first_ns"]), "last_s": rel(d["last_ns"])}
-                   for k, d in w.drops.items()}
+                   for k, d in st["dropped"].items()}
+        total = sum(d["count"] for d in dropped.values())
+        capacity = r.pipe_bytes + r.buffer_bytes
         if dropped:
             where = ", ".join(f"{k} {d['count']} in {d['first_s']:.3f}-{d['last_s']:.3f} s"
                               for k, d in dropped.items())
-            self.out.notes.append(f"recording: {w.dropped} messages dropped (queue full, "
-                                  f"{w.capacity} items): {where}")
-        return {"dropped": w.dropped, "dropped_by_topic": dropped, "queue_high_water": w.high_water,
-                "queue_capacity": w.capacity}
+            self.out.notes.append(f"recording: {total} messages dropped (writer queue full, "
+                                  f"{capacity} bytes): {where}")
+        return {"dropped": total, "dropped_by_topic": dropped, "queue_capacity_bytes": capacity,
+                "queue_high_water_bytes": st["high_water_bytes"], "writer_pid": r.pid}
 
     def close(self) -> None:
-        """Stop the devices, let the writer finish, close the log (never raises: a recording
-        error was reported by :meth:`recording_summary`)."""
+        """Stop the devices, let the writer process finish the log and stop (never raises: a
+        recording error was reported by :meth:`recording_summary`)."""
         self.stop_devices()
-        if self.writer is not None:
+        if self.recorder is not None:
             try:
-                self.writer.close()
-            except Exception:  # noqa: BLE001 - reported by recording_summary
-                pass
-        if self.rec is not None:
-            try:
-                self.rec.close()
-            except Exception:  # noqa: BLE001 - a recorder that failed keeps its .partial.mcap
+                self.recorder.close()
+            except Exception:  # noqa: BLE001 - reported by recording_summary (a failed log is .partial.mcap)
                 pass
         self._restore_signals()
         restore_scheduling(self._saved_sched)
@@ -484,10 +473,7 @@ class Session:
         if output_groups:
             self.bridge.output_groups = output_groups
         self.pacer.prepare()
-        if self.writer is not None:
-            pacer = self.pacer
-            self.writer.gate = lambda: pacer.idle  # the writer works while the loop waits
-        observers = [BackgroundRecorder(self.rec, self.writer)] if self.rec is not None else []
+        observers = [self.recorder.observer()] if self.recorder is not None else []
         self.event("armed" if self.bridge.armed else "dry_run", armed=self.bridge.armed,
                    rate_hz=cfg.rate_hz, duration_s=self.duration_s)
         return self.bridge, observers
@@ -576,18 +562,11 @@ class Session:
         self.out.notes += st.notes
         if st.misses:
             self.out.notes.append("timing: " + st.line())
-        if self.writer is not None:
-            self.writer.call(self._write_timing, p, st)
-
-    def _write_timing(self, p, st) -> None:  # on the writer thread
-        n = min(p.n, p.lateness.size)
-        t0 = (p.t0_ns or self.mono0_ns) - self.mono0_ns
-        for j in range(n):
-            self.rec.write("/hil/timing/period", t0 + j * p.period_ns + int(p.lateness[j]),
-                           {"period": j, "lateness_us": float(p.lateness[j]) / 1e3,
-                            "exec_us": float(p.exec_ns[j]) / 1e3 if j < n - 1 else None,
-                            "missed": bool(p.missed[j])})
-        self.rec.write("/hil/timing", (time.monotonic_ns() - self.mono0_ns), st.as_dict())
+        if self.recorder is not None:
+            n = min(p.n, p.lateness.size)
+            t0 = (p.t0_ns or self.mono0_ns) - self.mono0_ns
+            self.recorder.call("timing", t0, p.period_ns, p.lateness[:n], p.exec_ns[:n], p.missed[:n],
+                               st.as_dict(), time.monotonic_ns() - self.mono0_ns)
 
 
 def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s: float | None = None,
@@ -643,9 +622,9 @@ def run_session(case_file, *, arm: bool = False, record: bool = True, duration_s
             s.event("session_end", armed=s.bridge.armed)
             res = s.result
             s.out.exit_code = res.exit_code if (res is not None and s.bridge.armed) else 0
-        if s.writer is not None:
-            s.writer.call(s.rec.metrics, {"hil": {k: v for k, v in s.out.as_dict().items() if k != "result"},
-                                          **(s.out.result or {})})
+        if s.recorder is not None:
+            s.recorder.call("metrics", {"hil": {k: v for k, v in s.out.as_dict().items() if k != "result"},
+                                        **(s.out.result or {})})
     finally:
         s.close()
         sys.setswitchinterval(switch)

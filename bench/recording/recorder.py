@@ -325,7 +325,7 @@ class Recorder(Observer):
     # -- the stepping path ---------------------------------------------------------------------
     def tick(self, k: int, t: float, Y: np.ndarray, wall_ns: int | None = None) -> None:
         # wall_ns: the wall clock when the tick was seen, from a recorder run off the loop
-        # thread (bench.recording.background); default now
+        # thread or process (bench.recording.writer_process); default now
         i = self._n
         self._rows[i] = Y
         self._ticks[i] = k
