@@ -71,7 +71,7 @@ from bench.workspace import log_file
 #: thread in the middle of a step (the I/O thread decoding a burst); 0.1 ms is a fifth of the
 #: miss tolerance at 1 kHz (ours)
 SWITCH_INTERVAL_S = 0.0001
-#: the recording's pipe and the writer process's buffer behind it [bytes] (~1.5 s and ~100 s of
+#: the recording's pipe and the writer process's buffer behind it [bytes] (~3 s and ~3 min of
 #: a 1 kHz session); beyond them records are dropped and counted (SessionResult.recording),
 #: never waited for
 RECORD_PIPE_BYTES = PIPE_BYTES

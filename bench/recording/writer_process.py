@@ -34,7 +34,7 @@ Decisions
   column ranges of the same tick.
 * **Never block the producer, never lose data silently**: the write end is non-blocking; when
   the pipe is full the record is dropped and counted per topic with the first and last time
-  dropped (:attr:`RecordingProcess.drops`).  The pipe is 1 MiB (Linux ``F_SETPIPE_SZ``; ~1.5 s of
+  dropped (:attr:`RecordingProcess.drops`).  The pipe is 1 MiB (Linux ``F_SETPIPE_SZ``; ~3 s of
   the roll case at 1 kHz) and the child drains it on a thread of its own into a buffer of
   ``buffer_bytes`` (64 MiB), so a disk that stalls for a minute costs nothing.  The child polls
   every millisecond rather than blocking in ``read``: a reader waiting in the kernel would be
