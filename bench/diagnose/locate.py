@@ -17,7 +17,9 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal, stats
+
+# scipy.signal's and scipy.stats's functions, without their 0.5 s import (bench.plants.dsp)
+from bench.plants.dsp import chi2_ppf, coherence, csd, welch
 
 SUB_S = 0.5  # sub-window for the time locator [s] (ours)
 ALPHA = 1e-3  # per-sub-window false-alarm rate of the chi-square test (ours)
@@ -46,7 +48,7 @@ def windows(t: np.ndarray, resid: np.ndarray, floor_sigma: float, u: np.ndarray,
         return []
     E = resid[:nw * L].reshape(nw, L)
     stat = np.sum(E * E, axis=1) / floor_sigma ** 2
-    thr = stats.chi2.ppf(1.0 - ALPHA, L)
+    thr = chi2_ppf(1.0 - ALPHA, L)
     flag = stat > thr
     out = []
     i = 0
@@ -91,13 +93,13 @@ def bands(u: np.ndarray, resid: np.ndarray, yhat: np.ndarray, *, h: float) -> li
 
 def _bands(u, resid, yhat, *, h: float, nper: int) -> list[dict]:
     n = u.size
-    f, coh = signal.coherence(u, resid, fs=1.0 / h, nperseg=nper)
+    f, coh = coherence(u, resid, fs=1.0 / h, nperseg=nper)
     coh = np.nan_to_num(coh)
     k_seg = max(2 * n // nper - 1, 2)  # 50 % overlap
     thr = 1.0 - 0.01 ** (1.0 / (k_seg - 1))
-    _, Puu = signal.welch(u, fs=1.0 / h, nperseg=nper)
-    _, Puy = signal.csd(u, yhat + resid, fs=1.0 / h, nperseg=nper)
-    _, Pum = signal.csd(u, yhat, fs=1.0 / h, nperseg=nper)
+    _, Puu = welch(u, fs=1.0 / h, nperseg=nper)
+    _, Puy = csd(u, yhat + resid, fs=1.0 / h, nperseg=nper)
+    _, Pum = csd(u, yhat, fs=1.0 / h, nperseg=nper)
     ratio = Puy / np.where(np.abs(Pum) > 0, Pum, np.nan)
     sig = (coh > thr) & (f > 0)
     out = []

@@ -11,10 +11,11 @@ a pole moved); :func:`discretize` makes it discrete for a record's sample period
 Decisions
 ---------
 Why not a generic ODE solver: a 40 s record at 200 Hz is 8000 samples, and the catalogue needs
-a few thousand re-simulations; ``scipy.signal.lfilter`` on the exact ZOH discretisation costs
-~0.1 ms per simulation.  Why not ``control.c2d``: it has no fractional delay, and its object
-overhead dominates at this size.  The fractional delay ``d = (m + f) T`` of a ZOH input splits
-each sample interval: the older sample acts for ``f T`` and the newer for ``(1 - f) T``, so
+a few thousand re-simulations; ``lfilter`` on the exact ZOH discretisation costs ~0.1 ms per
+simulation (scipy.signal's, without importing scipy.signal: :mod:`bench.plants.dsp`).  Why not
+``control.c2d``: it has no fractional delay, and its object overhead dominates at this size.
+The fractional delay ``d = (m + f) T`` of a ZOH input splits each sample interval: the older
+sample acts for ``f T`` and the newer for ``(1 - f) T``, so
 
     x[k+1] = Phi x[k] + Gamma_1 u[k-m-1] + Gamma_0 u[k-m]
     Gamma_0 = int_0^{(1-f)T} e^{As} ds B,   Gamma_1 = e^{A(1-f)T} int_0^{fT} e^{As} ds B
@@ -24,14 +25,13 @@ each sample interval: the older sample acts for ``f T`` and the newer for ``(1 -
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
-from scipy import signal
 
 from bench.errors import ConfigError
+from bench.plants.dsp import lfilter, ss2tf, tf2ss
 
 
 @dataclass(frozen=True)
@@ -82,9 +82,7 @@ def from_tf(num, den, *, order: int | None = None) -> LinearModel:
     if np.trim_zeros(num, "f").size > den.size:
         raise ConfigError(f"transfer function: improper (num degree {np.trim_zeros(num, 'f').size - 1} "
                           f"> den degree {den.size - 1})")
-    with warnings.catch_warnings():  # tiny leading numerator terms are expected
-        warnings.simplefilter("ignore", signal.BadCoefficients)
-        A, B, C, D = signal.tf2ss(num, den)
+    A, B, C, D = tf2ss(num, den)  # tiny leading numerator terms are trimmed, as scipy does
     if order is None:
         order = min(count_integrators(den), 2)
     return LinearModel(np.atleast_2d(A), np.reshape(B, (-1, 1)), np.atleast_2d(C),
@@ -107,10 +105,7 @@ def from_ss(A, B, C, D, *, order: int | None = None) -> LinearModel:
 
 def to_tf(model: LinearModel, output: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """(num, den) of one output."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", signal.BadCoefficients)
-        num, den = signal.ss2tf(model.A, model.B, model.C[output:output + 1],
-                                model.D[output:output + 1])
+    num, den = ss2tf(model.A, model.B, model.C[output:output + 1], model.D[output:output + 1])
     return np.atleast_2d(num)[0], den
 
 
@@ -290,10 +285,10 @@ class DiscreteTF:
             us = np.concatenate([np.full(min(self.m, n), u[0]), u[:max(n - self.m, 0)]])
         else:
             us = u
-        y = np.vstack([signal.lfilter(bi, self.a, us) for bi in self.b0])
+        y = np.vstack([lfilter(bi, self.a, us) for bi in self.b0])
         if self.b1 is not None:
             uo = np.concatenate([us[:1], us[:-1]])
-            y += np.vstack([signal.lfilter(bi, self.a, uo) for bi in self.b1])
+            y += np.vstack([lfilter(bi, self.a, uo) for bi in self.b1])
         return y
 
 

@@ -44,7 +44,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy import signal
 
 from bench.plants.effects import INPUT_ORDER, apply_static
 
@@ -204,6 +203,8 @@ def shaped_commands(u: np.ndarray, h: float, fx: Effects) -> np.ndarray:
 def lag_mean(u: np.ndarray, cutoff: float, h: float) -> np.ndarray:
     """Per-sample mean of w/(s + w) driven by the zero-order-hold ``u``, from its steady state
     at ``u[0]``: x_{k+1} = a x_k + (1 - a) u_k, mean_k = u_k + (x_k - u_k)(1 - a) / (w h)."""
+    from scipy import signal  # here: its import is 0.5 s, and a linear diagnosis needs none
+
     a = float(np.exp(-cutoff * h))
     x = signal.lfilter([0.0, 1.0 - a], [1.0, -a], u, zi=[a * u[0]])[0]
     x[0] = u[0]
@@ -235,6 +236,8 @@ def motor_thrusts(u: np.ndarray, h: float, vehicle, fx: Effects, *, t0: float = 
     Th : ndarray (n, 4)
         Thrust at the midpoints t0 + (k + 1/2) h.
     """
+    from scipy import signal
+
     u = shaped_commands(np.asarray(u, float), h, fx)
     n = u.shape[1]
     delays = fx.delays(vehicle) / h
@@ -611,6 +614,8 @@ def apply_sensor(y: np.ndarray, t: np.ndarray, spec: dict, *, phase: float = 0.0
     a latency ``delay_s``, first-order lags ``sensor_lag`` then ``extra_lag`` (each from the
     steady state of the first sample's ramp), a hold between updates at ``rate_hz`` (update
     instants ``phase + j / rate_hz``), then quantisation (``quantize``)."""
+    from scipy import signal
+
     out = y
     h = float(t[1] - t[0]) if t.size > 1 else 1.0
     d = spec.get("delay_s")

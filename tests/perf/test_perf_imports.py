@@ -8,6 +8,7 @@ import json
 import subprocess
 import sys
 
+from bench.plants import dsp
 from bench.plants.cards import ModelCard, write_card
 from benchmarks.truthsim import TruthSpec, simulate, write_csv
 
@@ -42,3 +43,5 @@ def test_a_single_axis_diagnosis_imports_no_fmi_layer_plotting_or_design(tmp_pat
     assert rc == 0 and json.loads(out)["model"]["kind"] == "transfer_function"
     assert "bench.diagnose.core" in modules  # the diagnosis ran in this process
     assert [m for m in NOT_FOR_A_LINEAR_DIAGNOSIS if m in modules] == []
+    if dsp._kernel() is not None:  # with a C compiler, scipy.signal's 0.5 s import is not paid
+        assert [m for m in ("scipy.signal", "scipy.stats") if m in modules] == []
