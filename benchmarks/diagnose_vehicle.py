@@ -154,6 +154,12 @@ def diagnose_one(spec, expect) -> dict:
                                               "relevance": rel.get(e["evidence"].get("label")),
                                               "heldout": e["evidence"].get("heldout_gain_chi2")}
                      for e in doc["effects"]}
+    for e in doc["effects"]:
+        if "trend" in e["evidence"]:
+            s["evidence"][e["evidence"]["label"]]["segments"] = e["evidence"]["trend"]["segments"]
+    s["consistency"] = doc.get("consistency")
+    rs = doc.get("residual_structure") or {}
+    s["structure"] = {k: rs.get(k) for k in ("z", "share", "output", "signal", "correlation")}
     s.update(name=spec.name, category=spec.category, kind=expect.kind, note=expect.note,
              cpu_s=doc["cpu_s"], wall_s=time.perf_counter() - t0,
              duration_s=spec.duration_s, rate_hz=spec.log_rate_hz)

@@ -135,9 +135,14 @@ def _table(doc: dict) -> None:
     if doc.get("unexplained"):
         u = doc["unexplained"]
         where = ", ".join(f"{w['t0']:.1f}-{w['t1']:.1f} s" for w in u.get("windows", [])[:4])
-        e(f"  unexplained: the {u['output']} residual ({u.get('axis') or '-'} axis) still "
-          f"follows {u['signal']} (correlation {u['correlation']:+.3f}, z = {u['z']:.1f})"
-          f"{'; most in ' + where if where else ''}", err=True)
+        if u.get("residual_structured", True):
+            e(f"  unexplained: the {u['output']} residual ({u.get('axis') or '-'} axis) still "
+              f"follows {u['signal']} (correlation {u['correlation']:+.3f}, z = {u['z']:.1f})"
+              f"{'; most in ' + where if where else ''}", err=True)
+        if u.get("parameters_change"):
+            e("  unexplained: the found set holds only with other values in other parts of the "
+              "flight (no constant effect of the catalogue is the physics): "
+              + "; ".join(u["parameters_change"]), err=True)
     fit = doc.get("fit")
     if fit:
         e(f"fit % per output (windowed | free run, {fit['segment_s']:g} s segments), "
@@ -158,6 +163,7 @@ def _table(doc: dict) -> None:
     why["at_bound"] = "  (at its search bound: does not fit)"
     why["subordinate"] = (f"  (subordinate: < {100 * doc['settings'].get('share_min', 0):g} % of its "
                           "strongest member)")
+    why["negligible_rival"] = "  (negligible adjustments fit as well)"
     for c in doc["candidates"][:8]:
         label = " + ".join(c["effects"]) or "(nominal)"
         e(f"  {label:<48} ΔBIC {c['delta_bic']:>10.1f}{why.get(c['status'], '')}", err=True)

@@ -201,10 +201,13 @@ def write_vehicle_report(d, out_dir) -> Path:
         or "<li>none</li>"
     u = doc.get("unexplained")
     note = ""
-    if u:
+    if u and u.get("residual_structured", True):
         note = (f"<p><b>Unexplained:</b> the {html.escape(u['output'])} residual still follows "
                 f"{html.escape(str(u['signal']))} (correlation {u['correlation']:+.3f}, z = "
                 f"{u['z']:.1f}).</p>")
+    if u and u.get("parameters_change"):
+        note += ("<p><b>Unexplained:</b> the found set holds only with other values in other "
+                 "parts of the flight: " + html.escape("; ".join(u["parameters_change"])) + "</p>")
     rows = "".join(
         f"<tr><td>{html.escape(o)}</td><td>{f['windowed_before']}</td><td>{f['windowed_after']}"
         f"</td><td>{f['free_run_before']}</td><td>{f['free_run_after']}</td></tr>"

@@ -29,6 +29,8 @@ from bench.diagnose.structure import UNEXPLAINED_Z, residual_structure
 from bench.diagnose.vehicle_catalogue import Entry
 from bench.diagnose.vehicle_replay import VehicleReplay, prepare_vehicle_record
 from bench.diagnose.vehicle_select import (
+    CONSISTENCY_RATIO,
+    DRIFT_SEGMENTS,
     SHARE_MIN,
     SHORT_WINDOW_S,
     VCandidate,
@@ -150,6 +152,7 @@ class VehicleDiagnosis:
                            for c in table[:40]],
             "residual_checks": {"after": {"white": not self.structure.get("unexplained")}},
             "dropped_on_heldout": ex.dropped,
+            "consistency": ex.consistency,
             "negligible": {k: json_round(v, 6) for k, v in ex.negligible.items()},
             "model": {"name": self.card.name, "kind": "vehicle", "rig": r.rig,
                       "inputs": self.card.inputs, "outputs": r.names,
@@ -160,7 +163,8 @@ class VehicleDiagnosis:
                        "detected": detected},
             "settings": {"window_s": r.L * r.h, "short_window_s": SHORT_WINDOW_S,
                          "bic_threshold": THRESHOLD, "tie": TIE, "relevance_min": RELEVANCE_MIN,
-                         "share_min": SHARE_MIN,
+                         "share_min": SHARE_MIN, "consistency_segments": DRIFT_SEGMENTS,
+                         "consistency_ratio": CONSISTENCY_RATIO,
                          "unexplained_z": UNEXPLAINED_Z, "free_run_segment_s": FREE_RUN_S,
                          "evaluations": ex.n_eval},
         }
@@ -356,6 +360,12 @@ def diagnose_vehicle(card: ModelCard, signals, *, window_s: float = 1.0,
     fx_nom = ex.nominal.fx(r.base)
     R0, R1 = r.residuals([fx_nom, fx_best])
     structure = vehicle_structure(r, R1)
+    if ex.consistency.get("inconsistent"):
+        # the record wants other values of the set's parameters in other parts of the flight:
+        # no constant entry of the catalogue is the physics (see vehicle_select.drift)
+        structure = {**structure, "unexplained": True,
+                     "residual_structured": bool(structure.get("unexplained")),
+                     "parameters_change": ex.consistency["changes"]}
     # fit per output: windowed (each 1 s window its own state) and free run (one per segment)
     y = rec.Y[:, r.used]
     win0 = y - r.series(R0)

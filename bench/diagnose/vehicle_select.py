@@ -119,6 +119,8 @@ class VehicleExplanation:
     trends: dict = field(default_factory=dict)
     #: best-set members the record cannot tell from other entries: {label: [labels]}
     equivalent: dict = field(default_factory=dict)
+    #: does the best set hold with one value per parameter over the record (see :func:`drift`)
+    consistency: dict = field(default_factory=dict)
 
 
 class Search:
@@ -487,16 +489,21 @@ def explain_vehicle(r: VehicleReplay, *, short: VehicleReplay | None = None,
         for lab, v in c.relevance.items():
             if v < RELEVANCE_MIN and c.member_delta_bic.get(lab, 0) > THRESHOLD:
                 negligible[lab] = min(v, negligible.get(lab, np.inf))
-    trends = drift(s, best) if best.effects else {}
+    trends, consistency = drift(s, best, nominal) if best.effects else ({}, {})
     return VehicleExplanation(verdict, best, nominal, alternatives, allc, heldout, dropped,
-                              s.n_eval + n_eval, s.n_eff, entries, negligible, trends, equivalent)
+                              s.n_eval + n_eval, s.n_eff, entries, negligible, trends, equivalent,
+                              consistency)
 
 
 #: segments of the windowed refits that look for a drift (ours)
 DRIFT_SEGMENTS = 4
+#: a best set whose per-segment refits gain more than this share of what the set gains over
+#: the nominal (and significantly, by BIC) is no constant physics: ``unexplained`` (ours,
+#: calibrated on the development twins, docs/diagnose.md)
+CONSISTENCY_RATIO = 0.1
 
 
-def drift(s: Search, best: VCandidate) -> dict:
+def drift(s: Search, best: VCandidate, nominal: VCandidate) -> tuple[dict, dict]:
     """Windowed refits of the found effects: does a parameter change during the record?
 
     The record's windows are cut into :data:`DRIFT_SEGMENTS` contiguous segments and the best
@@ -509,16 +516,31 @@ def drift(s: Search, best: VCandidate) -> dict:
     """
     r = s.r
     if r.nw < 4 * DRIFT_SEGMENTS:
-        return {}
+        return {}, {}
     edges = np.linspace(0, r.nw, DRIFT_SEGMENTS + 1).round().astype(int)
     t_mid, fits = [], []
+    sse = {"nominal": 0.0, "pooled": 0.0, "split": 0.0}
     for a, b in zip(edges[:-1], edges[1:]):
         mask = np.zeros(r.nw, bool)
         mask[a:b] = True
         sub = subset(r, mask)
-        (zs, _), = s.refine([(best.entries, best.z)], iterations=2, r=sub)
+        (zs, R), = s.refine([(best.entries, best.z)], iterations=2, r=sub)
+        R_nom, R_pool = s.residuals([(nominal.entries, nominal.z), (best.entries, best.z)], sub)
+        sse["split"] = sse["split"] + sub.sse_outputs(R[None])[0]
+        sse["pooled"] = sse["pooled"] + sub.sse_outputs(R_pool[None])[0]
+        sse["nominal"] = sse["nominal"] + sub.sse_outputs(R_nom[None])[0]
         fits.append(zs)
         t_mid.append(float(r.rec.t[r.starts[(a + b - 1) // 2] + r.L // 2]))
+    gain_set = s.loglik(sse["nominal"]) - s.loglik(sse["pooled"])
+    gain_split = s.loglik(sse["pooled"]) - s.loglik(np.minimum(sse["split"], sse["pooled"]))
+    penalty = best.k * (DRIFT_SEGMENTS - 1) * np.log(float(np.sum(s.n_eff)))
+    ratio = gain_split / max(gain_set, 1e-12)
+    consistency = {"segments": DRIFT_SEGMENTS, "gain_set": round(float(gain_set), 3),
+                   "gain_split": round(float(gain_split), 3), "penalty": round(float(penalty), 3),
+                   "ratio": round(float(ratio), 6),
+                   "inconsistent": bool(gain_split - penalty > THRESHOLD
+                                        and ratio > CONSISTENCY_RATIO),
+                   "changes": []}
     t = np.array(t_mid)
     span = float(r.rec.t[r.used][-1] - r.rec.t[r.used][0])
     out = {}
@@ -544,6 +566,7 @@ def drift(s: Search, best: VCandidate) -> dict:
             tol = 0.005 if e.name == "input_delay" else 0.1 * max(abs(float(whole[key])), 1e-12)
             drifts = bool(tstat > 4.0 and move > tol)
             info["segments"][key] = [[round(float(ti), 3), round(float(vi), 9)] for ti, vi in zip(t, v)]
+            consistency["changes"].append(f"{e.label} {key} {v.min():.4g} to {v.max():.4g}")
             info[f"slope_per_s[{key}]"] = round(slope, 12)
             if drifts:
                 info["drifts"] = True
@@ -551,7 +574,7 @@ def drift(s: Search, best: VCandidate) -> dict:
                              f"({slope:+.3g}/s)")
         info["summary"] = "; ".join(parts) if parts else "no drift over the record"
         out[e.label] = info
-    return out
+    return out, consistency
 
 
 def _distinct(ranked: list, lin: dict, by_label: dict, equivalent: dict) -> list:
@@ -714,6 +737,24 @@ def _score(s: Search, cands: list[VCandidate], nominal: VCandidate, residual_of)
             c.valid, c.status = False, "subordinate"
         else:
             c.valid, c.status = True, "valid"
+    for c in cands:
+        if c.valid and c.effects and _negligible_rival(c, cands):
+            c.valid, c.status = False, "negligible_rival"
+
+
+def _negligible_rival(c: VCandidate, cands: list[VCandidate]) -> VCandidate | None:
+    """A set that fits at least as well as ``c`` (within :data:`THRESHOLD`) with part of
+    ``c``'s members and only negligible others: what ``c`` adds over that part, the record
+    explains as well by adjustments that change nothing a user sees (a 0.7 ms delay tweak that
+    beats a roll drag on a clean chirp flight), so ``c`` is not evidence of missing physics."""
+    mine = c.key()
+    for d in cands:
+        if d.status != "negligible" or d.bic > c.bic + THRESHOLD:
+            continue
+        low = {lab for lab, v in d.relevance.items() if v < RELEVANCE_MIN}
+        if d.key() - low < mine and not low & mine:
+            return d
+    return None
 
 
 def _subordinate(support: dict) -> list:

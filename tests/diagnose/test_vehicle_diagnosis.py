@@ -169,3 +169,37 @@ def test_a_limit_searched_on_a_geometric_grid_is_at_its_bound_on_that_scale():
     lag = Entry("actuator_lag", ("axis", "yaw"), ("tau_s",), (0.0,), (0.5,), ((True, False),),
                 (0.0,), (0.005,))
     assert lag.at_bound([0.495]) and not lag.at_bound([0.4])
+
+
+def test_a_set_outdone_by_negligible_adjustments_is_not_missing_physics():
+    """A 0.7 ms delay tweak (negligible) that fits a clean chirp flight better than a roll drag
+    makes the drag no evidence; a set that beats every such rival stands."""
+    from bench.diagnose.vehicle_select import VCandidate, _negligible_rival
+
+    class E:
+        nuisance = False
+        k = 1
+
+        def __init__(self, label):
+            self.label = label
+
+    def cand(labels, bic, status, relevance):
+        return VCandidate(tuple(E(x) for x in labels), (), np.zeros(1), bic=bic, status=status,
+                          relevance=relevance, valid=status == "valid")
+
+    drag = cand(["drag[roll]"], -61.0, "valid", {"drag[roll]": 0.026})
+    delays = cand(["delay[roll]", "delay[pitch]"], -176.0, "negligible",
+                  {"delay[roll]": 0.005, "delay[pitch]": 0.004})
+    assert _negligible_rival(drag, [drag, delays]) is delays
+    # the same drag where it explains far more than the tweak: it stands
+    strong = cand(["drag[roll]"], -5000.0, "valid", {"drag[roll]": 0.3})
+    assert _negligible_rival(strong, [strong, delays]) is None
+    # a rival must consist of part of the set plus negligible members only: a relevant member
+    # outside the set is another story (the selection's job), not a negligible adjustment
+    other = cand(["delay[roll]", "gain[yaw]"], -300.0, "negligible",
+                 {"delay[roll]": 0.005, "gain[yaw]": 0.2})
+    assert _negligible_rival(drag, [drag, other]) is None
+    # the set plus a negligible extra is no rival of the set
+    extra = cand(["drag[roll]", "delay[roll]"], -80.0, "negligible",
+                 {"drag[roll]": 0.03, "delay[roll]": 0.005})
+    assert _negligible_rival(drag, [drag, extra]) is None

@@ -21,9 +21,10 @@ ROOT = Path(__file__).resolve().parents[2]
 SEED = 7_310_000  # far from the concealed set's seeds and its development twins'
 
 
-def _diagnose(effects=None, *, seed=0, duration_s=30.0, style="mixed", **kw):
+def _diagnose(effects=None, *, seed=0, duration_s=30.0, style="mixed", maneuver_kw=None, **kw):
     spec = FlightSpec(name="t", category="test", seed=SEED + seed, duration_s=duration_s,
-                      maneuver=Maneuver(style=style), effects=effects or {}, **kw)
+                      maneuver=Maneuver(style=style, **(maneuver_kw or {})), effects=effects or {},
+                      **kw)
     rec = simulate(spec)
     return diagnose(card_from_meta(rec.meta, rec.columns), signals_of(rec)).to_json()
 
@@ -153,3 +154,28 @@ def test_a_yaw_rate_limit_far_below_the_commands_fastest_spike_is_found():
     assert doc["verdict"] == "mismatch", (doc["verdict"], found)
     assert list(found) == ["rate_limit[axis=yaw]"], found
     assert found["rate_limit[axis=yaw]"]["rate_per_s"] == pytest.approx(0.8, rel=0.1)
+
+
+@pytest.mark.slow
+def test_ground_effect_gets_no_constant_story():
+    """Ground effect (thrust up near the ground only) is imitated by a collective bias, a height
+    lag and a thrust drift together; fitted apart on four parts of the flight those want values
+    up to 8x apart, so no constant catalogue entry is the physics: ``unexplained``."""
+    doc = _diagnose({"ground_effect": {"rotor_radius_m": 0.15}}, seed=50, duration_s=75,
+                    maneuver_kw={"base_height_m": 0.6, "low_height_m": 0.15})
+    assert doc["verdict"] == "unexplained", (doc["verdict"], _found(doc), doc["consistency"])
+    assert doc["consistency"]["inconsistent"] and doc["unexplained"]["parameters_change"]
+
+
+@pytest.mark.slow
+def test_a_negligible_timing_tweak_outdoes_a_drag_on_a_clean_chirp_flight():
+    """A development twin of the concealed set's one clean false alarm (a 250 Hz chirp flight): a
+    roll drag fitted the record (BIC drop 61), a 0.7 ms delay tweak on roll and pitch fitted it
+    better while changing the prediction by 0.5 %: nothing is missing."""
+    from benchmarks.vehicletruth import dev_twins
+
+    spec = next(s for s, _ in dev_twins(9) if s.name == "dev9_vt013")
+    rec = simulate(spec)
+    doc = diagnose(card_from_meta(rec.meta, rec.columns), signals_of(rec)).to_json()
+    assert doc["verdict"] == "no_missing_physics", (_found(doc), doc["candidates"][:3])
+    assert any(c["status"] == "negligible_rival" for c in doc["candidates"])
