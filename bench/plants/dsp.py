@@ -11,7 +11,7 @@ Decisions
 ---------
 ``import scipy.signal`` imports scipy.stats, scipy.interpolate, scipy.spatial and scipy.optimize
 and rebuilds the docstring of every function it exports: 0.5-0.6 s here, half of a whole
-``bench diagnose`` of a 1 s record, for five functions (README, Performance).  So:
+``bench diagnose`` of a 1 s record, for seven functions (README, Performance).  So:
 
 * :func:`lfilter` runs ``lfilter.c``, scipy's own direct form II transposed loop compiled, with
   the same operations in the same order: the same bits (tests/perf/test_perf_dsp.py).  Without
