@@ -38,10 +38,14 @@ from bench.blocks.fmu_build import shared_library
 
 
 def _kernel():
-    """The compiled ``lfilter.c`` (None without a C compiler: scipy.signal's lfilter is used)."""
+    """The compiled ``lfilter.c`` (None without a C compiler or a usable user cache folder:
+    scipy.signal's lfilter is used)."""
     global _KERNEL
     if _KERNEL is False:
-        lib = shared_library(Path(__file__).resolve().parent / "lfilter.c")
+        try:
+            lib = shared_library(Path(__file__).resolve().parent / "lfilter.c")
+        except OSError:  # the cache folder cannot be made (a file in its place, read-only home)
+            lib = None
         _KERNEL = None
         if lib is not None:
             fn = ctypes.CDLL(str(lib)).lfilter

@@ -66,6 +66,18 @@ def test_lfilter_gives_scipys_bits():
     assert np.array_equal(dsp.lfilter(b, a, x), signal.lfilter(b, a, x))
 
 
+def test_without_a_usable_cache_folder_lfilter_is_scipys(tmp_path, monkeypatch):
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("")
+    monkeypatch.setenv("BENCH_CACHE_DIR", str(blocker / "cache"))
+    monkeypatch.setattr(dsp, "_KERNEL", False)
+    monkeypatch.setattr("bench.blocks.fmu_build._library_cache", {})
+    b, a = [0.1, 0.2], [1.0, -0.9]
+    x = np.arange(50.0)
+    assert np.array_equal(dsp.lfilter(b, a, x), signal.lfilter(b, a, x))
+    assert dsp._KERNEL is None
+
+
 def test_lfilter_rejects_a_zero_leading_denominator():
     with pytest.raises(ValueError):
         dsp.lfilter([1.0], [0.0, 1.0], np.ones(3))
