@@ -13,7 +13,9 @@ and squares, time), each correlation on its effective sample size (Bartlett: the
 and the signal's lag-1 autocorrelations).  The largest |z| over outputs and signals above
 ``UNEXPLAINED_Z`` (ours, calibrated on clean records, see the README) makes the verdict
 ``unexplained``: the record shows physics the catalogue cannot express.  It names the output,
-the signal, the axis and the time windows where the residual stands out.
+the signal, the axis and the time windows where the residual stands out.  A best set whose
+parameters the record wants different in different parts of the flight (``consistency``, see
+:func:`bench.diagnose.vehicle_select.drift`) is ``unexplained`` too, with each parameter's range.
 """
 
 from __future__ import annotations

@@ -27,9 +27,11 @@ the window's signal in every window is negligible; an estimate within the margin
 bound does not fit (:data:`bench.diagnose.vehicle_catalogue.BOUND_MARGIN`) and is never
 reported; a member must explain at least :data:`SHARE_MIN` of the support of the set's strongest
 other member (an entry's approximation of a big effect leaves a structured remainder that another
-entry can always fit a little of); the best set is confirmed on held-out alternate windows;
+entry can always fit a little of); a set must beat every set made of part of it and negligible
+members (:func:`_negligible_rival`); the best set is confirmed on held-out alternate windows;
 other valid sets within ``TIE`` make the verdict ``indistinguishable``, and so do entries the
-record cannot tell apart (identical screens: :func:`_distinct`).
+record cannot tell apart (identical screens: :func:`_distinct`).  Re-fitted on contiguous
+segments, the best set must hold with one value per parameter (:func:`drift`).
 """
 
 from __future__ import annotations
@@ -511,8 +513,20 @@ def drift(s: Search, best: VCandidate, nominal: VCandidate) -> tuple[dict, dict]
     parameter, a straight line through the segment estimates against time; its slope is a drift
     when it is both significant (|t| > 4 on the segment-to-segment scatter, ours) and relevant
     (the parameter moves by more than 10 % of its value, or 5 ms for a delay, over the record:
-    the contract's accuracy).  Returns ``{label: {"segments": [[t, value], ...], "slope_per_s",
-    "drifts", "summary"}}``.
+    the contract's accuracy).
+
+    The same refits decide whether the set is a constant physics at all: their likelihood gain
+    beyond the pooled fit must not be both significant (above a BIC penalty for the extra
+    parameters) and more than :data:`CONSISTENCY_RATIO` of the set's own gain over ``nominal``.
+
+    Returns
+    -------
+    trends : dict
+        ``{label: {"segments": [[t, value], ...], "slope_per_s[key]", "drifts", "summary"}}``
+        (``t`` [s], values in the parameter's unit).
+    consistency : dict
+        ``gain_set``, ``gain_split``, ``penalty`` (-2 ln L units), ``ratio``, ``inconsistent``
+        and ``changes`` (each parameter's range over the segments, for the summary).
     """
     r = s.r
     if r.nw < 4 * DRIFT_SEGMENTS:
