@@ -13,8 +13,8 @@ the recording's dropped messages, for
 * with ``--unrecorded``, **rig, no log**: the same session without the recorder (what the
   recording still costs the loop).
 
-The figures depend on the host's load (printed: the load average before and after) and on
-whether SCHED_FIFO was granted (printed).
+The figures depend on the host's load (printed: the 1-minute load average before and after the
+run, and after each row) and on whether SCHED_FIFO was granted (printed).
 """
 
 from __future__ import annotations
@@ -86,7 +86,7 @@ def main(argv=None) -> int:
             for name, fn in loops:
                 st, extra = fn(rate, Path(tmp))
                 notes.update(st.notes)
-                rows.append((name, rate, st, extra))
+                rows.append((name, rate, st, {**extra, "load": f"{os.getloadavg()[0]:.1f}"}))
                 time.sleep(0.5)
     print(f"{'loop':13s} {'rate':>5s} {'periods':>7s} {'misses':>13s} {'p50 us':>7s} {'p99 us':>7s} "
           f"{'max us':>8s} {'worst at':>9s} {'exec p99':>8s}  notes")

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hil_helpers import PY, ROOT, process_gone, read_rig_log, wait_for, write_case
+from hil_helpers import PY, ROOT, process_gone, read_rig_log, retry_if_starved, wait_for, write_case
 from mcap.reader import make_reader
 
 from bench.cosim.block import Block, ports
@@ -243,17 +243,18 @@ def test_a_session_whose_writer_stalls_flies_on_and_reports_the_drops(tmp_path, 
     from bench.hil.loops import pd_roll_system
 
     made = _capture_recorders(monkeypatch)
-    monkeypatch.setattr(session, "RECORD_PIPE_BYTES", 4096)  # the smallest pipe: a stall fills it
+    # a 64 KiB pipe holds ~1.5 s of this session: a 2.5 s stall of the writer overflows it
+    monkeypatch.setattr(session, "RECORD_PIPE_BYTES", 1 << 16)
     stall = {}
 
     def factory(bridge):
         def stop_writer():
-            pid = made[0].pid
+            pid = made[-1].pid
             time.sleep(0.5)  # the loop is running by then
             os.kill(pid, signal.SIGSTOP)
             stall["from"] = time.monotonic_ns()
             try:
-                time.sleep(1.0)
+                time.sleep(2.5)
             finally:
                 stall["to"] = time.monotonic_ns()
                 os.kill(pid, signal.SIGCONT)
@@ -262,14 +263,19 @@ def test_a_session_whose_writer_stalls_flies_on_and_reports_the_drops(tmp_path, 
         return pd_roll_system(bridge, rate_hz=100.0)
 
     case = write_case(tmp_path / "drops.yaml", {"rate_hz": 100, "emulated": {"log": "rig.jsonl"}},
-                      duration_s=2.5, name="hil_drops")
-    out = session.run_session(case, arm=False, log=lambda m: None, log_dir=tmp_path, system_factory=factory)
+                      duration_s=4.0, name="hil_drops")
+
+    def run():
+        return session.run_session(case, arm=False, log=lambda m: None, log_dir=tmp_path,
+                                   system_factory=factory)
+
+    out = retry_if_starved(run, tmp_path / "rig.jsonl", lambda o: o.reason == "imu_stale")
     rec = out.recording
     assert out.exit_code == 0 and out.reason is None  # the loop never waited for the writer
-    assert rec["dropped"] > 0 and rec["writer_pid"] == made[0].pid
+    assert rec["dropped"] > 0 and rec["writer_pid"] == made[-1].pid
     by_topic = rec["dropped_by_topic"]
     assert sum(d["count"] for d in by_topic.values()) == rec["dropped"]
-    stopped_s, resumed_s = ((stall[k] - made[0].mono0_ns) * 1e-9 for k in ("from", "to"))
+    stopped_s, resumed_s = ((stall[k] - made[-1].mono0_ns) * 1e-9 for k in ("from", "to"))
     for d in by_topic.values():  # dropped while the writer was stopped (or draining after it)
         assert stopped_s <= d["first_s"] <= d["last_s"] <= resumed_s + 1.0
     assert any(n.startswith(f"recording: {rec['dropped']} messages dropped") for n in out.notes)
