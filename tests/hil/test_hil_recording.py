@@ -170,7 +170,7 @@ def test_a_killed_writer_is_one_line_and_its_log_is_marked_partial(tmp_path):
         obs.tick(k, k * 0.01, m.Y)
     rp.sync()
     os.kill(rp.pid, signal.SIGKILL)
-    assert wait_for(lambda: process_gone(rp.pid), 10)
+    rp.proc.wait(10)  # reaped: all its threads are gone, and with them the pipe's read end
     for k in range(50, 60):
         obs.tick(k, k * 0.01, m.Y)  # never raises, never waits: counted
     with pytest.raises(RecordingError) as err:
