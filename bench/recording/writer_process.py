@@ -75,6 +75,7 @@ from pathlib import Path
 import numpy as np
 
 from bench import errors
+from bench.cosim.block import Block
 from bench.cosim.master import Observer
 from bench.errors import BenchError, DataError
 from bench.recording.mcapfile import RecordingError, partial_path
@@ -177,11 +178,7 @@ class _LaidOutBlock:
             if attr in d:
                 setattr(self, attr, d[attr])
 
-    def output_index(self, port: str) -> int:
-        for i, p in enumerate(self.outputs):
-            if p.name == port:
-                return i
-        raise KeyError(port)
+    output_index = Block.output_index  # reads only ``outputs``
 
     def describe(self) -> dict:
         return self._describe
