@@ -12,6 +12,8 @@ and warnings go to stderr.  Exit codes: 0 ok/pass, 1 spec failed, 2 error.  Any
 
 from __future__ import annotations
 
+import atexit
+import gc
 import importlib
 import os
 import signal
@@ -90,9 +92,36 @@ def cli(trusted):
         os.environ[ENV] = ",".join([*trusted, *filter(None, os.environ.get(ENV, "").split(","))])
 
 
+_frozen_at_exit = False
+
+
+def _freeze_objects_at_exit() -> None:
+    """At interpreter exit, move every live object out of the cyclic collector's reach
+    (``gc.freeze``), once per process.
+
+    A command ends with every object of its start-up still alive (~60 k: modules, classes,
+    pydantic's schemas).  The interpreter's last collections traverse them all and then free
+    every reference cycle among them one by one -- 0.12-0.2 CPU s of a 0.9 s ``bench run`` or
+    ``bench diagnose`` here, more than the work of the command.  Frozen, they are left to the
+    operating system like the rest of the process's memory.  What must happen at exit still
+    does: every atexit handler runs (those registered during the command, ``weakref.finalize``'s
+    that removes an FMU's scratch folder among them, before this one: last in, first out), and
+    objects freed by reference counting during the interpreter's teardown are finalized as
+    before.  Only reference cycles alive at exit are not collected: bench closes its files and
+    logs explicitly, never through the collector.  A program that calls :func:`main` itself
+    keeps a normal collector until it exits.
+    """
+    global _frozen_at_exit
+    if not _frozen_at_exit:
+        atexit.register(gc.freeze)
+        _frozen_at_exit = True
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; turn bench errors into one line and exit code 2."""
     from bench.errors import BenchError
+
+    _freeze_objects_at_exit()
 
     # numerical libraries warn on stderr about overflow/invalid values that bench checks itself
     # (a non-finite result is an error naming the block or the fit): no second stderr line

@@ -26,7 +26,9 @@ problem (which run every time: they are what names a bad file).  Importing pytho
 1.5-1.9 s here (it imports scipy.signal and matplotlib), ten times the simulation of a test case,
 so it stays in the analysis
 functions only (margins, Padé delay, transfer-function loops: ``bench design`` and the paper's
-tables).
+tables).  scipy.linalg is imported by the solvers themselves, which only a cache miss calls: a
+run whose gains are cached (every run after a case's first) does not import it (0.06-0.1 s of
+start-up here, with the ``scipy._lib`` machinery it pulls in).
 
 Altitude sign (ours, documented in README): the paper's z points down with gain -313.5; we design
 and estimate in *height* = -z (positive up) with gain +313.5.  The Kalman and LQ poles are the
@@ -38,7 +40,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import expm, solve_continuous_are, solve_discrete_are
 
 from bench.control.gains_cache import cached
 from bench.errors import ConfigError
@@ -185,6 +186,8 @@ def _care_gain(A, B, Q, R):
 
     The same three calls as python-control's ``care`` without slycot, so the results are the same.
     """
+    from scipy.linalg import solve_continuous_are  # only on a gains-cache miss (module docstring)
+
     A, B = np.asarray(A, float), np.asarray(B, float)
     X = solve_continuous_are(A, B, Q, R)
     K = np.linalg.solve(R, B.T @ X)
@@ -240,6 +243,8 @@ def discrete_kalman(A, B, G, C, Qw, Rv, h: float):
 
 
 def _discrete_kalman(A, B, G, C, Qw, Rd, h: float):
+    from scipy.linalg import expm, solve_discrete_are  # only on a gains-cache miss
+
     n = A.shape[0]
     Qc = G @ Qw @ G.T
     # Van Loan: expm of [[-A, Qc], [0, A']] h gives Phi and Qd together

@@ -9,7 +9,8 @@ Usage::
 ``cached(what, inputs, compute)`` returns ``compute()``'s arrays, from the cache when the same
 synthesis ran before.  :mod:`bench.control.design` caches its Riccati solutions this way and
 :mod:`bench.control.compensator` its discretisations (which need python-control: 1.5-1.9 s of
-import here, against 0.2 s for the simulation of a test case).
+import here, against 0.2 s for the simulation of a test case); :mod:`bench.control.lq` its delay
+predictor (a ZOH model), so that a run with every entry cached imports no scipy.linalg.
 
 Decisions
 ---------

@@ -25,6 +25,7 @@ from operator import mul
 import numpy as np
 
 from bench.control.base import RateBlock
+from bench.control.gains_cache import cached
 from bench.cosim.block import Port
 from bench.errors import ConfigError
 
@@ -33,6 +34,25 @@ STATE_PORTS = {
     "attitude": (("angle", "rad"), ("rate", "rad/s"), ("accel", "rad/s2")),
     "altitude": (("height", "m"), ("climb_rate", "m/s"), ("accel", "m/s2")),
 }
+
+
+def predictor(A, B, h: float, n_pred: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(Phi, Gam)`` of the delay predictor: x(t + n h) = Phi x(t) + Gam u_in_flight.
+
+    Phi = Ad^n and column j of Gam = Ad^(n-1-j) Bd, with (Ad, Bd) the ZOH model of ``(A, B)``
+    (``B`` a column) at the controller period ``h`` [s]; column j multiplies the command issued
+    j periods before the oldest in flight.
+    """
+    from scipy.linalg import expm  # only when the gains cache has no entry for this model
+
+    n = A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[:n, n:] = A, B
+    E = expm(M * h)
+    Ad, Bd = E[:n, :n], E[:n, n]
+    Phi = np.linalg.matrix_power(Ad, n_pred)
+    Gam = np.column_stack([np.linalg.matrix_power(Ad, n_pred - 1 - j) @ Bd for j in range(n_pred)])
+    return Phi, Gam
 
 
 def _family(axis: str) -> str:
@@ -92,20 +112,13 @@ class LQServo(RateBlock):
             raise ConfigError(f"predict_steps: expected >= 0, got {predict_steps!r}")
         self._x = np.zeros(n)
         if self.n_pred:
-            from scipy.linalg import expm
-
             if model_A is None or model_B is None:
                 raise ConfigError("predict_steps > 0 needs the design model (model_A, model_B)")
             A = np.asarray(model_A, float).reshape(n, n)
             B = np.asarray(model_B, float).reshape(n, 1)
-            M = np.zeros((n + 1, n + 1))
-            M[:n, :n], M[:n, n:] = A, B
-            E = expm(M * self.h)
-            Ad, Bd = E[:n, :n], E[:n, n]
-            self.Phi = np.linalg.matrix_power(Ad, self.n_pred)
-            # column j multiplies the command issued j periods before the oldest in flight
-            self.Gam = np.column_stack([np.linalg.matrix_power(Ad, self.n_pred - 1 - j) @ Bd
-                                        for j in range(self.n_pred)])
+            # from the gains cache, like the gains: a run then never imports scipy.linalg
+            self.Phi, self.Gam = cached("lq_predictor", (A, B, self.h, self.n_pred),
+                                        lambda: predictor(A, B, self.h, self.n_pred))
             self.hist = np.zeros(self.n_pred)  # in-flight commands, oldest first (offset removed)
 
     # Hot path on Python floats (2-3 states: numpy's per-call overhead would be most of the cost).

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.control import compensator, design, gains_cache
+from bench.control import compensator, design, gains_cache, lq
 from bench.control.loader import controller_block, estimator_block, read_controller, synthesize
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -34,6 +34,7 @@ def no_synthesis(monkeypatch):
     def arm():
         monkeypatch.setattr(design, "_care_gain", refuse)
         monkeypatch.setattr(design, "_discrete_kalman", refuse)
+        monkeypatch.setattr(lq, "predictor", refuse)  # the delay predictor's ZOH model
         monkeypatch.setitem(sys.modules, "control", None)  # import control -> ImportError
     return arm
 
@@ -243,6 +244,22 @@ def test_warm_runs_import_no_python_control_scipy_signal_or_matplotlib(tmp_path,
     assert out.stdout.strip().splitlines()[-1] == "[]"
 
 
+def test_a_warm_run_does_not_import_scipy_linalg(tmp_path, monkeypatch):
+    """roll_lqg (LQG with delay prediction) with its gains and predictor in the cache: the run
+    needs none of scipy.linalg's solvers, so it does not import them (0.06-0.1 s of start-up)."""
+    monkeypatch.setenv("BENCH_CACHE_DIR", str(tmp_path / "cache"))
+    case = str(ROOT / "testcases" / "roll_lqg.yaml")
+    code = ("import sys; from bench.cases.runner import run_case; "
+            f"r = run_case({case!r}, record=False); "
+            "print(r.ok, 'scipy.linalg' in sys.modules)")
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           cwd=tmp_path, timeout=300) for _ in range(2)]
+    assert all(r.returncode == 0 for r in runs), runs[-1].stderr
+    cold, warm = (r.stdout.strip().splitlines()[-1] for r in runs)
+    assert cold == "True True"  # the first run synthesised with scipy.linalg ...
+    assert warm == "True False"  # ... the next one read everything back
+
+
 def test_compensator_discretisation_is_python_controls(cache):
     import control
 
@@ -254,13 +271,15 @@ def test_compensator_discretisation_is_python_controls(cache):
             assert np.array_equal(mine, theirs)
 
 
-def test_a_case_flies_the_same_with_a_cold_and_a_warm_cache(cache):
-    """Same case, same metrics, whether its gains were synthesised now or read back: a fresh
-    array and a parsed one must also have the same memory layout (a transposed gain multiplies
-    in another summation order: position_lqg_square differed in its 14th digit)."""
+@pytest.mark.parametrize("name", ["position_lqg_square", "roll_lqg"])
+def test_a_case_flies_the_same_with_a_cold_and_a_warm_cache(name, cache):
+    """Same case, same metrics, whether its gains (and roll_lqg's delay predictor) were
+    synthesised now or read back: a fresh array and a parsed one must also have the same memory
+    layout (a transposed gain multiplies in another summation order: position_lqg_square
+    differed in its 14th digit)."""
     from bench.cases.regression import run_suite
 
-    case = [ROOT / "testcases" / "position_lqg_square.yaml"]
+    case = [ROOT / "testcases" / f"{name}.yaml"]
     cold, = run_suite(case, workers=1, record=False)
     assert any(cache.glob("*.json"))
     warm, = run_suite(case, workers=1, record=False)
