@@ -14,8 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize
 
+from bench.diagnose import solvers  # scipy.optimize's, without its 0.1-0.15 s import
 from bench.diagnose.replay import Replay
 
 #: an estimate this close to a search bound (fraction of the range) does not fit (ours: "the
@@ -137,9 +137,8 @@ def fit_one(r: Replay, name: str, coords: dict[str, Coord], *, base: dict | None
         lo = zs[max(i - 1, 0)]
         hi = zs[min(i + 1, len(zs) - 1)]
         if hi > lo:
-            res = optimize.minimize_scalar(lambda z: _cost(r, base, name, c, rows, z),
-                                           bounds=(lo, hi), method="bounded",
-                                           options={"xatol": 1e-4 * (c.hi - c.lo)})
+            res = solvers.minimize_bounded(lambda z: _cost(r, base, name, c, rows, z), lo, hi,
+                                           xatol=1e-4 * (c.hi - c.lo))
             n += res.nfev
             if res.fun < cb:
                 zb, cb = float(res.x), float(res.fun)
@@ -192,9 +191,7 @@ def fit_set(r: Replay, names: tuple[str, ...], coords: dict[str, Coord], *,
     if all(c.smooth for c in cs):
         step = np.array([(c.hi - c.lo) / (c.grid_n - 1) for c in cs])
         simplex = np.vstack([z0] + [z0 + np.diag(step)[i] for i in range(len(cs))])
-        res = optimize.minimize(cost, z0, method="Nelder-Mead",
-                                options={"initial_simplex": simplex, "xatol": 1e-4, "fatol": 1e-6 * sse,
-                                         "maxfev": 120})
+        res = solvers.nelder_mead(cost, simplex, xatol=1e-4, fatol=1e-6 * sse, maxfev=120)
         n += res.nfev
         if res.fun < sse:
             z = np.clip(res.x, [c.lo for c in cs], [c.hi for c in cs])

@@ -13,8 +13,8 @@ used), so a misfit the catalogue cannot express widens the interval instead of b
 from __future__ import annotations
 
 import numpy as np
-from scipy import optimize
 
+from bench.diagnose import solvers
 from bench.diagnose.fit import Coord, fit_one
 from bench.diagnose.replay import Replay
 
@@ -73,7 +73,7 @@ def profile_interval(r: Replay, params: dict[str, float], sse: float, name: str,
             if cost(z) > level:
                 a, b = min(z_in, z), max(z_in, z)
                 if (cost(a) - level) * (cost(b) - level) < 0:
-                    ends.append(optimize.brentq(lambda q: cost(q) - level, a, b, xtol=1e-3 * step))
+                    ends.append(solvers.brentq(lambda q: cost(q) - level, a, b, xtol=1e-3 * step))
                 else:  # a jagged (quantiser) cost re-crossed inside the step: keep the outer end
                     ends.append(z)
                 break

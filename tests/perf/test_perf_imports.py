@@ -13,9 +13,11 @@ from bench.plants.cards import ModelCard, write_card
 from benchmarks.truthsim import TruthSpec, simulate, write_csv
 
 #: what a linear card's diagnosis does not need: the FMI layer and FMPy (fmu/python cards are
-#: linearised through them), the plotting and control-design libraries
+#: linearised through them), the plotting and control-design libraries, scipy.optimize (its
+#: solvers are bench.diagnose.solvers) and what it would pull in
 NOT_FOR_A_LINEAR_DIAGNOSIS = ("fmpy", "bench.fmi", "bench.plants.linearize",
-                              "bench.plants.card_linearize", "matplotlib", "control")
+                              "bench.plants.card_linearize", "matplotlib", "control",
+                              "scipy.optimize", "scipy.sparse", "scipy.spatial")
 
 
 def _modules_after(argv: list[str], cwd) -> tuple[int, list[str], str]:
