@@ -32,6 +32,8 @@ import importlib
 import math
 import re
 import reprlib
+import threading
+from collections import OrderedDict
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -170,8 +172,23 @@ def _expanded_nodes(root, limit: int) -> int:
     return size[id(root)]
 
 
+#: parsed documents by their text, most recently used last (see :func:`load_yaml_text`)
+_PARSED: OrderedDict[str, Any] = OrderedDict()
+_PARSED_LOCK = threading.Lock()
+_MISSING = object()
+#: documents kept, and the longest text kept [characters]: cases, controllers, vehicles and spec
+#: tables are a few kB; a recorded table is read once
+PARSED_KEPT, PARSED_MAX_CHARS = 64, 64 * 1024
+
+
 def load_yaml_text(text: str, *, source: str = "<string>") -> Any:
     """Parse YAML ``text`` with line tracking; errors name ``source`` and the line.
+
+    A text parsed before in this process is not parsed again: the caller gets a fresh copy of
+    the document it gave (a regression reads each vehicle, controller, case and spec table
+    file 3-6 times: 369 parses for the 22 shipped cases, 4 % of its CPU).  Keyed by the text
+    itself, so an edited file is parsed again whatever its size or time stamp; a text that
+    fails is never kept, and fails again with the ``source`` of that call.
 
     Raises
     ------
@@ -182,6 +199,47 @@ def load_yaml_text(text: str, *, source: str = "<string>") -> Any:
     if len(text) > MAX_BYTES:
         raise ConfigError(f"{source}: expected a YAML file of at most {MAX_BYTES // 2**20} MiB, "
                           f"got {len(text) / 2**20:.0f} MiB")
+    with _PARSED_LOCK:
+        kept = _PARSED.get(text, _MISSING)
+        if kept is not _MISSING:
+            _PARSED.move_to_end(text)
+    if kept is not _MISSING:
+        return _copy(kept, {})
+    doc = _parse(text, source)
+    if len(text) <= PARSED_MAX_CHARS:
+        kept = _copy(doc, {})  # apart from the caller's document, which it may change
+        with _PARSED_LOCK:
+            _PARSED[text] = kept
+            if len(_PARSED) > PARSED_KEPT:
+                _PARSED.popitem(last=False)
+    return doc
+
+
+def _copy(node: Any, memo: dict) -> Any:
+    """A copy of a parsed document: new mappings, lists and sets (with their lines), the same
+    immutable scalars (str, int, float, bool, None, bytes, dates, tuples of them); a node
+    shared through a YAML alias stays shared in the copy."""
+    if isinstance(node, set):
+        return set(node)
+    if not isinstance(node, (dict, list)):
+        return node
+    done = memo.get(id(node))
+    if done is not None:
+        return done
+    if isinstance(node, dict):
+        out = LocDict() if isinstance(node, LocDict) else {}
+        memo[id(node)] = out
+        out.update((k, _copy(v, memo)) for k, v in node.items())
+    else:
+        out = LocList() if isinstance(node, LocList) else []
+        memo[id(node)] = out
+        out.extend(_copy(v, memo) for v in node)
+    for attr, value in getattr(node, "__dict__", {}).items():  # LocDict/LocList: line, lines
+        setattr(out, attr, value.copy() if isinstance(value, (dict, list)) else value)
+    return out
+
+
+def _parse(text: str, source: str) -> Any:
     loader = _Loader(text)
     try:
         node = loader.get_single_node()

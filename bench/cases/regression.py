@@ -261,7 +261,10 @@ def _trusted_call(trust, func, *args):
 #: its parent's main script again, as ``__mp_main__``): the local workers' fork server imports it
 #: once
 WORKER_PRELOAD = ("bench.cli", "bench.cases.runner", "bench.control.design", "bench.blocks.fmu",
-                  "bench.recording.recorder")
+                  "bench.recording.recorder",
+                  # not imported by a run with its gains cached, but by the position cases' tilt
+                  # model, model-card variants and any cache miss: once here, not per worker
+                  "scipy.linalg")
 
 
 def local_context():
