@@ -81,6 +81,10 @@ def _found(doc) -> dict:
 def _param_ok(name: str, truth: dict, got: dict) -> tuple[bool, float | None]:
     """Parameters within the contract's tolerance; returns (ok, worst error in % or ms)."""
     nums = {k: float(v) for k, v in truth.items() if k not in ("motor", "axis", "output")}
+    if name == "deadzone":
+        # the truth's width is the total dead band (kernel.c zeroes |u| <= width/2); the
+        # diagnosis' width is the half band (zero for |u| < width): compare the same band
+        nums["width"] *= 0.5
     if name == "input_delay":
         err = abs(float(got["delay_s"]) - nums["delay_s"]) * 1e3
         return err <= 5.0, err
@@ -159,7 +163,11 @@ def diagnose_one(spec, expect) -> dict:
             s["evidence"][e["evidence"]["label"]]["segments"] = e["evidence"]["trend"]["segments"]
     s["consistency"] = doc.get("consistency")
     rs = doc.get("residual_structure") or {}
-    s["structure"] = {k: rs.get(k) for k in ("z", "share", "output", "signal", "correlation")}
+    s["structure"] = {k: rs.get(k) for k in ("z", "share", "amplitude", "output", "signal",
+                                             "correlation", "story_incomplete")}
+    # the loudest significant structure (what the story rule measures), to calibrate it
+    s["structure"]["loudest"] = max((v["amplitude"] for v in (rs.get("per_output") or {}).values()
+                                     if v["z"] > rs.get("threshold", 8.0)), default=0.0)
     s.update(name=spec.name, category=spec.category, kind=expect.kind, note=expect.note,
              cpu_s=doc["cpu_s"], wall_s=time.perf_counter() - t0,
              duration_s=spec.duration_s, rate_hz=spec.log_rate_hz)

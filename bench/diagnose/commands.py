@@ -139,6 +139,10 @@ def _table(doc: dict) -> None:
             e(f"  unexplained: the {u['output']} residual ({u.get('axis') or '-'} axis) still "
               f"follows {u['signal']} (correlation {u['correlation']:+.3f}, z = {u['z']:.1f})"
               f"{'; most in ' + where if where else ''}", err=True)
+        if u.get("story_incomplete"):
+            e(f"  unexplained: that structure's rms is {u['amplitude']:.2f} x the {u['output']} "
+              "sensor's noise -- the found set is not the whole story (the nearest catalogue "
+              "set is listed above)", err=True)
         if u.get("parameters_change"):
             e("  unexplained: the found set holds only with other values in other parts of the "
               "flight (no constant effect of the catalogue is the physics): "

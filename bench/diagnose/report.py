@@ -204,7 +204,9 @@ def write_vehicle_report(d, out_dir) -> Path:
     if u and u.get("residual_structured", True):
         note = (f"<p><b>Unexplained:</b> the {html.escape(u['output'])} residual still follows "
                 f"{html.escape(str(u['signal']))} (correlation {u['correlation']:+.3f}, z = "
-                f"{u['z']:.1f}).</p>")
+                f"{u['z']:.1f})"
+                + (f"; its rms is {u['amplitude']:.2f} × the sensor's noise: the found set is "
+                   "not the whole story" if u.get("story_incomplete") else "") + ".</p>")
     if u and u.get("parameters_change"):
         note += ("<p><b>Unexplained:</b> the found set holds only with other values in other "
                  "parts of the flight: " + html.escape("; ".join(u["parameters_change"])) + "</p>")

@@ -69,7 +69,8 @@ def residual_structure(res: np.ndarray, signals: dict, *, L: int, names: list,
     t, u : ndarray (n,)
         Time [s] and a command (for the windows' regime tags).
     floors : sequence of float
-        Noise floor per output (for the windows where the residual stands out).
+        Noise floor per output (for the windows where the residual stands out, and the unit of
+        each output's ``amplitude``: the structured part's rms per sample over the floor).
     y : ndarray (p, n), optional
         The measured outputs: the structured part of a residual must also be relevant, at
         least ``relevance_min`` of its output's variation (the single-axis selection's floor:
@@ -100,12 +101,13 @@ def residual_structure(res: np.ndarray, signals: dict, *, L: int, names: list,
             if z > abs(top[0]):
                 top = (z, k, c)
         share = abs(top[2]) * se / scale if scale > 0 else 0.0
+        # the structured part's rms per sample, in units of the output's noise floor
+        amplitude = abs(top[2]) * se / (float(floors[i]) * np.sqrt(e.size))
         per_output[o] = {"z": round(top[0], 2), "signal": top[1], "correlation": round(top[2], 4),
-                         "share": round(float(share), 5)}
+                         "share": round(float(share), 5), "amplitude": round(float(amplitude), 4),
+                         "axis": (axis_of or {}).get(o)}
         if top[0] > best["z"]:
-            best = {"z": round(top[0], 2), "output": o, "signal": top[1],
-                    "correlation": round(top[2], 4), "share": round(float(share), 5),
-                    "axis": (axis_of or {}).get(o)}
+            best = {"output": o, **per_output[o]}
     best["unexplained"] = bool(any(v["z"] > threshold and v["share"] >= relevance_min
                                    for v in per_output.values()))
     best["threshold"] = threshold

@@ -32,6 +32,10 @@ import numpy as np
 from bench.diagnose.fit import BOUND_MARGIN
 from bench.plants import vehicle_model as vm
 
+#: longest yaw fusion time constant searched [s] (ours): a magnetometer corrects the yaw
+#: gyro slowly (the roll/pitch constants, corrected by gravity, are searched to 5 s)
+YAW_FUSION_MAX_S = 30.0
+
 
 @dataclass(frozen=True)
 class Entry:
@@ -79,6 +83,9 @@ class Entry:
     #: fitted keys that are not the effect's reported parameters (the gyro bias's fusion time
     #: constants: evidence, and kept on the corrected card)
     hidden: tuple = ()
+    #: fitted keys that describe the record, not the vehicle (the yaw fusion's settling at the
+    #: record's start): evidence, not written to the corrected card
+    of_record: tuple = ()
 
     @property
     def label(self) -> str:
@@ -173,7 +180,8 @@ def _apply_one(fx: vm.Effects, e: Entry, z: np.ndarray) -> vm.Effects:
         return replace(fx, imu_rotation=tuple(float(v) for v in z))
     if e.name == "gyro_bias":
         return replace(fx, gyro_bias=tuple(float(v) for v in z[:3]),
-                       fusion_s=(float(z[3]), float(z[4])) if z.size > 3 else fx.fusion_s)
+                       fusion_s=(float(z[3]), float(z[4])) if z.size > 3 else fx.fusion_s,
+                       fusion_yaw_unsettled=float(z[5]) if z.size > 5 else fx.fusion_yaw_unsettled)
     if e.name == "accel_bias":
         return replace(fx, accel_bias=tuple(float(v) for v in z[:3]),
                        accel_fusion=float(z[3]) if z.size > 3 else fx.accel_fusion)
@@ -253,15 +261,22 @@ def vehicle_entries(r) -> list[Entry]:
     if outs & {"p", "q", "r"}:
         # with the attitude fusion's time constants (roll/pitch, yaw): a biased gyro offsets
         # the fused angles by bias x constant; without fused angles in the record they are moot
+        # and, with a fused yaw, how far the yaw offset was from settled when the record began
         fused = bool(outs & {"phi", "theta", "psi"})
-        extra = ("fusion_rp_s", "fusion_yaw_s") if fused else ()
+        yaw = "psi" in outs
+        extra = (("fusion_rp_s", "fusion_yaw_s") if fused else ()) + (
+            ("fusion_yaw_unsettled",) if yaw else ())
         E.append(Entry("gyro_bias", None, ("p", "q", "r") + extra,
-                       (-0.3,) * 3 + ((0.0, 0.0) if fused else ()),
-                       (0.3,) * 3 + ((5.0, 5.0) if fused else ()),
-                       (S, S, S) + (((True, False), (True, False)) if fused else ()),
-                       tuple(r.base.gyro_bias) + (tuple(r.base.fusion_s) if fused else ()),
-                       (0.002,) * 3 + ((0.05, 0.05) if fused else ()),
-                       hidden=("fusion_rp_s", "fusion_yaw_s")))
+                       (-0.3,) * 3 + ((0.0, 0.0) if fused else ()) + ((0.0,) if yaw else ()),
+                       (0.3,) * 3 + ((5.0, YAW_FUSION_MAX_S) if fused else ())
+                       + ((1.0,) if yaw else ()),
+                       (S, S, S) + (((True, False), (True, False)) if fused else ())
+                       + (((True, True),) if yaw else ()),
+                       tuple(r.base.gyro_bias) + (tuple(r.base.fusion_s) if fused else ())
+                       + ((r.base.fusion_yaw_unsettled,) if yaw else ()),
+                       (0.002,) * 3 + ((0.05, 0.05) if fused else ()) + ((0.02,) if yaw else ()),
+                       hidden=("fusion_rp_s", "fusion_yaw_s", "fusion_yaw_unsettled"),
+                       of_record=("fusion_yaw_unsettled",)))
     if outs & {"acc_x", "acc_y", "acc_z"}:
         # with the share of it the fused roll and pitch take up (their gravity reference tilts)
         fused = bool(outs & {"phi", "theta"})

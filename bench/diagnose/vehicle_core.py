@@ -16,6 +16,8 @@ and the signal's lag-1 autocorrelations).  The largest |z| over outputs and sign
 the signal, the axis and the time windows where the residual stands out.  A best set whose
 parameters the record wants different in different parts of the flight (``consistency``, see
 :func:`bench.diagnose.vehicle_select.drift`) is ``unexplained`` too, with each parameter's range.
+So is a set that leaves a significant structure as large as the sensor's noise
+(:func:`incomplete_story`).
 """
 
 from __future__ import annotations
@@ -45,6 +47,9 @@ from bench.plants.effects import VEHICLE_CATALOGUE
 
 #: free-run segment [s] (ours): long enough that a wrong vehicle drifts visibly
 FREE_RUN_S = 10.0
+#: a found set is incomplete when a significant structure it leaves on an output has an rms of
+#: at least this share of the output's noise floor (ours; see :func:`incomplete_story`)
+STORY_AMPLITUDE = 0.5
 
 _AXIS_OF = {"phi": "roll", "p": "roll", "acc_y": "roll", "theta": "pitch", "q": "pitch",
             "acc_x": "pitch", "psi": "yaw", "r": "yaw", "height": "collective",
@@ -167,7 +172,8 @@ class VehicleDiagnosis:
                          "bic_threshold": THRESHOLD, "tie": TIE, "relevance_min": RELEVANCE_MIN,
                          "share_min": SHARE_MIN, "consistency_segments": DRIFT_SEGMENTS,
                          "consistency_ratio": CONSISTENCY_RATIO,
-                         "unexplained_z": UNEXPLAINED_Z, "free_run_segment_s": FREE_RUN_S,
+                         "unexplained_z": UNEXPLAINED_Z, "story_amplitude": STORY_AMPLITUDE,
+                         "free_run_segment_s": FREE_RUN_S,
                          "evaluations": ex.n_eval},
         }
 
@@ -185,7 +191,7 @@ class VehicleDiagnosis:
         effects = list(card.effects)
         sensors = {k: v.model_copy() for k, v in card.sensors.items()}
         for e, z in zip(best.entries, best.z):
-            params = e.values(z)
+            params = {k: v for k, v in e.values(z).items() if k not in e.of_record}
             if e.nuisance and e.name == "sensor_lag":  # the stated lag as the record has it
                 sensors[e.selector[1]].cutoff_rad_s = float(params["cutoff_rad_s"])
                 continue
@@ -273,6 +279,31 @@ def json_round(v, nd: int = 3):
 
 
 # -- what is left -------------------------------------------------------------------------------
+def incomplete_story(structure: dict, threshold: float = STORY_AMPLITUDE) -> dict | None:
+    """The output on which a found set leaves structure as large as the sensor's noise, or None.
+
+    ``structure`` is :func:`vehicle_structure`'s result for the best set.  An output qualifies
+    when its residual's strongest correlation is significant (``z`` > ``UNEXPLAINED_Z``) and the
+    structured part's rms per sample is at least ``threshold`` times the output's noise floor
+    (``amplitude``); the loudest one is returned (its per-output entry and name).
+
+    Decisions (ours): the share floor (``RELEVANCE_MIN`` of the output's variation) keeps a
+    nominal model's sub-percent imperfection on a clean, high-SNR record from being called
+    physics -- right when nothing is claimed.  A claimed set is a stronger statement: that what
+    is left is noise.  Several catalogue entries can together imitate one physical cause the
+    catalogue lacks (a bent motor mount: a yaw bias, a yaw gain and a motor a hair stronger) and
+    leave only a few tenths of a percent of the output -- but a structure as large as the noise
+    itself, there in every window.  ``STORY_AMPLITUDE`` = 0.5: on the development twins the
+    right sets left at most 0.22 of the floor; such imitations left about 1.
+    """
+    loud = {o: v for o, v in (structure.get("per_output") or {}).items()
+            if v["z"] > UNEXPLAINED_Z and v.get("amplitude", 0.0) >= threshold}
+    if not loud:
+        return None
+    o = max(loud, key=lambda k: loud[k]["amplitude"])
+    return {"output": o, **loud[o]}
+
+
 def vehicle_structure(r: VehicleReplay, R: np.ndarray) -> dict:
     """:func:`bench.diagnose.structure.residual_structure` with the flight's signals."""
     res = r.series(R)  # (p, n_used)
@@ -362,6 +393,16 @@ def diagnose_vehicle(card: ModelCard, signals, *, window_s: float = 1.0,
     fx_nom = ex.nominal.fx(r.base)
     R0, R1 = r.residuals([fx_nom, fx_best])
     structure = vehicle_structure(r, R1)
+    loud = incomplete_story(structure) if best.effects else None
+    if loud and not structure.get("unexplained"):
+        # the set is not the whole story: point at what it leaves (not at the top z)
+        top = structure.get("output")
+        structure = {**structure, **loud, "unexplained": True, "story_incomplete": True}
+        if loud["output"] != top:
+            i = r.names.index(loud["output"])
+            wins = locate.windows(rec.t[r.used], r.series(R1)[i], float(r.floor[i]),
+                                  rec.U[0, r.used], loud["output"], h=r.h)
+            structure["windows"] = [{"t0": w["t0"], "t1": w["t1"]} for w in wins[:10]]
     if ex.consistency.get("inconsistent"):
         # the record wants other values of the set's parameters in other parts of the flight:
         # no constant entry of the catalogue is the physics (see vehicle_select.drift)

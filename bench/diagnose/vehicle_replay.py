@@ -546,9 +546,17 @@ class VehicleReplay:
             for i, name in enumerate(self.names):
                 out[:, cands, i, :] = Y[name].reshape(L, len(cands), nw).transpose(2, 1, 0)
             for j in cands:
+                settling = fxs[j].euler_settling(self.window_times()) if "psi" in self.names \
+                    else None
+                if settling is not None:
+                    out[:, j, self.names.index("psi")] += settling
                 self._sensors(out[:, j], fxs[j])
             del S, D, T, Th, Sg, Dg, Tg, Y
         return out
+
+    def window_times(self) -> np.ndarray:
+        """Each window's sample times from the record's start [s], (nw, L)."""
+        return self.rec.t[self.starts[:, None] + np.arange(self.L)] - self.rec.t[0]
 
     def _thrusts(self, fx: vm.Effects, key) -> tuple[np.ndarray, np.ndarray]:
         """Motor thrusts of ``fx``'s input side in window layout, (L+1, 4, nw) and (L, 4, nw)

@@ -102,6 +102,8 @@ class Effects:
     fusion_s : tuple of 2 float
         Time constants [s] of the attitude fusion (roll/pitch, yaw): a gyro bias b offsets the
         fused angle by b x that constant.
+    fusion_yaw_unsettled : float
+        Share of the yaw offset not yet built at the record's start (0 settled, 1 just started).
     sensors : dict
         Output-side effects ``{output: {"sensor_lag": cutoff, "extra_lag": cutoff,
         "quantization": step}}``: ``sensor_lag`` the card's stated lag (a fusion lag),
@@ -123,6 +125,10 @@ class Effects:
     #: gyro with the accelerometer (roll, pitch) settles at an offset of bias x its time
     #: constant [s] (roll/pitch, yaw)
     fusion_s: tuple = (0.0, 0.0)
+    #: share of that yaw offset still to build at the record's first sample (0: settled; 1: the
+    #: fusion started with the record), decaying with the yaw constant -- a property of the
+    #: record, not of the vehicle (see :meth:`euler_settling`)
+    fusion_yaw_unsettled: float = 0.0
     #: what a biased accelerometer does to the fused roll and pitch: the fusion's gravity
     #: reference tilts by (-b_y / g, b_x / g), by this share (1: fully)
     accel_fusion: float = 0.0
@@ -145,6 +151,21 @@ class Effects:
         b, (t_rp, t_y) = self.gyro_bias, self.fusion_s
         a, k = self.accel_bias, self.accel_fusion
         return (b[0] * t_rp - k * a[1] / g, b[1] * t_rp + k * a[0] / g, b[2] * t_y)
+
+    def euler_settling(self, t: np.ndarray) -> np.ndarray | None:
+        """What the fused yaw lacks of its settled gyro-bias offset at times ``t`` [s] from the
+        record's start, ``-b_r tau_y u exp(-t / tau_y)`` [rad] (None when nothing).
+
+        Decisions (ours): a fusion that corrects the yaw gyro by a magnetometer settles slowly
+        (tau_y ~ 10 s), so a record that starts soon after the IMU did (a BNO055 powered with
+        the vehicle) shows the offset still building: the psi drift it leaves is what tells the
+        bias from the rate.  Roll and pitch settle on gravity within about a second, inside the
+        first window's burn-in, and are taken as settled.
+        """
+        b, tau, u = self.gyro_bias[2], self.fusion_s[1], self.fusion_yaw_unsettled
+        if b == 0.0 or tau <= 0.0 or u == 0.0:
+            return None
+        return -b * tau * u * np.exp(-np.asarray(t, float) / tau)
 
     def cutoffs(self, vehicle) -> np.ndarray:
         w = vehicle.motor_cutoff_rad_s

@@ -203,3 +203,21 @@ def test_a_set_outdone_by_negligible_adjustments_is_not_missing_physics():
     extra = cand(["drag[roll]", "delay[roll]"], -80.0, "negligible",
                  {"drag[roll]": 0.03, "delay[roll]": 0.005})
     assert _negligible_rival(drag, [drag, extra]) is None
+
+
+def test_a_set_that_leaves_structure_as_large_as_the_noise_is_not_the_whole_story():
+    """A significant residual structure with an rms of the sensor's noise marks a found set as
+    incomplete, however small its share of the output's motion; a significant but faint one,
+    or a loud but insignificant one, does not."""
+    from bench.diagnose.vehicle_core import STORY_AMPLITUDE, incomplete_story
+
+    def out(z, amplitude, share=0.004):
+        return {"z": z, "amplitude": amplitude, "share": share, "signal": "acc_z (predicted)",
+                "correlation": 0.2, "axis": "yaw"}
+
+    loud = {"per_output": {"psi": out(30.0, 1.05), "phi": out(16.0, 0.22), "r": out(9.0, 0.7)}}
+    got = incomplete_story(loud)
+    assert got["output"] == "psi" and got["amplitude"] == 1.05  # the loudest, not the first
+    assert incomplete_story({"per_output": {"phi": out(16.0, 0.22)}}) is None  # faint
+    assert incomplete_story({"per_output": {"phi": out(5.0, 3.0)}}) is None  # not significant
+    assert incomplete_story({"per_output": {"phi": out(9.0, STORY_AMPLITUDE)}})["output"] == "phi"

@@ -15,6 +15,7 @@ from bench.cli import main
 from bench.diagnose.core import diagnose
 from benchmarks.diagnose_vehicle import card_from_meta, signals_of
 from benchmarks.vehicletruth import FlightSpec, simulate, write_record
+from benchmarks.vehicletruth.flight import FUSION_WC_YAW
 from benchmarks.vehicletruth.spec import Maneuver, Nominal
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -179,3 +180,41 @@ def test_a_negligible_timing_tweak_outdoes_a_drag_on_a_clean_chirp_flight():
     doc = diagnose(card_from_meta(rec.meta, rec.columns), signals_of(rec)).to_json()
     assert doc["verdict"] == "no_missing_physics", (_found(doc), doc["candidates"][:3])
     assert any(c["status"] == "negligible_rival" for c in doc["candidates"])
+
+
+def test_a_deadzone_is_scored_on_the_band_the_truth_applies():
+    # the truth's width is the total dead band, the diagnosis' the half band: 0.005 is right
+    # for the truth's 0.01, and 0.01 (twice the band the truth zeroes) is not
+    from benchmarks.diagnose_vehicle import _param_ok
+
+    truth = {"axis": "yaw", "width": 0.01}
+    assert _param_ok("deadzone", truth, {"axis": "yaw", "width": 0.0051}) == (True, pytest.approx(2.0))
+    assert not _param_ok("deadzone", truth, {"axis": "yaw", "width": 0.01})[0]
+    assert truth["width"] == 0.01  # the spec is not changed by scoring it
+
+
+@pytest.mark.slow
+def test_a_bent_motor_mount_imitated_by_three_entries_is_unexplained():
+    """A motor mount bent 1.5 deg (a yaw torque following that motor's thrust) is imitated by a
+    yaw bias, a yaw gain and another motor a hair stronger; what they leave on psi is a few
+    tenths of a percent of its motion but as large as the sensor's noise: not the whole story."""
+    doc = _diagnose({"bent_motor_mount": {"motor": 2, "tilt_rad": math.radians(1.5)}}, seed=60,
+                    duration_s=60)
+    assert doc["verdict"] == "unexplained", (_found(doc), doc["residual_structure"])
+    u = doc["unexplained"]
+    assert u["story_incomplete"] and u["axis"] == "yaw"
+    assert u["amplitude"] >= doc["settings"]["story_amplitude"] and u["z"] > u["threshold"]
+
+
+@pytest.mark.slow
+def test_a_yaw_gyro_bias_is_measured_while_the_yaw_fusion_is_still_settling():
+    """The truth's BNO055-like fusion starts with the flight: the fused yaw's offset from a yaw
+    gyro bias builds over tens of seconds (tau 10 s).  Taking it as settled read the bias 10 %
+    low; fitting how far from settled it began reads it within a few percent."""
+    doc = _diagnose({"gyro_bias": {"p": 0.0, "q": 0.0, "r": 0.015}}, seed=70, duration_s=60)
+    found = _found(doc)
+    assert list(found) == ["gyro_bias"], found
+    assert found["gyro_bias"]["r"] == pytest.approx(0.015, rel=0.04)
+    fitted = next(e for e in doc["effects"] if e["name"] == "gyro_bias")["evidence"]["fitted_with"]
+    assert fitted["fusion_yaw_s"] == pytest.approx(1.0 / FUSION_WC_YAW, rel=0.15)
+    assert fitted["fusion_yaw_unsettled"] > 0.3  # it began far from settled, as the truth did
