@@ -72,6 +72,8 @@ class VehicleBlock(Block):
 
     def _reset(self) -> None:
         self.s = np.zeros((12, 1))
+        if self.body.stuck is not None:
+            self.body.stuck[:] = False
         self.T = np.full(4, self.vehicle.mass_kg * self.vehicle.gravity_m_s2 / 4.0)
         self.chains = [InputChain(self.fx.axis.get(a, {})) for a in vm.AXES]
         self.lag_x = [None] * 4
@@ -124,6 +126,7 @@ class VehicleBlock(Block):
             k3 = b(s + 0.5 * hs * k2, T_mid[:, None])
             k4 = b(s + hs * k3, T_end[:, None])
             self.s = s + (hs / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+            vm.settle_friction(b, s, self.s)
             self.T = T_end
         self._outputs(t + h, self.s, self.T)
 

@@ -94,7 +94,7 @@ class Effects:
         Per-axis input effects ``{axis: {name: value}}`` (catalogue names, single-axis meaning).
     damping, friction : tuple of 3 float
         A test stand's bearing per rotational axis, per unit inertia: viscous damping [1/s],
-        Coulomb friction [rad/s^2] (smoothed: ``tanh(w / FRICTION_EPS)``).
+        Coulomb friction [rad/s^2] (with sticking: :func:`settle_friction`).
     imu_rotation : tuple of 3 float
         IMU mounting rotation (roll, pitch, yaw) [rad], ZYX.
     gyro_bias, accel_bias : tuple of 3 float
@@ -305,9 +305,6 @@ def motor_thrusts(u: np.ndarray, h: float, vehicle, fx: Effects, *, t0: float = 
 
 
 # -- rigid body -------------------------------------------------------------------------------
-#: rate below which a stand's Coulomb friction is smoothed [rad/s] (ours: a sticking body is
-#: held by a steep viscous band instead of a discontinuity RK4 cannot step)
-FRICTION_EPS = 0.02
 
 
 @dataclass
@@ -358,6 +355,9 @@ class Body:
         self.has_quad = bool(np.any(rows.drag_quad))
         self.has_damp = rows.damping is not None and bool(np.any(rows.damping))
         self.has_fric = rows.friction is not None and bool(np.any(rows.friction))
+        #: per rotational axis and row, whether a stand's friction holds the body (Karnopp;
+        #: updated between steps by :func:`settle_friction`)
+        self.stuck = np.zeros((3, rows.friction.shape[0]), bool) if self.has_fric else None
         #: external body-frame torque [N m] and force [N] (3, B) of eq. (3)-(4), or None
         self.tau_w = None
         self.f_w = None
@@ -392,11 +392,6 @@ class Body:
             tx = tx - I[0] * rows.damping[:, 0] * p
             ty = ty - I[1] * rows.damping[:, 1] * q
             tz = tz - I[2] * rows.damping[:, 2] * r
-        if self.has_fric:
-            I = self.I
-            tx = tx - I[0] * rows.friction[:, 0] * np.tanh(p / FRICTION_EPS)
-            ty = ty - I[1] * rows.friction[:, 1] * np.tanh(q / FRICTION_EPS)
-            tz = tz - I[2] * rows.friction[:, 2] * np.tanh(r / FRICTION_EPS)
         if self.tau_w is not None:
             tx, ty, tz = tx + self.tau_w[0], ty + self.tau_w[1], tz + self.tau_w[2]
         return tx, ty, tz
@@ -436,9 +431,42 @@ class Body:
         d[9] = (tx - (izz - iyy) * q * r) / ixx
         d[10] = (ty - (ixx - izz) * r * p) / iyy
         d[11] = (tz - (iyy - ixx) * p * q) / izz
+        if self.has_fric:
+            self._friction(s, d)
         if self.rig != "free":
             d *= self.mask[:, None]
         return d
+
+
+    def _friction(self, s: np.ndarray, d: np.ndarray) -> None:
+        """A stand's Coulomb friction on the angular accelerations ``d[9:12]``, in place
+        (Karnopp: a stuck axis is held while the applied acceleration is within the level,
+        and breaks away by the excess; a sliding one is braked by the level)."""
+        for k in range(3):
+            c = self.rows.friction[:, k]
+            a = d[9 + k]
+            held = self.stuck[k]
+            d[9 + k] = np.where(held, np.where(np.abs(a) <= c, 0.0, a - c * np.sign(a)),
+                                a - c * np.sign(s[9 + k]))
+
+
+def settle_friction(body: Body, s_prev: np.ndarray, s: np.ndarray) -> None:
+    """After a step from ``s_prev`` to ``s`` (12, B): an axis with friction that reversed stops
+    and sticks; a stuck one that moved broke away (``s`` and ``body.stuck`` in place).
+
+    Decisions (ours): Karnopp's model, as the single-axis replay's (:mod:`bench.plants.friction`)
+    -- a smoothed sign (a steep viscous band around zero rate) lets a stand creep where its
+    bearing holds, and the creep grows with the reversals, so a chirp's rising frequency read as
+    friction rising over the record."""
+    if body.stuck is None:
+        return
+    for k in range(3):
+        on = body.rows.friction[:, k] > 0.0
+        w0, w = s_prev[9 + k], s[9 + k]
+        moved = w != 0.0
+        reversed_ = on & ~body.stuck[k] & (w0 * w <= 0.0)
+        s[9 + k] = np.where(reversed_, 0.0, w)
+        body.stuck[k] = on & ((body.stuck[k] & ~moved) | reversed_)
 
 
 def body_simulate(s0: np.ndarray, T: np.ndarray, Th: np.ndarray, h: float, body: Body):
@@ -472,7 +500,9 @@ def body_simulate(s0: np.ndarray, T: np.ndarray, Th: np.ndarray, h: float, body:
         k2 = body(s + half * k1, Th[k])
         k3 = body(s + half * k2, Th[k])
         k4 = body(s + h * k3, T[k + 1])
-        s = s + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        s_new = s + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        settle_friction(body, s, s_new)
+        s = s_new
         S[k + 1] = s
     D[L] = body(s, T[L])
     return S, D

@@ -106,3 +106,35 @@ def test_vehicle_card_errors_name_the_field():
             {"name": "cg_offset", "parameters": {"x_m": 0.01, "y_m": 0.0}}])
     with pytest.raises(ValueError, match="vehicle output 'roll'"):
         ModelCard(kind="vehicle", output=["roll"])
+
+
+def test_a_stands_bearing_holds_below_its_friction_and_brakes_above_it():
+    """Karnopp friction on a roll stand: a roll torque within the level leaves the body exactly
+    still (a smoothed sign would let it creep); above it the body accelerates by the excess, and
+    when it reverses it stops and sticks again."""
+    veh = load_vehicle()
+    level = 0.5  # rad/s^2, per unit inertia
+    rows = vm.Rows(np.zeros((2, 2)), np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)),
+                   np.array([[level, 0.0, 0.0]] * 2))
+    body = vm.Body(veh, "roll", rows, horizontal=False)
+    h, n = 0.005, 400
+    hover = veh.mass_kg * veh.gravity_m_s2 / 4.0
+    # row 0: torque 0.8 x the friction; row 1: 2 x the friction, reversed half-way
+    tq = np.array([0.8, 2.0]) * level * veh.ixx_kg_m2
+    dT = tq / (2.0 * veh.arm_length_m)  # tau_x = r (T3 - T1)
+    sign = np.where(np.arange(n + 1) < n // 2, 1.0, -1.0)
+    T = np.empty((n + 1, 4, 2))
+    T[:] = hover
+    T[:, 0] -= sign[:, None] * dT
+    T[:, 2] += sign[:, None] * dT
+    Th = 0.5 * (T[:-1] + T[1:])
+    S, _ = vm.body_simulate(np.zeros((12, 2)), T, Th, h, body)
+    p = S[:, 9]
+    assert np.all(p[:, 0] == 0.0)  # held: not a creep of any size
+    k = np.arange(5, n // 2 - 5)
+    excess = (2.0 - 1.0) * level
+    assert np.allclose(np.diff(p[k, 1]) / h, excess, rtol=1e-6)  # slides with the excess
+    # reversed at n/2: the deceleration (torque + friction) brings it to rest, and it sticks
+    # only if the reversed torque is within the level -- here it is not, so it slides back
+    assert p[n // 2 - 1, 1] > 0 and p[-1, 1] < 0
+    assert np.any(p[n // 2:, 1] == 0.0)  # it stopped on the way (a reversal sticks)

@@ -218,3 +218,15 @@ def test_a_yaw_gyro_bias_is_measured_while_the_yaw_fusion_is_still_settling():
     fitted = next(e for e in doc["effects"] if e["name"] == "gyro_bias")["evidence"]["fitted_with"]
     assert fitted["fusion_yaw_s"] == pytest.approx(1.0 / FUSION_WC_YAW, rel=0.15)
     assert fitted["fusion_yaw_unsettled"] > 0.3  # it began far from settled, as the truth did
+
+
+@pytest.mark.slow
+def test_a_roll_stands_bearing_friction_on_a_chirp_is_friction_alone():
+    """The truth's bearing sticks at every reversal (Karnopp).  A smoothed friction let the
+    replayed stand creep there, more as the chirp's reversals came faster, and a thrust drift
+    came with the friction to make up for it; with sticking, the friction alone and its level."""
+    doc = _diagnose({"coulomb_friction": {"axis": "roll", "level": 0.15}}, seed=80,
+                    duration_s=40, style="open_chirp", kind="stand_roll")
+    found = _found(doc)
+    assert list(found) == ["coulomb_friction[axis=roll]"], found
+    assert found["coulomb_friction[axis=roll]"]["level"] == pytest.approx(0.15, rel=0.05)
