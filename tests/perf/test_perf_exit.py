@@ -24,7 +24,8 @@ def test_a_run_process_leaves_a_whole_log_and_result_and_no_scratch_folder(tmp_p
     tmp, logs = tmp_path / "tmp", tmp_path / "logs"
     tmp.mkdir()
     env = {**os.environ, "TMPDIR": str(tmp), "BENCH_LOG_DIR": str(logs)}
-    proc = subprocess.run([sys.executable, "-m", "bench.cli", "run", str(ROOT / "testcases" / "roll_lqg.yaml")],
+    case = str(ROOT / "testcases" / "roll_lqg.yaml")
+    proc = subprocess.run([sys.executable, "-m", "bench.cli", "run", case],
                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     with open(logs / "roll_lqg.mcap", "rb") as fh:
