@@ -437,7 +437,6 @@ class Body:
             d *= self.mask[:, None]
         return d
 
-
     def _friction(self, s: np.ndarray, d: np.ndarray) -> None:
         """A stand's Coulomb friction on the angular accelerations ``d[9:12]``, in place
         (Karnopp: a stuck axis is held while the applied acceleration is within the level,
