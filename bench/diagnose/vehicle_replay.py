@@ -546,10 +546,8 @@ class VehicleReplay:
             for i, name in enumerate(self.names):
                 out[:, cands, i, :] = Y[name].reshape(L, len(cands), nw).transpose(2, 1, 0)
             for j in cands:
-                settling = fxs[j].euler_settling(self.window_times()) if "psi" in self.names \
-                    else None
-                if settling is not None:
-                    out[:, j, self.names.index("psi")] += settling
+                if "psi" in self.names and fxs[j].yaw_settles:  # the window times only then
+                    out[:, j, self.names.index("psi")] += fxs[j].euler_settling(self.window_times())
                 self._sensors(out[:, j], fxs[j])
             del S, D, T, Th, Sg, Dg, Tg, Y
         return out

@@ -152,6 +152,12 @@ class Effects:
         a, k = self.accel_bias, self.accel_fusion
         return (b[0] * t_rp - k * a[1] / g, b[1] * t_rp + k * a[0] / g, b[2] * t_y)
 
+    @property
+    def yaw_settles(self) -> bool:
+        """Whether the fused yaw's gyro-bias offset still builds during the record."""
+        return self.gyro_bias[2] != 0.0 and self.fusion_s[1] > 0.0 \
+            and self.fusion_yaw_unsettled != 0.0
+
     def euler_settling(self, t: np.ndarray) -> np.ndarray | None:
         """What the fused yaw lacks of its settled gyro-bias offset at times ``t`` [s] from the
         record's start, ``-b_r tau_y u exp(-t / tau_y)`` [rad] (None when nothing).
@@ -162,9 +168,9 @@ class Effects:
         bias from the rate.  Roll and pitch settle on gravity within about a second, inside the
         first window's burn-in, and are taken as settled.
         """
-        b, tau, u = self.gyro_bias[2], self.fusion_s[1], self.fusion_yaw_unsettled
-        if b == 0.0 or tau <= 0.0 or u == 0.0:
+        if not self.yaw_settles:
             return None
+        b, tau, u = self.gyro_bias[2], self.fusion_s[1], self.fusion_yaw_unsettled
         return -b * tau * u * np.exp(-np.asarray(t, float) / tau)
 
     def cutoffs(self, vehicle) -> np.ndarray:
