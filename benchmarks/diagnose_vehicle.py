@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.diagnose.core import diagnose
+from bench.diagnose.vehicle_core import incomplete_story
 from bench.plants.cards import ModelCard
 from bench.signals import Signals
 from benchmarks.vehicletruth import simulate
@@ -166,8 +167,8 @@ def diagnose_one(spec, expect) -> dict:
     s["structure"] = {k: rs.get(k) for k in ("z", "share", "amplitude", "output", "signal",
                                              "correlation", "story_incomplete")}
     # the loudest significant structure (what the story rule measures), to calibrate it
-    s["structure"]["loudest"] = max((v["amplitude"] for v in (rs.get("per_output") or {}).values()
-                                     if v["z"] > rs.get("threshold", 8.0)), default=0.0)
+    loudest = incomplete_story(rs, threshold=0.0)
+    s["structure"]["loudest"] = loudest["amplitude"] if loudest else 0.0
     s.update(name=spec.name, category=spec.category, kind=expect.kind, note=expect.note,
              cpu_s=doc["cpu_s"], wall_s=time.perf_counter() - t0,
              duration_s=spec.duration_s, rate_hz=spec.log_rate_hz)
